@@ -4,6 +4,9 @@
 
 #include <cstdio>
 #include <cstdlib>
+#include <random>
+
+#include "core/check.h"
 
 namespace gth::testing {
 
@@ -24,6 +27,34 @@ std::string SourcePath(const std::string& relative) {
 
 std::string BinPath(const std::string& program) {
   return EnvOr("GTH_BIN_DIR", "build/bin") + "/" + program;
+}
+
+Tensor RandomNormal(const Shape& shape, uint32_t seed, float scale) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<float> n(0.0f, scale);
+  Tensor t = Tensor::Empty(shape);
+  for (int64_t i = 0; i < t.numel(); ++i) t[i] = n(rng);
+  return t;
+}
+
+::testing::AssertionResult ThrowsWith(const std::function<void()>& fn, const std::vector<std::string>& needles) {
+  try {
+    fn();
+  } catch (const gth::Error& e) {
+    const std::string what = e.what();
+    if (what.find('\n') != std::string::npos) {
+      return ::testing::AssertionFailure() << "message has several lines: " << what;
+    }
+    for (const std::string& n : needles) {
+      if (what.find(n) == std::string::npos) {
+        return ::testing::AssertionFailure() << "message '" << what << "' lacks '" << n << "'";
+      }
+    }
+    return ::testing::AssertionSuccess() << what;
+  } catch (const std::exception& e) {
+    return ::testing::AssertionFailure() << "threw a non-gth exception: " << e.what();
+  }
+  return ::testing::AssertionFailure() << "did not throw";
 }
 
 ::testing::AssertionResult TensorNear(const Tensor& ours, const Tensor& ref, double rel) {

@@ -4,7 +4,10 @@
 
 #include <gtest/gtest.h>
 
+#include <cstdint>
+#include <functional>
 #include <string>
+#include <vector>
 
 #include "core/tensor.h"
 
@@ -16,8 +19,14 @@ std::string DataPath(const std::string& relative);
 std::string SourcePath(const std::string& relative);
 std::string BinPath(const std::string& program);
 
+// A tensor of independent N(0, scale^2) entries from a seeded generator (reproducible).
+Tensor RandomNormal(const Shape& shape, uint32_t seed, float scale = 1.0f);
+
 // gtest assertion: shapes equal and max|ours-ref| <= rel * max|ref|.
 ::testing::AssertionResult TensorNear(const Tensor& ours, const Tensor& ref, double rel);
+
+// gtest assertion: fn() throws gth::Error whose message is one line containing every needle.
+::testing::AssertionResult ThrowsWith(const std::function<void()>& fn, const std::vector<std::string>& needles);
 
 // Runs a shell command, returns its exit status; stdout+stderr captured into *output if given.
 int RunCommand(const std::string& command, std::string* output = nullptr);

@@ -300,17 +300,23 @@ void AttachTumPoses(DatasetSequence* seq, const fs::path& gt_path) {
   }
 }
 
-DatasetSequence ReadTumRaw(const fs::path& dir, DatasetKind kind) {
+// A TUM sequence's constants: TUM fr3 (the dynamic sequences); the other Freiburg sensors differ
+// slightly.
+DatasetSequence TumSequence(const fs::path& dir, DatasetKind kind) {
   DatasetSequence seq;
   seq.kind = kind;
   seq.name = dir.filename().string();
-  // TUM fr3 (the dynamic sequences); the other Freiburg sensors differ slightly.
   seq.fx = 535.4;
   seq.fy = 539.2;
   seq.cx = 320.1;
   seq.cy = 247.6;
   seq.depth_divisor = 5000;
   seq.eval_max_depth = DefaultMaxDepth("tum");
+  return seq;
+}
+
+DatasetSequence ReadTumRaw(const fs::path& dir, DatasetKind kind) {
+  DatasetSequence seq = TumSequence(dir, kind);
   const fs::path rgb_list = dir / "rgb.txt";
   GTH_USER_CHECK(IsFile(rgb_list)) << rgb_list.string() << ": not found (TUM layout)";
   auto rgb = ReadTumList(rgb_list);
@@ -342,15 +348,7 @@ DatasetSequence ReadTumDynamics(const fs::path& dir, const DatasetOptions& optio
     Sample(&seq, 1, options);
     return seq;
   }
-  DatasetSequence seq;
-  seq.kind = DatasetKind::kTumDynamics;
-  seq.name = dir.filename().string();
-  seq.fx = 535.4;
-  seq.fy = 539.2;
-  seq.cx = 320.1;
-  seq.cy = 247.6;
-  seq.depth_divisor = 5000;
-  seq.eval_max_depth = DefaultMaxDepth("tum");
+  DatasetSequence seq = TumSequence(dir, DatasetKind::kTumDynamics);
   std::vector<fs::path> images = SortedImages(dir / "rgb_90");
   const fs::path gt = dir / "groundtruth_90.txt";
   std::vector<StampedPose> poses = ReadTumTrajectory(gt.string());

@@ -96,7 +96,11 @@ VggtModel VggtModel::Load(VggtConfig config, const WeightSource& source) {
 
 void VggtModel::UseBf16Matmuls() {
   for (auto* blocks : {&dino_.blocks, &frame_blocks_, &global_blocks_, &camera_head_.trunk})
-    for (nn::BlockWeights& b : *blocks) nn::PrepareBf16(&b);
+    for (nn::BlockWeights& b : *blocks) {
+      if (b.qkv_bf16) continue;
+      nn::PrepareBf16(&b);
+      bf16_bytes_ += 2 * (b.qkv_w.numel() + b.proj_w.numel() + b.fc1_w.numel() + b.fc2_w.numel());
+    }
 }
 
 Tensor RunDino(const VggtModel& model, const Tensor& images) {
@@ -194,10 +198,6 @@ std::vector<int32_t> TokenPositions(const TokenGrid& g) {
     }
   return pos;
 }
-
-namespace {
-
-}  // namespace
 
 VggtOutputs RunVggt(const VggtModel& model, const Tensor& images, const VggtRunOptions& options) {
   const VggtConfig& c = model.config();

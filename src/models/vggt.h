@@ -74,6 +74,9 @@ class VggtModel {
   void UseBf16Matmuls();
   // Parameters of the bound tensors (the float32 bytes are 4x this).
   int64_t parameter_count() const { return parameter_count_; }
+  // Bytes of the bf16 copies made by UseBf16Matmuls (0 before): memory on top of the float32
+  // weights, which stay bound.
+  int64_t bf16_bytes() const { return bf16_bytes_; }
   const DinoWeights& dino() const { return dino_; }
   const std::vector<nn::BlockWeights>& frame_blocks() const { return frame_blocks_; }
   const std::vector<nn::BlockWeights>& global_blocks() const { return global_blocks_; }
@@ -91,6 +94,7 @@ class VggtModel {
   CameraHeadWeights camera_head_;
   DptHeadWeights depth_head_, point_head_;
   int64_t parameter_count_ = 0;
+  int64_t bf16_bytes_ = 0;
 };
 
 using hunt::TokenGrid;

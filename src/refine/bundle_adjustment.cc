@@ -15,6 +15,7 @@
 #include "core/check.h"
 #include "core/log.h"
 #include "core/parallel.h"
+#include "core/stats.h"
 #include "core/timer.h"
 #include "refine/camera_models.h"
 #include "refine/reprojection_error.h"
@@ -26,13 +27,6 @@ using colmap::image_t;
 using colmap::point3D_t;
 
 namespace {
-
-double Median(std::vector<double> values) {
-  if (values.empty()) return 0;
-  const size_t mid = values.size() / 2;
-  std::nth_element(values.begin(), values.begin() + mid, values.end());
-  return values[mid];
-}
 
 // Error of one observation, infinite when the point is behind the camera.
 double ObservationError(const colmap::Reconstruction& rec,
@@ -186,6 +180,16 @@ GaugeChoice ChooseGauge(const colmap::Reconstruction& rec,
     }
   }
   const Eigen::Vector3d anchor_center = CameraCenter(rec.images.at(gauge.anchor).cam_from_world);
+  // A camera next to the anchor (a repeated shot from the same spot) shares the most points but
+  // holds the scale only through its tiny baseline: the scale is then nearly free, and it drifts
+  // during the solve. Candidates are scored down in proportion when their baseline is shorter
+  // than the median baseline to the anchor.
+  std::vector<double> lengths;
+  for (image_t id : component) {
+    if (id == gauge.anchor || constant_poses.count(id)) continue;
+    lengths.push_back((CameraCenter(rec.images.at(id).cam_from_world) - anchor_center).norm());
+  }
+  const double median_length = UpperMedian(lengths);
   double best_score = -1;
   for (image_t id : component) {
     if (id == gauge.anchor || constant_poses.count(id)) continue;
@@ -193,7 +197,8 @@ GaugeChoice ChooseGauge(const colmap::Reconstruction& rec,
     const Eigen::Vector3d baseline_in_cam = pose.rotation * (CameraCenter(pose) - anchor_center);
     const double length = baseline_in_cam.norm();
     if (!(length > 0)) continue;
-    const double score = (shared.count(id) ? shared.at(id) : 0) + 1e-9 * length;
+    const double weight = median_length > 0 ? std::min(1.0, length / median_length) : 1.0;
+    const double score = weight * (shared.count(id) ? shared.at(id) : 0) + 1e-9 * length;
     if (score > best_score) {
       best_score = score;
       gauge.scale_image = id;
@@ -295,7 +300,7 @@ ReprojectionStats ComputeReprojectionStats(const colmap::Reconstruction& rec) {
   }
   stats.num_observations = static_cast<int>(all.size());
   stats.rms_px = Rms(all);
-  stats.median_px = Median(all);
+  stats.median_px = UpperMedian(all);
   for (const auto& [id, sum] : sums) {
     stats.image_rms_px[id] = std::sqrt(sum / stats.image_observations.at(id));
   }
@@ -339,7 +344,7 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
     BundleAdjustmentRound round;
     const std::vector<double> before = AllErrors(*rec);
     round.initial_rms_px = Rms(before);
-    round.loss_scale_px = std::max(options.loss_scale_px, Median(before));
+    round.loss_scale_px = std::max(options.loss_scale_px, UpperMedian(before));
 
     ceres::Problem::Options problem_options;
     problem_options.loss_function_ownership = ceres::TAKE_OWNERSHIP;  // shared: deleted once
@@ -467,7 +472,7 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
     if (solve < options.num_rounds) {
       const std::vector<double> after = AllErrors(*rec);
       round.outlier_threshold_px =
-          std::max(options.max_reproj_error_px, options.adaptive_factor * Median(after));
+          std::max(options.max_reproj_error_px, options.adaptive_factor * UpperMedian(after));
       FilterObservations(round.outlier_threshold_px, options.min_angle_deg, rec,
                          &round.num_observations_removed, &round.num_points_removed);
       const bool at_final_threshold = round.outlier_threshold_px <= options.max_reproj_error_px;

@@ -47,6 +47,8 @@ void VerificationOptions::Check() const {
                    "verification.refine_start_error_px", refine_start_error_px);
   GTH_CHECK_OPTION(refine_prior_sigma_deg >= 0, "verification.refine_prior_sigma_deg",
                    refine_prior_sigma_deg);
+  GTH_CHECK_OPTION(refine_min_front_ratio >= 0 && refine_min_front_ratio <= 1,
+                   "verification.refine_min_front_ratio", refine_min_front_ratio);
   GTH_CHECK_OPTION(ransac_confidence > 0 && ransac_confidence < 1, "verification.ransac_confidence",
                    ransac_confidence);
   GTH_CHECK_OPTION(ransac_min_iterations > 0, "verification.ransac_min_iterations",
@@ -56,11 +58,6 @@ void VerificationOptions::Check() const {
   GTH_CHECK_OPTION(min_num_inliers >= 8, "verification.min_num_inliers", min_num_inliers);
   GTH_CHECK_OPTION(min_inlier_ratio >= 0 && min_inlier_ratio <= 1, "verification.min_inlier_ratio",
                    min_inlier_ratio);
-}
-
-void RotationAveragingOptions::Check() const {
-  GTH_CHECK_OPTION(loss_scale_deg > 0, "rotations.loss_scale_deg", loss_scale_deg);
-  GTH_CHECK_OPTION(max_num_iterations > 0, "rotations.max_num_iterations", max_num_iterations);
 }
 
 void TriangulationOptions::Check() const {
@@ -111,7 +108,6 @@ void RefineOptions::Check() const {
   sift.Check();
   matching.Check();
   verification.Check();
-  rotations.Check();
   triangulation.Check();
   bundle_adjustment.Check();
   GTH_CHECK_OPTION(min_observations_per_image >= 1, "min_observations_per_image",

@@ -57,7 +57,9 @@ struct MatchingOptions {
 //     from the initial one: robust (Cauchy) minimisation of the Sampson distances with the loss
 //     scale halved from `refine_start_error_px` down to `ransac_max_error_px` (graduated
 //     non-convexity), tied to the initial pose by a prior of `refine_prior_sigma_deg`, and
-//     inliers counted at `ransac_max_error_px`.
+//     inliers counted at `ransac_max_error_px`. Of those inliers whose rays meet at >= 1 degree,
+//     at least `refine_min_front_ratio` must triangulate in front of both cameras: a spurious
+//     minimum that fits wrong matches (repeated structure) puts a good part of them behind.
 //  3. If that fails too, an essential matrix is estimated by RANSAC (normalised 8-point).
 // Steps 2 and 3 must reach `min_num_inliers` and `min_inlier_ratio`.
 struct VerificationOptions {
@@ -66,6 +68,7 @@ struct VerificationOptions {
   bool refine_initial_pose = true;             // step 2
   double refine_start_error_px = 64;           // >= ransac_max_error_px
   double refine_prior_sigma_deg = 5;           // prior on the initial pose, 0 = none, >= 0
+  double refine_min_front_ratio = 0.95;        // cheirality of the re-fit's inliers, [0, 1]
   double ransac_max_error_px = 4.0;            // Sampson distance (COLMAP: 4 px), > 0
   double ransac_confidence = 0.9999;           // (0, 1)
   int ransac_min_iterations = 50;              // > 0
@@ -73,18 +76,6 @@ struct VerificationOptions {
   int min_num_inliers = 15;                    // a pair with fewer inliers is rejected, >= 8
   double min_inlier_ratio = 0.2;               // inliers / matches for RANSAC results, [0, 1]
   uint64_t seed = 11;                          // RANSAC sampling (per pair: seed + pair index)
-  void Check() const;
-};
-
-// Correction of the initial camera orientations before triangulation: the relative rotations of
-// the verified pairs (initial or re-estimated, see VerificationOptions) are averaged into
-// absolute rotations (robust least squares on the rotation errors, initialised at the initial
-// rotations, one image held per connected component). Camera centres are kept. This widens the
-// basin of the bundle adjustment when the initial rotations are degrees off.
-struct RotationAveragingOptions {
-  bool enabled = true;
-  double loss_scale_deg = 2.0;  // Cauchy scale on the rotation error of a pair, > 0
-  int max_num_iterations = 50;  // > 0
   void Check() const;
 };
 
@@ -134,7 +125,6 @@ struct RefineOptions {
   SiftOptions sift;
   MatchingOptions matching;
   VerificationOptions verification;
-  RotationAveragingOptions rotations;
   TriangulationOptions triangulation;
   BundleAdjustmentOptions bundle_adjustment;
 

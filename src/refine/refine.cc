@@ -15,7 +15,6 @@
 #include "refine/features.h"
 #include "refine/matching.h"
 #include "refine/pairs.h"
-#include "refine/rotation_averaging.h"
 #include "refine/tracks.h"
 #include "refine/verification.h"
 
@@ -214,11 +213,6 @@ RefineReport RefineReconstruction(const RefineOptions& options,
   if (options.bundle_adjustment.refine_radial_distortion && options.add_radial_distortion) {
     AddRadialDistortion(rec);
   }
-  if (options.rotations.enabled) {
-    timer.Restart();
-    report.rotation_averaging = AverageRotations(options.rotations, verified, rec);
-    report.seconds.rotation_averaging = timer.Seconds();
-  }
   SetKeypoints(features, rec);
   std::set<image_t> excluded;
   for (auto& [id, frame] : frames) {
@@ -310,11 +304,6 @@ std::string RefineReport::ToJson() const {
   j["final_rms_px"] = final_rms_px;
   j["num_iterations"] = num_iterations;
   j["num_solves"] = num_solves;
-  j["rotation_averaging"] = {{"usable", rotation_averaging.usable},
-                             {"num_pairs", rotation_averaging.num_pairs},
-                             {"num_images", rotation_averaging.num_images},
-                             {"initial_rms_deg", rotation_averaging.initial_rms_deg},
-                             {"final_rms_deg", rotation_averaging.final_rms_deg}};
   j["initial_triangulation"] = {{"num_tracks", initial_triangulation.num_tracks},
                                 {"num_points", initial_triangulation.num_points},
                                 {"num_observations", initial_triangulation.num_observations},
@@ -360,7 +349,6 @@ std::string RefineReport::ToJson() const {
                   {"matching", seconds.matching},
                   {"verification", seconds.verification},
                   {"tracks", seconds.tracks},
-                  {"rotation_averaging", seconds.rotation_averaging},
                   {"triangulation", seconds.triangulation},
                   {"bundle_adjustment", seconds.bundle_adjustment},
                   {"total", seconds.total}};

@@ -5,8 +5,6 @@
 //   3. MatchPairs        FLANN + ratio test + mutual check                   matching.h
 //   4. VerifyMatches     initial relative pose, RANSAC fallback              verification.h
 //   5. BuildTracks       union-find over verified matches                    tracks.h
-//      AverageRotations  initial orientations corrected by the pairs'        rotation_averaging.h
-//                        relative rotations (centres kept)
 //   6. Triangulate       from the initial poses, reprojection + angle checks triangulation.h
 //   7. BundleAdjust      Ceres, robust loss, rounds with outlier removal     bundle_adjustment.h
 //      (then, by default, triangulate again from the refined poses and adjust once more)
@@ -23,7 +21,6 @@
 #include "colmap_plugin/reconstruction.h"
 #include "refine/bundle_adjustment.h"
 #include "refine/options.h"
-#include "refine/rotation_averaging.h"
 #include "refine/triangulation.h"
 
 namespace gth::refine {
@@ -52,8 +49,8 @@ struct FrameReport {
 };
 
 struct StageSeconds {
-  double features = 0, pairs = 0, matching = 0, verification = 0, tracks = 0,
-         rotation_averaging = 0, triangulation = 0, bundle_adjustment = 0, total = 0;
+  double features = 0, pairs = 0, matching = 0, verification = 0, tracks = 0, triangulation = 0,
+         bundle_adjustment = 0, total = 0;
 };
 
 struct RefineReport {
@@ -74,7 +71,6 @@ struct RefineReport {
   double final_rms_px = 0;    // refined model
   int num_iterations = 0;     // Ceres iterations over all solves
   int num_solves = 0;
-  RotationAveragingSummary rotation_averaging;
   TriangulationStats initial_triangulation;
   std::vector<BundleAdjustmentSummary> adjustments;  // one per pass
   StageSeconds seconds;

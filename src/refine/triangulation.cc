@@ -7,18 +7,12 @@
 
 #include "core/check.h"
 #include "core/parallel.h"
+#include "core/stats.h"
 #include "refine/camera_models.h"
 
 namespace gth::refine {
 
 namespace {
-
-double Median(std::vector<double> values) {
-  if (values.empty()) return 0;
-  const size_t mid = values.size() / 2;
-  std::nth_element(values.begin(), values.begin() + mid, values.end());
-  return values[mid];
-}
 
 struct Observation {
   image_t image_id;
@@ -154,7 +148,7 @@ TriangulationStats Triangulate(const TriangulationOptions& options,
       if (std::isfinite(v)) all_errors.push_back(v);
     }
   }
-  stats.median_error_px = Median(all_errors);
+  stats.median_error_px = UpperMedian(all_errors);
   const double threshold =
       std::max(options.max_reproj_error_px, options.adaptive_factor * stats.median_error_px);
   stats.threshold_px = threshold;

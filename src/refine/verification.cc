@@ -2,6 +2,7 @@
 
 #include <ceres/ceres.h>
 
+#include <Eigen/LU>
 #include <Eigen/SVD>
 #include <algorithm>
 #include <atomic>
@@ -71,6 +72,9 @@ struct PosePriorError {
   Eigen::Vector3d translation_;
   double scale_;
 };
+
+// Rays meeting at a smaller angle give no reliable depth sign (see FractionInFront).
+constexpr double kCheiralityMinAngleDeg = 1.0;
 
 }  // namespace
 
@@ -186,6 +190,33 @@ bool EssentialEightPoint(const std::vector<Eigen::Vector2d>& x1,
   *essential =
       svd_e.matrixU() * Eigen::Vector3d(1, 1, 0).asDiagonal() * svd_e.matrixV().transpose();
   return essential->allFinite();
+}
+
+double FractionInFront(const std::vector<Eigen::Vector2d>& x1,
+                       const std::vector<Eigen::Vector2d>& x2,
+                       const Eigen::Matrix3d& rotation,
+                       const Eigen::Vector3d& translation,
+                       double min_angle_deg,
+                       int* num_counted) {
+  const double min_cos = std::cos(min_angle_deg * M_PI / 180.0);
+  int counted = 0, in_front = 0;
+  for (size_t i = 0; i < x1.size() && i < x2.size(); ++i) {
+    // The point d1 * x1 (camera 1) is d2 * x2 in camera 2: d2 x2 = d1 R x1 + t, solved for
+    // (d1, d2) in the least-squares sense (the closest points of the two rays).
+    const Eigen::Vector3d ray1 = rotation * x1[i].homogeneous();
+    const Eigen::Vector3d ray2 = x2[i].homogeneous();
+    if (ray1.normalized().dot(ray2.normalized()) > min_cos) continue;
+    Eigen::Matrix<double, 3, 2> a;
+    a << ray1, -ray2;
+    const Eigen::Matrix2d normal = a.transpose() * a;
+    const double det = normal.determinant();
+    if (!(std::abs(det) > 0)) continue;
+    const Eigen::Vector2d depths = normal.inverse() * (a.transpose() * -translation);
+    ++counted;
+    in_front += depths[0] > 0 && depths[1] > 0;
+  }
+  if (num_counted) *num_counted = counted;
+  return counted > 0 ? static_cast<double>(in_front) / counted : 1.0;
 }
 
 std::vector<char> RansacEssential(const std::vector<Eigen::Vector2d>& x1,
@@ -357,7 +388,21 @@ std::vector<VerifiedPair> VerifyMatches(const VerificationOptions& options,
             mask[i] = SampsonDistance(e, x1[i], x2[i]) <= max_error;
             count += mask[i];
           }
-          if (accept(count)) {
+          // A minimum that the prior could not hold explains wrong matches: on an accurate
+          // model, the pairs that reach this step are those whose matches the initial pose
+          // already rejects (repeated structure), and their best epipolar fit lies tens of
+          // degrees away with about min_num_inliers "inliers", 15-45% of them behind a camera.
+          // Genuine inliers triangulate in front of both cameras.
+          std::vector<Eigen::Vector2d> inliers1, inliers2;
+          for (int i = 0; i < n; ++i) {
+            if (!mask[i]) continue;
+            inliers1.push_back(x1[i]);
+            inliers2.push_back(x2[i]);
+          }
+          const bool cheiral =
+              FractionInFront(inliers1, inliers2, refined_rotation, refined_translation,
+                              kCheiralityMinAngleDeg) >= options.refine_min_front_ratio;
+          if (accept(count) && cheiral) {
             out.method = VerificationMethod::kRefinedPose;
             out.has_relative_pose = true;
             out.relative_rotation = refined_rotation;

@@ -49,6 +49,17 @@ bool RefineRelativePose(const std::vector<Eigen::Vector2d>& x1,
                         double prior_sigma_deg,
                         Eigen::Matrix3d* rotation,
                         Eigen::Vector3d* translation);
+// Cheirality of correspondences under cam2_from_cam1 = (rotation, translation): each one is
+// triangulated (two-ray least squares) and counted in front when its depth is positive in both
+// cameras. Correspondences whose rays meet at less than `min_angle_deg` (points near infinity,
+// or a pure rotation) have no reliable depth sign and are not counted. Returns the fraction in
+// front among the counted ones, and sets *num_counted (optional); 1 when none is counted.
+double FractionInFront(const std::vector<Eigen::Vector2d>& x1,
+                       const std::vector<Eigen::Vector2d>& x2,
+                       const Eigen::Matrix3d& rotation,
+                       const Eigen::Vector3d& translation,
+                       double min_angle_deg,
+                       int* num_counted = nullptr);
 // RANSAC around EssentialEightPoint. `max_error` is a Sampson distance in normalised units.
 // Returns the inlier mask of the best model (refined on its inliers), all false on failure.
 std::vector<char> RansacEssential(const std::vector<Eigen::Vector2d>& x1,

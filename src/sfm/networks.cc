@@ -29,7 +29,9 @@ class VggtNetwork : public Network {
   }
   int64_t parameter_count() const override { return model_.parameter_count(); }
   int64_t EstimatePeakBytes(int64_t s, int64_t h, int64_t w, int64_t kv_rows, bool disk) const override {
-    return models::EstimateVggtMemory(model_.config(), s, h, w, kv_rows, 0, parameter_count() * 4, disk).total;
+    return models::EstimateVggtMemory(model_.config(), s, h, w, kv_rows, 0,
+                                      parameter_count() * 4 + model_.bf16_bytes(), disk)
+        .total;
   }
   FramePredictions Run(const Tensor& images, hunt::GlobalAttentionPlanner* planner, const NetworkRunOptions& o,
                        std::map<std::string, double>* seconds, std::vector<std::string>* warnings) const override {

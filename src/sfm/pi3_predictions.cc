@@ -45,6 +45,26 @@ colmap::Rigid3d CamFromWorldOfPose(const float* m) {
   return cam_from_world;
 }
 
+namespace {
+
+// Calls fn(u, v, a, b) for every used pixel whose normalised ray (a, b) = (x / z, y / z) of the
+// local point is finite.
+template <typename Fn>
+void ForEachRay(const float* lp, int width, int height, const std::vector<bool>* mask, Fn&& fn) {
+  for (int v = 0; v < height; ++v)
+    for (int u = 0; u < width; ++u) {
+      const int64_t px = static_cast<int64_t>(v) * width + u;
+      if (mask && !(*mask)[px]) continue;
+      const float* p = lp + 3 * px;
+      // ref: the official fit divides by |z| + 1e-10; Pi3's z = exp(.) > 0.
+      const double z = std::abs(static_cast<double>(p[2])) + 1e-10;
+      const double a = p[0] / z, b = p[1] / z;
+      if (std::isfinite(a) && std::isfinite(b)) fn(u, v, a, b);
+    }
+}
+
+}  // namespace
+
 NetworkCamera FitPi3Intrinsics(const float* lp,
                                int width,
                                int height,
@@ -55,19 +75,11 @@ NetworkCamera FitPi3Intrinsics(const float* lp,
   double n = 0, sa = 0, saa = 0, su = 0, sau = 0, sb = 0, sbb = 0, sv = 0, sbv = 0;
   const double ccx = (width - 1) / 2.0, ccy = (height - 1) / 2.0;
   double sauc = 0, sbvc = 0;  // sum a (u - cx0), sum b (v - cy0) for the centred model
-  for (int v = 0; v < height; ++v)
-    for (int u = 0; u < width; ++u) {
-      const int64_t px = static_cast<int64_t>(v) * width + u;
-      if (mask && !(*mask)[px]) continue;
-      const float* p = lp + 3 * px;
-      // ref: the official fit divides by |z| + 1e-10; Pi3's z = exp(.) > 0.
-      const double z = std::abs(static_cast<double>(p[2])) + 1e-10;
-      const double a = p[0] / z, b = p[1] / z;
-      if (!std::isfinite(a) || !std::isfinite(b)) continue;
-      n += 1;
-      sa += a, saa += a * a, su += u, sau += a * u, sauc += a * (u - ccx);
-      sb += b, sbb += b * b, sv += v, sbv += b * v, sbvc += b * (v - ccy);
-    }
+  ForEachRay(lp, width, height, mask, [&](int u, int v, double a, double b) {
+    n += 1;
+    sa += a, saa += a * a, su += u, sau += a * u, sauc += a * (u - ccx);
+    sb += b, sbb += b * b, sv += v, sbv += b * v, sbvc += b * (v - ccy);
+  });
   NetworkCamera cam;
   if (model == Pi3IntrinsicsModel::kCentredPrincipalPoint) {
     cam.cx = ccx;
@@ -101,17 +113,10 @@ NetworkCamera FitPi3Intrinsics(const float* lp,
   }
   // RMS residual in pixels over the used pixels.
   double sq = 0;
-  for (int v = 0; v < height; ++v)
-    for (int u = 0; u < width; ++u) {
-      const int64_t px = static_cast<int64_t>(v) * width + u;
-      if (mask && !(*mask)[px]) continue;
-      const float* p = lp + 3 * px;
-      const double z = std::abs(static_cast<double>(p[2])) + 1e-10;
-      const double a = p[0] / z, b = p[1] / z;
-      if (!std::isfinite(a) || !std::isfinite(b)) continue;
-      const double du = cam.fx * a + cam.cx - u, dv = cam.fy * b + cam.cy - v;
-      sq += du * du + dv * dv;
-    }
+  ForEachRay(lp, width, height, mask, [&](int u, int v, double a, double b) {
+    const double du = cam.fx * a + cam.cx - u, dv = cam.fy * b + cam.cy - v;
+    sq += du * du + dv * dv;
+  });
   f.rms_px = n > 0 ? std::sqrt(sq / n) : 0;
   return cam;
 }

@@ -12,33 +12,14 @@
 #include "colmap_test_util.h"
 #include "core/check.h"
 #include "core/fs.h"
+#include "test_util.h"
 
 namespace gth::colmap {
 namespace {
 
 namespace fs = std::filesystem;
 
-// Runs `fn`, expects gth::Error whose one-line message contains every needle.
-::testing::AssertionResult ThrowsWith(const std::function<void()>& fn,
-                                      const std::vector<std::string>& needles) {
-  try {
-    fn();
-  } catch (const gth::Error& e) {
-    std::string what = e.what();
-    if (what.find('\n') != std::string::npos) {
-      return ::testing::AssertionFailure() << "message has several lines: " << what;
-    }
-    for (const std::string& n : needles) {
-      if (what.find(n) == std::string::npos) {
-        return ::testing::AssertionFailure() << "message '" << what << "' lacks '" << n << "'";
-      }
-    }
-    return ::testing::AssertionSuccess() << what;
-  } catch (const std::exception& e) {
-    return ::testing::AssertionFailure() << "threw a non-gth exception: " << e.what();
-  }
-  return ::testing::AssertionFailure() << "did not throw";
-}
+using gth::testing::ThrowsWith;
 
 Reconstruction SmallModel() {
   testing::SyntheticOptions o;

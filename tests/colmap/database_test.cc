@@ -20,6 +20,7 @@
 #include "colmap_test_util.h"
 #include "core/check.h"
 #include "core/fs.h"
+#include "test_util.h"
 
 namespace gth::colmap {
 namespace {
@@ -69,24 +70,7 @@ class RawDb {
   sqlite3* db_ = nullptr;
 };
 
-::testing::AssertionResult ThrowsWith(const std::function<void()>& fn,
-                                      const std::vector<std::string>& needles) {
-  try {
-    fn();
-  } catch (const gth::Error& e) {
-    std::string what = e.what();
-    if (what.find('\n') != std::string::npos) {
-      return ::testing::AssertionFailure() << "several lines: " << what;
-    }
-    for (const std::string& n : needles) {
-      if (what.find(n) == std::string::npos) {
-        return ::testing::AssertionFailure() << "'" << what << "' lacks '" << n << "'";
-      }
-    }
-    return ::testing::AssertionSuccess();
-  }
-  return ::testing::AssertionFailure() << "did not throw";
-}
+using gth::testing::ThrowsWith;
 
 TEST(PairId, MatchesColmapsNumbers) {
   // The pair ids COLMAP 3.8 gave images 1, 2, 3 (observed in its matches table).

@@ -11,13 +11,7 @@
 namespace gth::nn {
 namespace {
 
-Tensor Random(Shape shape, uint32_t seed, float scale = 1.0f) {
-  std::mt19937 rng(seed);
-  std::normal_distribution<float> n(0.0f, scale);
-  Tensor t = Tensor::Empty(shape);
-  for (int64_t i = 0; i < t.numel(); ++i) t[i] = n(rng);
-  return t;
-}
+using gth::testing::RandomNormal;
 
 // softmax(scale q k^T) v computed directly, per head, over the given key rows.
 Tensor NaiveAttention(const Tensor& q, const Tensor& k, const Tensor& v, int heads,
@@ -48,7 +42,7 @@ Tensor NaiveAttention(const Tensor& q, const Tensor& k, const Tensor& v, int hea
 TEST(MultiHeadAttention, MatchesNaiveAcrossManyKeyBlocks) {
   // 1300 keys spans three key blocks and 300 queries three query blocks.
   const int heads = 2, d = 16, c = heads * d, nq = 300, nk = 1300;
-  Tensor q = Random({nq, c}, 1, 2.0f), k = Random({nk, c}, 2), v = Random({nk, c}, 3);
+  Tensor q = RandomNormal({nq, c}, 1, 2.0f), k = RandomNormal({nk, c}, 2), v = RandomNormal({nk, c}, 3);
   Tensor out({nq, c});
   AttentionArgs a;
   a.q = q.data(); a.k = k.data(); a.v = v.data(); a.out = out.data();
@@ -62,7 +56,7 @@ TEST(MultiHeadAttention, MatchesNaiveAcrossManyKeyBlocks) {
 
 TEST(MultiHeadAttention, GroupsSeeOnlyTheirKeyRanges) {
   const int heads = 1, d = 8, c = 8, nq = 10, nk = 30;
-  Tensor q = Random({nq, c}, 4), k = Random({nk, c}, 5), v = Random({nk, c}, 6);
+  Tensor q = RandomNormal({nq, c}, 4), k = RandomNormal({nk, c}, 5), v = RandomNormal({nk, c}, 6);
   Tensor out({nq, c});
   AttentionArgs a;
   a.q = q.data(); a.k = k.data(); a.v = v.data(); a.out = out.data();

@@ -9,13 +9,7 @@
 namespace gth::nn {
 namespace {
 
-Tensor Random(Shape shape, uint32_t seed) {
-  std::mt19937 rng(seed);
-  std::normal_distribution<float> n(0.0f, 1.0f);
-  Tensor t = Tensor::Empty(shape);
-  for (int64_t i = 0; i < t.numel(); ++i) t[i] = n(rng);
-  return t;
-}
+using gth::testing::RandomNormal;
 
 Tensor NaiveConv(const Tensor& x, const Tensor& w, const Tensor& b, int s, int p) {
   const int64_t ci = x.dim(0), h = x.dim(1), wd = x.dim(2), co = w.dim(0), kh = w.dim(2), kw = w.dim(3);
@@ -38,20 +32,20 @@ Tensor NaiveConv(const Tensor& x, const Tensor& w, const Tensor& b, int s, int p
 }
 
 TEST(Conv2d, MatchesNaiveForStridesAndPadding) {
-  Tensor x = Random({3, 9, 11}, 1);
+  Tensor x = RandomNormal({3, 9, 11}, 1);
   for (auto [k, s, p] : {std::tuple{3, 1, 1}, {3, 2, 1}, {1, 1, 0}, {4, 4, 0}}) {
-    Tensor w = Random({5, 3, k, k}, 2), b = Random({5}, 3);
+    Tensor w = RandomNormal({5, 3, k, k}, 2), b = RandomNormal({5}, 3);
     EXPECT_TRUE(testing::TensorNear(Conv2d(x, w, b, s, p), NaiveConv(x, w, b, s, p), 1e-5))
         << k << " " << s << " " << p;
   }
-  Tensor w = Random({5, 3, 3, 3}, 4);
+  Tensor w = RandomNormal({5, 3, 3, 3}, 4);
   EXPECT_TRUE(testing::TensorNear(Conv2d(x, w, Tensor(), 1, 1), NaiveConv(x, w, Tensor(), 1, 1), 1e-5));
 }
 
 TEST(ConvTranspose2d, MatchesScatterDefinition) {
-  Tensor x = Random({3, 4, 5}, 5);
+  Tensor x = RandomNormal({3, 4, 5}, 5);
   for (auto [k, s, p] : {std::tuple{4, 4, 0}, {2, 2, 0}, {3, 2, 1}}) {
-    Tensor w = Random({3, 2, k, k}, 6), b = Random({2}, 7);
+    Tensor w = RandomNormal({3, 2, k, k}, 6), b = RandomNormal({2}, 7);
     Tensor out = ConvTranspose2d(x, w, b, s, p);
     const int64_t ho = (4 - 1) * s - 2 * p + k, wo = (5 - 1) * s - 2 * p + k;
     ASSERT_EQ(out.shape(), (Shape{2, ho, wo}));
@@ -85,7 +79,7 @@ TEST(ResizeBilinearAlignCorners, CornersExactAndLinearInBetween) {
 }
 
 TEST(ResizeBicubicAntialias, IdentityAtSameSizeAndConstantPreserved) {
-  Tensor x = Random({2, 6, 7}, 8);
+  Tensor x = RandomNormal({2, 6, 7}, 8);
   EXPECT_TRUE(testing::TensorNear(ResizeBicubicAntialias(x, 6, 7), x, 1e-6));
   Tensor c = Tensor::Full({1, 37, 37}, 0.25f);
   Tensor d = ResizeBicubicAntialias(c, 5, 7);

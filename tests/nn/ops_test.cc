@@ -12,17 +12,11 @@
 namespace gth::nn {
 namespace {
 
-Tensor Random(Shape shape, uint32_t seed, float scale = 1.0f) {
-  std::mt19937 rng(seed);
-  std::normal_distribution<float> n(0.0f, scale);
-  Tensor t = Tensor::Empty(shape);
-  for (int64_t i = 0; i < t.numel(); ++i) t[i] = n(rng);
-  return t;
-}
+using gth::testing::RandomNormal;
 
 TEST(Gemm, MatchesNaiveProductInAllTransposes) {
   const int m = 7, n = 5, k = 9;
-  Tensor a = Random({m, k}, 1), at = Transpose2d(a), b = Random({k, n}, 2), bt = Transpose2d(b);
+  Tensor a = RandomNormal({m, k}, 1), at = Transpose2d(a), b = RandomNormal({k, n}, 2), bt = Transpose2d(b);
   for (int ta = 0; ta < 2; ++ta)
     for (int tb = 0; tb < 2; ++tb) {
       Tensor c({m, n});
@@ -50,7 +44,7 @@ TEST(Linear, AddsBias) {
 }
 
 TEST(LayerNorm, NormalisesThenAppliesAffine) {
-  Tensor x = Random({4, 64}, 3, 5.0f);
+  Tensor x = RandomNormal({4, 64}, 3, 5.0f);
   Tensor w = Tensor::Full({64}, 2.0f), b = Tensor::Full({64}, 1.0f);
   Tensor y = LayerNorm(x, w, b, 1e-5f);
   for (int r = 0; r < 4; ++r) {
@@ -94,7 +88,7 @@ TEST(Softmax, SumsToOneAndIsShiftInvariant) {
 TEST(Rope2d, RotatesPairsByPositionTimesFrequency) {
   const int d = 8;  // quarter 2: frequencies 100^0 = 1 and 100^-1/2 = 0.1
   Rope2d rope(d, 100.0f);
-  Tensor x = Random({1, d}, 4);
+  Tensor x = RandomNormal({1, d}, 4);
   Tensor ref = x.Clone();
   int32_t pos[2] = {3, 5};  // y = 3, x = 5
   rope.Apply(x.data(), 1, d, 1, pos);

@@ -1,4 +1,4 @@
-// Two-view verification, tracks, triangulation and rotation averaging against known geometry.
+// Two-view verification, tracks and triangulation against known geometry.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -7,7 +7,6 @@
 #include "colmap_plugin/reconstruction.h"
 #include "core/check.h"
 #include "refine/camera_models.h"
-#include "refine/rotation_averaging.h"
 #include "refine/tracks.h"
 #include "refine/triangulation.h"
 #include "refine/verification.h"
@@ -61,6 +60,20 @@ TEST(Verification, EssentialFromPoseSatisfiesTheEpipolarConstraint) {
   const double d2 = SampsonDistance(e, tv.x1[0], tv.x2[0] + Eigen::Vector2d(0, 2e-3));
   EXPECT_GT(d1, 1e-5);
   EXPECT_NEAR(d2 / d1, 2.0, 1e-3);
+}
+
+TEST(Verification, CheiralitySeparatesThePoseFromItsMirroredTranslation) {
+  const TwoView tv = MakeTwoView(60, 0, 0, 3);
+  int counted = -1;
+  EXPECT_DOUBLE_EQ(FractionInFront(tv.x1, tv.x2, tv.rotation, tv.translation, 1.0, &counted), 1.0);
+  EXPECT_GT(counted, 50);  // points 4 m away, 1 m baseline: nearly all rays meet at >= 1 degree
+  // -t satisfies the same epipolar constraint but puts every point behind the cameras.
+  EXPECT_DOUBLE_EQ(FractionInFront(tv.x1, tv.x2, tv.rotation, -tv.translation, 1.0), 0.0);
+  // Without a baseline no ray pair meets at 1 degree: nothing is counted, the answer is 1.
+  std::vector<Eigen::Vector2d> rotated;
+  for (const Eigen::Vector2d& x : tv.x1) rotated.push_back((tv.rotation * x.homogeneous()).hnormalized());
+  EXPECT_DOUBLE_EQ(FractionInFront(tv.x1, rotated, tv.rotation, Eigen::Vector3d::Zero(), 1.0, &counted), 1.0);
+  EXPECT_EQ(counted, 0);
 }
 
 TEST(Verification, EightPointRecoversTheEssentialMatrixFromExactPoints) {
@@ -224,75 +237,6 @@ TEST(Triangulation, CoLocatedCamerasGiveNoPoints) {
   const TriangulationStats stats = Triangulate(TriangulationOptions(), tracks, &rec);
   EXPECT_EQ(stats.num_points, 0);
   EXPECT_TRUE(rec.points3D.empty());
-}
-
-TEST(RotationAveraging, CorrectsPerturbedOrientationsAndKeepsCentres) {
-  testing::RingOptions ring;
-  ring.num_images = 10;
-  const colmap::Reconstruction gt = testing::MakeRing(ring);
-  colmap::Reconstruction rec = gt;
-  testing::PerturbPoses(3.0, 0.0, 9, &rec);
-  // Exact relative rotations between ring neighbours (and second neighbours), one wrong by 40
-  // degrees (the robust loss must ignore it).
-  std::vector<VerifiedPair> pairs;
-  for (image_t a = 1; a <= 10; ++a) {
-    for (image_t step : {1u, 2u}) {
-      const image_t b = (a - 1 + step) % 10 + 1;
-      VerifiedPair p;
-      p.pair.image_id1 = std::min(a, b);
-      p.pair.image_id2 = std::max(a, b);
-      p.method = VerificationMethod::kRefinedPose;
-      p.has_relative_pose = true;
-      const Eigen::Matrix3d r1 =
-          gt.images.at(p.pair.image_id1).cam_from_world.rotation.toRotationMatrix();
-      const Eigen::Matrix3d r2 =
-          gt.images.at(p.pair.image_id2).cam_from_world.rotation.toRotationMatrix();
-      p.relative_rotation = r2 * r1.transpose();
-      pairs.push_back(p);
-    }
-  }
-  {
-    // Exact measurements: exact result.
-    colmap::Reconstruction exact = rec;
-    ASSERT_TRUE(AverageRotations(RotationAveragingOptions(), pairs, &exact).usable);
-    for (const auto& [id, image] : exact.images) {
-      const Eigen::Quaterniond a = image.cam_from_world.rotation;
-      for (const auto& [id2, image2] : exact.images) {
-        const Eigen::Matrix3d rel =
-            image2.cam_from_world.rotation.toRotationMatrix() * a.toRotationMatrix().transpose();
-        const Eigen::Matrix3d rel_gt =
-            gt.images.at(id2).cam_from_world.rotation.toRotationMatrix() *
-            gt.images.at(id).cam_from_world.rotation.toRotationMatrix().transpose();
-        EXPECT_LT(RotationErrorDeg(rel, rel_gt), 1e-6);
-      }
-    }
-  }
-  pairs[3].relative_rotation =
-      Eigen::AngleAxisd(0.7, Eigen::Vector3d::UnitX()) * pairs[3].relative_rotation;
-  const RotationAveragingSummary summary =
-      AverageRotations(RotationAveragingOptions(), pairs, &rec);
-  ASSERT_TRUE(summary.usable);
-  EXPECT_EQ(summary.num_pairs, 20);
-  ASSERT_EQ(summary.fixed_images.size(), 1u);
-  // Orientations are right up to the held image's perturbation (a global rotation), so compare
-  // relative rotations; centres did not move.
-  const image_t held = summary.fixed_images[0];
-  const Eigen::Matrix3d fix =
-      rec.images.at(held).cam_from_world.rotation.toRotationMatrix().transpose() *
-      gt.images.at(held).cam_from_world.rotation.toRotationMatrix();
-  for (const auto& [id, image] : rec.images) {
-    const Eigen::Matrix3d est = image.cam_from_world.rotation.toRotationMatrix() * fix;
-    // The Cauchy loss leaves the 40-degree outlier a small pull (about 0.06 degrees here).
-    EXPECT_LT(RotationErrorDeg(est, gt.images.at(id).cam_from_world.rotation.toRotationMatrix()),
-              0.1)
-        << "image " << id;
-    EXPECT_LT(
-        (CameraCenter(image.cam_from_world) - CameraCenter(gt.images.at(id).cam_from_world)).norm(),
-        1e-9);
-  }
-  // Nothing to average: reported, not thrown.
-  colmap::Reconstruction untouched = gt;
-  EXPECT_FALSE(AverageRotations(RotationAveragingOptions(), {}, &untouched).usable);
 }
 
 }  // namespace

@@ -51,6 +51,7 @@ std::vector<uint64_t> Seeds() {
 struct Row {
   std::string scene;
   uint64_t seed = 0;
+  bool perturbed_input = true;
   int images = 0;
   testing::PoseErrors colmap_own, perturbed, refined, colmap_ba;
   double refine_seconds = 0, refine_ba_seconds = 0, colmap_ba_seconds = -1;
@@ -73,7 +74,8 @@ std::string Table(const std::vector<Row>& rows) {
       out << line;
     };
     cell("COLMAP 3.8 own model", r.colmap_own, -1, -1);
-    cell("perturbed (3 deg, 10% baseline)", r.perturbed, -1, -1);
+    cell(r.perturbed_input ? "perturbed (3 deg, 10% baseline)" : "input: COLMAP's model as is", r.perturbed,
+         -1, -1);
     cell("**gth refine**", r.refined, r.refine_seconds, r.refine_rms);
     if (r.colmap_ba_seconds >= 0) {
       cell("colmap bundle_adjuster", r.colmap_ba, r.colmap_ba_seconds, r.colmap_ba_rms);
@@ -82,18 +84,20 @@ std::string Table(const std::vector<Row>& rows) {
   return out.str();
 }
 
-Row RunScene(const std::string& scene, uint64_t seed) {
+// perturb: 0 refines COLMAP's model as it is.
+Row RunScene(const std::string& scene, uint64_t seed, bool perturb = true) {
   const std::string root = SharedData() + "/" + scene;
   Row row;
   row.scene = scene;
   row.seed = seed;
+  row.perturbed_input = perturb;
   const colmap::Reconstruction gt = colmap::ReadReconstruction(root + "/gt");
   const colmap::Reconstruction baseline = colmap::ReadReconstruction(root + "/colmap_baseline");
   row.images = static_cast<int>(baseline.images.size());
   row.colmap_own = testing::ComparePoses(baseline, gt);
 
   colmap::Reconstruction perturbed = baseline;
-  testing::PerturbPoses(3.0, 0.1 * testing::MedianBaseline(baseline), seed, &perturbed);
+  if (perturb) testing::PerturbPoses(3.0, 0.1 * testing::MedianBaseline(baseline), seed, &perturbed);
   row.perturbed = testing::ComparePoses(perturbed, gt);
 
   // Ours: same camera model as COLMAP's (one SIMPLE_RADIAL camera), focal and k refined.
@@ -131,6 +135,13 @@ Row RunScene(const std::string& scene, uint64_t seed) {
   return row;
 }
 
+void ExpectWithinTenPercentOfColmap(const Row& r) {
+  const std::string what = r.scene + " seed " + std::to_string(r.seed);
+  EXPECT_LE(r.refined.mean_rotation_deg, 1.1 * r.colmap_own.mean_rotation_deg) << what;
+  EXPECT_LE(r.refined.ate_rmse, 1.1 * r.colmap_own.ate_rmse) << what;
+  EXPECT_LE(r.refined.mean_position, 1.1 * r.colmap_own.mean_position) << what;
+}
+
 TEST(RealScenes, RefinedErrorsAreWithinTenPercentOfColmapsOwn) {
   if (!fs::exists(SharedData() + "/templeSparseRing/colmap_baseline")) {
     GTEST_SKIP() << "no real scenes under " << SharedData() << " (set GTH_SHARED_DATA)";
@@ -141,16 +152,30 @@ TEST(RealScenes, RefinedErrorsAreWithinTenPercentOfColmapsOwn) {
     for (uint64_t seed : Seeds()) {
       rows.push_back(RunScene(scene, seed));
       const Row& r = rows.back();
-      EXPECT_LE(r.refined.mean_rotation_deg, 1.1 * r.colmap_own.mean_rotation_deg)
-          << scene << " seed " << seed;
-      EXPECT_LE(r.refined.ate_rmse, 1.1 * r.colmap_own.ate_rmse) << scene << " seed " << seed;
-      EXPECT_LE(r.refined.mean_position, 1.1 * r.colmap_own.mean_position)
-          << scene << " seed " << seed;
+      ExpectWithinTenPercentOfColmap(r);
     }
   }
   const std::string table = Table(rows);
   std::printf("\n%s\n", table.c_str());
   if (const char* path = std::getenv("GTH_REFINE_BENCH_OUT")) WriteTextFileAtomic(path, table);
+}
+
+// Refining a model that is already accurate must not make it worse: on COLMAP's own model the
+// two-view relative rotations are noisier than the model's (an earlier rotation-averaging step
+// moved the temple's end-of-gap frames by 2 degrees), and wrong matches on repeated structure
+// can fit a spurious relative pose (which put the temple at 9 degrees before the cheirality
+// check of the re-fitted pose).
+TEST(RealScenes, AnAccurateModelStaysAccurate) {
+  if (!fs::exists(SharedData() + "/templeSparseRing/colmap_baseline")) {
+    GTEST_SKIP() << "no real scenes under " << SharedData() << " (set GTH_SHARED_DATA)";
+  }
+  SetLogLevel(LogLevel::kWarning);
+  std::vector<Row> rows;
+  for (const std::string& scene : Scenes()) {
+    rows.push_back(RunScene(scene, 0, /*perturb=*/false));
+    ExpectWithinTenPercentOfColmap(rows.back());
+  }
+  std::printf("\n%s\n", Table(rows).c_str());
 }
 
 }  // namespace

@@ -79,12 +79,14 @@ TEST_F(RingScene, RecoversPosesFromThreeDegreesAndTenPercentOfTheBaseline) {
   EXPECT_LT(after.max_position, 0.01 * scale);
   // The report: every frame refined, sensible counts, RMS down to sub-pixel.
   EXPECT_EQ(report.num_frames_ok, 16);
+  int moved = 0;
   for (const FrameReport& f : report.frames) {
     EXPECT_EQ(f.status, FrameStatus::kOk) << f.name;
     EXPECT_FALSE(f.kept_initial_pose);
     EXPECT_GT(f.num_observations, 100) << f.name;
-    EXPECT_GT(f.rotation_change_deg, 1.0) << f.name;  // it did move
+    moved += f.rotation_change_deg > 1.0;
   }
+  EXPECT_EQ(moved, 15);  // all but the gauge's held pose
   EXPECT_GT(report.initial_rms_px, 3.0);
   EXPECT_LT(report.final_rms_px, 0.7);
   EXPECT_GT(report.num_iterations, 0);

@@ -1,6 +1,8 @@
 #include "bench_common.h"
 
+#include <Eigen/Core>
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <vector>
@@ -26,6 +28,15 @@ void PrintEnvironment(int threads) {
   const char* core = std::getenv("OPENBLAS_CORETYPE");
   std::printf("threads: %d   OPENBLAS_CORETYPE: %s (GEMM is oneDNN's, which ignores it)\n", threads,
               core ? core : "(unset)");
+}
+
+std::unique_ptr<hunt::GlobalAttentionPlanner> MakePaperPlanner(int frames, int k, int sigma, int global_layers,
+                                                               const nn::BlockConfig& block) {
+  Eigen::MatrixXf sim(frames, frames);
+  for (int i = 0; i < frames; ++i)
+    for (int j = 0; j < frames; ++j) sim(i, j) = std::exp(-std::abs(i - j) / 10.0f);
+  return std::make_unique<hunt::GlobalAttentionPlanner>(hunt::HuntOptions::Paper(k, sigma, 2, 9, -1, global_layers),
+                                                        sim, global_layers, block);
 }
 
 }  // namespace gth::bench

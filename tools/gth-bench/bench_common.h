@@ -4,7 +4,10 @@
 
 #include <CLI/CLI.hpp>
 #include <functional>
+#include <memory>
 #include <vector>
+
+#include "hunt/plan.h"
 
 namespace gth::bench {
 
@@ -16,6 +19,10 @@ struct Bench {
 // Best-of-N float32 GEMM rate (GFLOP/s) of an n x n x n product: the machine's practical peak.
 double MeasureGemmPeak(int n, int reps);
 void PrintEnvironment(int threads);
+// The paper's plan (K, sigma, l_local=2, l_sample=9) over `frames` synthetic frames whose
+// similarity decays with their distance in the sequence, as in a video.
+std::unique_ptr<hunt::GlobalAttentionPlanner> MakePaperPlanner(int frames, int k, int sigma, int global_layers,
+                                                               const nn::BlockConfig& block);
 
 void RegisterVggtBenches(CLI::App& app, std::vector<Bench>* benches);
 void RegisterPi3Benches(CLI::App& app, std::vector<Bench>* benches);

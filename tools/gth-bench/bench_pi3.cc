@@ -1,8 +1,6 @@
 // Pi3 benchmark: the whole model per stage (encoder, 36-block decoder, point / confidence / camera
 // heads) with synthetic weights, dense or with the paper's token-selection plan over Pi3's 18
 // global layers.
-#include <Eigen/Core>
-#include <cmath>
 #include <cstdio>
 #include <memory>
 #include <string>
@@ -60,12 +58,7 @@ int BenchPi3(const std::vector<int>& frames,
     options.run_points = options.run_conf = options.run_camera = heads;
     std::unique_ptr<hunt::GlobalAttentionPlanner> planner;
     if (hunt) {
-      Eigen::MatrixXf sim(s, s);
-      for (int i = 0; i < s; ++i)
-        for (int j = 0; j < s; ++j) sim(i, j) = std::exp(-std::abs(i - j) / 10.0f);
-      planner = std::make_unique<hunt::GlobalAttentionPlanner>(
-          hunt::HuntOptions::Paper(k, sigma, 2, 9, -1, config.num_global_layers()), sim,
-          config.num_global_layers(), bc);
+      planner = MakePaperPlanner(s, k, sigma, config.num_global_layers(), bc);
       options.global_attention = [&](int layer, const hunt::TokenGrid& g, const Tensor& x,
                                      const nn::BlockWeights& w, const nn::Rope2d& rope,
                                      const int32_t* pos) {

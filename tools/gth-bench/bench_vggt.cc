@@ -1,8 +1,9 @@
 // VGGT benchmarks: the whole model per stage, one global block (dense vs token selection), and
 // GEMM rates at the transformer's shapes.
-#include <Eigen/Core>
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <map>
 #include <memory>
 #include <string>
@@ -12,6 +13,7 @@
 #include "core/timer.h"
 #include "hunt/plan.h"
 #include "models/vggt.h"
+#include "models/vggt_memory.h"
 #include "models/weights.h"
 #include "nn/attention.h"
 #include "nn/gemm.h"
@@ -22,25 +24,66 @@ namespace {
 
 using gth::Tensor;
 
-int BenchVggt(const std::vector<int>& frames, int width, int height, const std::string& config_path,
-              bool heads, bool bf16) {
-  gth::models::VggtConfig config = config_path.empty() ? gth::models::VggtConfig()
-                                                       : gth::models::VggtConfig::FromJsonFile(config_path);
+struct VggtBenchOptions {
+  std::vector<int> frames{1, 2};
+  int width = 518, height = 392;
+  std::string config;
+  bool heads = true;
+  bool bf16 = false;
+  bool hunt = false;  // the paper's plan; otherwise dense
+  int k = 25, sigma = 3;
+  bool retain_disk = false;
+  bool estimate_only = false;  // print the memory estimate per S, run nothing
+};
+
+int BenchVggt(const VggtBenchOptions& o) {
+  gth::models::VggtConfig config =
+      o.config.empty() ? gth::models::VggtConfig() : gth::models::VggtConfig::FromJsonFile(o.config);
   auto source = gth::models::SyntheticSource();
   gth::Timer load;
   auto model = gth::models::VggtModel::Load(config, *source);
-  if (bf16) model.UseBf16Matmuls();
+  if (o.bf16) model.UseBf16Matmuls();
   std::printf("VGGT architecture: DINO %d x %d-d, aggregator %d x 2 x %d-d, camera head %d-d, DPT %d features "
               "(synthetic weights generated in %.1f s)\n",
               config.dino.depth, config.dino.embed_dim, config.aggregator.depth, config.aggregator.embed_dim,
               config.camera_head.dim_in, config.dpt.features, load.Seconds());
+  std::printf("global attention: %s; retained layers in %s\n",
+              o.hunt ? ("token selection, paper plan K=" + std::to_string(o.k) + ", sigma=" +
+                        std::to_string(o.sigma) + ", l_local=2, l_sample=9")
+                           .c_str()
+                     : "dense",
+              o.retain_disk ? "a temporary file" : "memory");
   const double peak = MeasureGemmPeak(2048, 3);
   std::printf("measured GEMM peak (2048^3 sgemm, best of 3): %.1f GFLOP/s\n\n", peak);
   std::printf("%-6s %-12s %10s %10s %10s %8s\n", "S", "stage", "seconds", "GFLOP", "GFLOP/s", "of peak");
-  for (int s : frames) {
-    Tensor images = Tensor::Full({s, 3, height, width}, 0.5f);
+  const gth::nn::BlockConfig bc{config.aggregator.num_heads, config.aggregator.eps, config.aggregator.eps};
+  const int64_t tokens = 5 + static_cast<int64_t>(o.height / 14) * (o.width / 14);
+  for (int s : o.frames) {
+    Tensor images = Tensor::Full({s, 3, o.height, o.width}, 0.5f);
+    for (int64_t i = 0; i < images.numel(); i += 11) images[i] = 0.2f;
     gth::models::VggtRunOptions options;
-    options.run_camera = options.run_depth = options.run_point = heads;
+    options.run_camera = options.run_depth = options.run_point = o.heads;
+    if (o.retain_disk) {
+      options.retain = gth::models::LayerStore::Backend::kDisk;
+      options.spill_dir = std::filesystem::temp_directory_path().string();
+    }
+    std::unique_ptr<gth::hunt::GlobalAttentionPlanner> planner;
+    if (o.hunt) {
+      planner = MakePaperPlanner(s, o.k, o.sigma, config.aggregator.depth, bc);
+      options.global_attention = [&](int layer, const gth::hunt::TokenGrid& g, const Tensor& x,
+                                     const gth::nn::BlockWeights& w, const gth::nn::Rope2d& rope,
+                                     const int32_t* pos) { return planner->Plan(layer, g, x, w, rope, pos); };
+    }
+    const int64_t kv_rows = (o.hunt ? std::min(o.k, s) : s) * tokens;
+    const double estimate = gth::models::EstimateVggtMemory(config, s, o.height, o.width, kv_rows, 0,
+                                                            model.parameter_count() * 4 + model.bf16_bytes(), o.retain_disk)
+                                .total /
+                            1e9;
+    if (o.estimate_only) {
+      std::printf("%-6d estimated peak %.2f GB\n", s, estimate);
+      continue;
+    }
+    gth::ResetPeakRss();
     gth::Timer total;
     gth::models::VggtOutputs out = gth::models::RunVggt(model, images, options);
     const double seconds = total.Seconds();
@@ -49,7 +92,10 @@ int BenchVggt(const std::vector<int>& frames, int width, int height, const std::
       const double sec = out.seconds.at(stage), gf = out.flops.at(stage) / 1e9;
       std::printf("%-6d %-12s %10.2f %10.1f %10.1f %7.0f%%\n", s, stage, sec, gf, gf / sec, 100 * gf / sec / peak);
     }
-    std::printf("%-6d %-12s %10.2f   peak RSS %.2f GB\n\n", s, "total", seconds, gth::PeakRssBytes() / 1e9);
+    const double rss = gth::PeakRssBytes() / 1e9;
+    std::printf("%-6d %-12s %10.2f   %.2f s/frame   peak RSS %.2f GB, estimate %.2f GB (%+.0f%%)\n\n", s,
+                "total", seconds, seconds / s, rss, estimate, 100 * (estimate - rss) / rss);
+    std::fflush(stdout);
   }
   return 0;
 }
@@ -98,11 +144,7 @@ int BenchGlobalBlock(const std::vector<int>& frames, int dense_max, int k, int s
         pos[2 * (f * grid.tokens_per_frame() + 5 + q)] = static_cast<int32_t>(q / pw + 1);
         pos[2 * (f * grid.tokens_per_frame() + 5 + q) + 1] = static_cast<int32_t>(q % pw + 1);
       }
-    Eigen::MatrixXf sim(n, n);
-    for (int i = 0; i < n; ++i)
-      for (int j = 0; j < n; ++j) sim(i, j) = std::exp(-std::abs(i - j) / 10.0f);
-    gth::hunt::HuntOptions hunt = gth::hunt::HuntOptions::Paper(k, sigma, 2, 9, -1, 24);
-    gth::hunt::GlobalAttentionPlanner planner(hunt, sim, 24, bc);
+    auto planner = MakePaperPlanner(n, k, sigma, 24, bc);
     struct Case {
       const char* name;
       int layer;  // layer of the default plan with that kind (-1: dense)
@@ -113,7 +155,7 @@ int BenchGlobalBlock(const std::vector<int>& frames, int dense_max, int k, int s
         continue;
       }
       gth::nn::AttentionLayout layout = c.layer < 0 ? gth::nn::AttentionLayout::Dense(t)
-                                                     : planner.Plan(c.layer, grid, x, w, rope, pos.data());
+                                                     : planner->Plan(c.layer, grid, x, w, rope, pos.data());
       Tensor y = x.Clone();
       const int64_t rss0 = gth::CurrentRssBytes();
       gth::ResetPeakRss();
@@ -193,24 +235,29 @@ int BenchGemm() {
 
 void RegisterVggtBenches(CLI::App& app, std::vector<Bench>* benches) {
   // Options live as long as the program (the parse fills them in).
+  static VggtBenchOptions vo;
   struct Opts {
-    std::vector<int> frames{1, 2};
-    int width = 518, height = 392;
-    std::string config;
     bool no_heads = false;
-    bool bf16 = false;
     std::vector<int> block_frames{25, 50, 100, 200};
     int dense_max = 200, k = 25, sigma = 3;
   };
   static Opts o;
   CLI::App* vggt = app.add_subcommand("vggt", "VGGT-1B forward pass per stage (synthetic weights)");
-  vggt->add_option("--frames", o.frames, "Frame counts S to run")->delimiter(',');
-  vggt->add_option("--width", o.width, "Image width (multiple of 14)");
-  vggt->add_option("--height", o.height, "Image height (multiple of 14)");
-  vggt->add_option("--config", o.config, "Architecture JSON (default: VGGT-1B)");
+  vggt->add_option("--frames", vo.frames, "Frame counts S to run")->delimiter(',');
+  vggt->add_option("--width", vo.width, "Image width (multiple of 14)");
+  vggt->add_option("--height", vo.height, "Image height (multiple of 14)");
+  vggt->add_option("--config", vo.config, "Architecture JSON (default: VGGT-1B)");
   vggt->add_flag("--no-heads", o.no_heads, "Encoder and aggregator only");
-  vggt->add_flag("--bf16", o.bf16, "bf16 products in the transformer blocks (float32 accumulation)");
-  benches->push_back({vggt, [] { return BenchVggt(o.frames, o.width, o.height, o.config, !o.no_heads, o.bf16); }});
+  vggt->add_flag("--bf16", vo.bf16, "bf16 products in the transformer blocks (float32 accumulation)");
+  vggt->add_flag("--hunt", vo.hunt, "Token selection with the paper's plan (default: dense)");
+  vggt->add_option("--k", vo.k, "Anchor frames K (--hunt)");
+  vggt->add_option("--sigma", vo.sigma, "Stride of strided layers (--hunt)");
+  vggt->add_flag("--retain-disk", vo.retain_disk, "Keep the heads' layers in a temporary file (long sequences)");
+  vggt->add_flag("--estimate-only", vo.estimate_only, "Print the memory estimate for each S and run nothing");
+  benches->push_back({vggt, [] {
+                        vo.heads = !o.no_heads;
+                        return BenchVggt(vo);
+                      }});
   CLI::App* block = app.add_subcommand("global-block", "One VGGT-1B global block: dense vs the default plan's layers");
   block->add_option("--frames", o.block_frames, "Frame counts N")->delimiter(',');
   block->add_option("--dense-max", o.dense_max, "Largest N to run dense attention for (it grows as N^2)");

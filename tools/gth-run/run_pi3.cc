@@ -2,14 +2,9 @@
 // layer g = decoder block 2g+1), outputs under the Pi3 fixture keys: <run>/points,
 // <run>/local_points [1,S,H,W,3], <run>/conf [1,S,H,W,1] (logits), <run>/camera_poses [1,S,4,4]
 // (camera-to-world); --layers adds <run>/dec_LL [1,S,P,C] (decoder block outputs).
-#include <Eigen/Core>
 #include <cstdio>
-#include <filesystem>
 
 #include "core/check.h"
-#include "core/log.h"
-#include "hunt/diagnostics.h"
-#include "hunt/plan.h"
 #include "models/pi3.h"
 #include "runners.h"
 
@@ -36,11 +31,7 @@ void RunPi3(const RunArgs& args, SafetensorsWriter* writer) {
   auto source = models::OpenSafetensorsSource(args.weights_path);
   auto model = models::Pi3Model::Load(models::Pi3Config::FromJsonFile(args.config_path), *source);
   auto inputs = SafetensorsFile::Open(args.inputs_path);
-  Tensor images = inputs.GetFloat("inputs/images");
-  GTH_USER_CHECK(images.ndim() == 5 && images.dim(0) == 1 && images.dim(2) == 3)
-      << args.inputs_path << ": inputs/images has shape " << ShapeToString(images.shape())
-      << ", expected [1, S, 3, H, W]";
-  images = images.Reshape({images.dim(1), 3, images.dim(3), images.dim(4)});
+  const Tensor images = ReadFrames(inputs, args.inputs_path);
 
   const models::Pi3Config& c = model.config();
   models::Pi3RunOptions options;
@@ -48,43 +39,16 @@ void RunPi3(const RunArgs& args, SafetensorsWriter* writer) {
     GTH_USER_CHECK(l >= 0 && l < c.decoder.depth)
         << "--layers: no Pi3 decoder layer " << l << " (0.." << c.decoder.depth - 1 << ")";
   options.keep_layers.insert(args.layers.begin(), args.layers.end());
-  const nlohmann::json runs = LoadRuns(args.runs_path, {{"dense", nullptr}});
-  const int64_t s = images.dim(0);
-  Eigen::MatrixXf similarity;
-  if (inputs.Has("inputs/covisibility")) {
-    Tensor cov = inputs.GetFloat("inputs/covisibility");
-    GTH_USER_CHECK(cov.ndim() == 2 && cov.dim(0) == s && cov.dim(1) == s)
-        << args.inputs_path << ": inputs/covisibility must be [" << s << ", " << s << "]";
-    similarity = Eigen::Map<const Eigen::Matrix<float, -1, -1, Eigen::RowMajor>>(cov.data(), s, s);
-  }
-  if (!args.diagnostics_dir.empty()) std::filesystem::create_directories(args.diagnostics_dir);
-  const nn::BlockConfig block{c.decoder.num_heads, c.decoder.eps, c.decoder.qk_norm_eps};
-  for (auto it = runs.begin(); it != runs.end(); ++it) {
-    const std::string name = it.key();
-    const hunt::HuntOptions hunt =
-        hunt::HuntOptions::FromRunJson(it.value(), args.runs_path + ": run '" + name + "'");
-    GTH_USER_CHECK(!hunt.enabled || similarity.size() || hunt::IsPerLayer(hunt.frames.strategy))
-        << args.inputs_path << ": run '" << name
-        << "' selects frames but there is no inputs/covisibility";
-    // The paper's layer indices count global layers: 18 for Pi3.
-    hunt::GlobalAttentionPlanner planner(hunt, similarity, c.num_global_layers(), block);
-    if (!args.diagnostics_dir.empty()) planner.EnableDiagnostics(hunt::DiagnosticsOptions{});
-    options.global_attention = [&](int layer, const hunt::TokenGrid& grid, const Tensor& x,
-                                   const nn::BlockWeights& w, const nn::Rope2d& rope,
-                                   const int32_t* pos) {
-      return planner.Plan(layer, grid, x, w, rope, pos);
-    };
-    GTH_LOG(kInfo) << "run " << name;
-    const models::Pi3Outputs out = models::RunPi3(model, images, options);
-    WritePi3Run(name, out, writer);
-    if (hunt.enabled && !planner.neighbors().empty())
-      AddFrameNeighbors(name + "/frame_neighbors", planner.neighbors(), writer);
-    if (!args.diagnostics_dir.empty())
-      hunt::WriteDiagnostics(args.diagnostics_dir + "/" + name + "_attention", planner.decisions(),
-                             "run " + name);
-    for (const auto& [stage, sec] : out.seconds)
-      GTH_LOG(kInfo) << "  " << stage << ": " << sec << " s";
-  }
+  // The paper's layer indices count global layers: 18 for Pi3.
+  PerformRuns(args, {{"dense", nullptr}}, ReadCovisibility(inputs, args.inputs_path, images.dim(0)),
+              c.num_global_layers(), nn::BlockConfig{c.decoder.num_heads, c.decoder.eps, c.decoder.qk_norm_eps},
+              [&](const std::string& name, const models::GlobalAttentionFn& global_attention) {
+                options.global_attention = global_attention;
+                const models::Pi3Outputs out = models::RunPi3(model, images, options);
+                WritePi3Run(name, out, writer);
+                return out.seconds;
+              },
+              writer);
 }
 
 }  // namespace gth::tools
