@@ -168,12 +168,6 @@ void RunGlobal(const BlockWeights& w, const BlockConfig& cfg, const AttentionLay
   // 2. Queries in chunks of rows; each chunk sees the parts of the groups it overlaps.
   for (int64_t r0 = 0; r0 < t; r0 += kChunkRows) {
     const int64_t n = std::min(kChunkRows, t - r0);
-    float* xn = ws->Get(kNormed, n * c);
-    NormRows(*x, nullptr, r0, n, w.norm1_w, w.norm1_b, cfg.norm_eps, xn);
-    float* q = ws->Get(kQkv, n * c);
-    Project(w.qkv_w, w.qkv_b, w.qkv_bf16.get(), xn, n, c, q, c, 0, c);
-    HeadNorm(q, n, c, heads, d, w.q_norm_w, w.q_norm_b, cfg.qk_norm_eps);
-    if (rope) rope->Apply(q, n, c, heads, pos + 2 * r0);
     std::vector<AttentionGroup> groups;
     for (const AttentionGroup& g : layout.groups) {
       const int64_t b = std::max(g.q_begin, r0), e = std::min(g.q_end, r0 + n);
@@ -195,6 +189,13 @@ void RunGlobal(const BlockWeights& w, const BlockConfig& cfg, const AttentionLay
       FinishRows(w, cfg, attn, r0, n, x, ws);
       continue;
     }
+    // Mean pooling needs no queries.
+    float* xn = ws->Get(kNormed, n * c);
+    NormRows(*x, nullptr, r0, n, w.norm1_w, w.norm1_b, cfg.norm_eps, xn);
+    float* q = ws->Get(kQkv, n * c);
+    Project(w.qkv_w, w.qkv_b, w.qkv_bf16.get(), xn, n, c, q, c, 0, c);
+    HeadNorm(q, n, c, heads, d, w.q_norm_w, w.q_norm_b, cfg.qk_norm_eps);
+    if (rope) rope->Apply(q, n, c, heads, pos + 2 * r0);
     Attend(q, c, kv, 2 * c, c, heads, attn, groups);
     FinishRows(w, cfg, attn, r0, n, x, ws);
   }

@@ -125,7 +125,7 @@ double MeanFocalLength(const colmap::Camera& camera) {
 }
 
 Eigen::Vector3d CameraCenter(const colmap::Rigid3d& cam_from_world) {
-  return -(cam_from_world.rotation.conjugate() * cam_from_world.translation);
+  return cam_from_world.Inverse().translation;
 }
 
 Eigen::Vector3d ViewingDirection(const colmap::Rigid3d& cam_from_world) {

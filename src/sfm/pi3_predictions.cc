@@ -39,10 +39,7 @@ colmap::Rigid3d CamFromWorldOfPose(const float* m) {
   colmap::Rigid3d world_from_cam;
   world_from_cam.rotation = Eigen::Quaterniond(r).normalized();
   world_from_cam.translation = t;
-  colmap::Rigid3d cam_from_world;
-  cam_from_world.rotation = world_from_cam.rotation.conjugate();
-  cam_from_world.translation = -(cam_from_world.rotation * t);
-  return cam_from_world;
+  return world_from_cam.Inverse();
 }
 
 namespace {

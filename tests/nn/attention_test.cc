@@ -74,6 +74,52 @@ TEST(MultiHeadAttention, GroupsSeeOnlyTheirKeyRanges) {
       EXPECT_NEAR(out[i * c + e], (i < 5 ? ref1 : ref2)[i * c + e], 1e-5);
 }
 
+// Mean pooling replaces attention by uniform weights: the same block with the q projection and
+// q_norm zeroed (all scores 0, so softmax is uniform) must give the same output, whatever q was.
+TEST(RunBlock, MeanPoolEqualsAttentionWithZeroQueries) {
+  const int64_t c = 16, t = 12, hidden = 32;
+  const int heads = 2;
+  BlockWeights w;
+  w.norm1_w = RandomNormal({c}, 1, 0.1f);
+  w.norm1_b = RandomNormal({c}, 2, 0.1f);
+  w.qkv_w = RandomNormal({3 * c, c}, 3, 0.3f);
+  w.qkv_b = RandomNormal({3 * c}, 4, 0.1f);
+  w.q_norm_w = RandomNormal({c / heads}, 5);
+  w.q_norm_b = RandomNormal({c / heads}, 6);
+  w.k_norm_w = RandomNormal({c / heads}, 7);
+  w.k_norm_b = RandomNormal({c / heads}, 8);
+  w.proj_w = RandomNormal({c, c}, 9, 0.3f);
+  w.proj_b = RandomNormal({c}, 10, 0.1f);
+  w.norm2_w = RandomNormal({c}, 11, 0.1f);
+  w.norm2_b = RandomNormal({c}, 12, 0.1f);
+  w.fc1_w = RandomNormal({hidden, c}, 13, 0.3f);
+  w.fc1_b = RandomNormal({hidden}, 14, 0.1f);
+  w.fc2_w = RandomNormal({c, hidden}, 15, 0.3f);
+  w.fc2_b = RandomNormal({c}, 16, 0.1f);
+  AttentionLayout layout;
+  layout.kv_tokens = {0, 1, 2, 6, 7};  // two "anchors" of 3 and 2 tokens
+  layout.groups = {{0, 6, {{0, 3}}}, {6, 12, {{0, 5}}}};
+  AttentionLayout pooled = layout;
+  pooled.mean_pool = true;
+
+  BlockWeights zero_q = w;
+  zero_q.qkv_w = w.qkv_w.Clone();
+  zero_q.qkv_b = w.qkv_b.Clone();
+  for (int64_t i = 0; i < c * c; ++i) zero_q.qkv_w[i] = 0.0f;
+  for (int64_t i = 0; i < c; ++i) zero_q.qkv_b[i] = 0.0f;
+  zero_q.q_norm_w = Tensor::Full({c / heads}, 0.0f);
+  zero_q.q_norm_b = Tensor::Full({c / heads}, 0.0f);
+
+  const Tensor x = RandomNormal({t, c}, 17);
+  Tensor a = x.Clone(), b = x.Clone();
+  const BlockConfig config{heads, 1e-5f, 1e-5f};
+  RunBlock(w, config, pooled, nullptr, nullptr, &a);
+  RunBlock(zero_q, config, layout, nullptr, nullptr, &b);
+  EXPECT_TRUE(gth::testing::TensorNear(a, b, 1e-5));
+  // And it is not the identity: the block changed x.
+  EXPECT_FALSE(gth::testing::TensorNear(a, x, 1e-3));
+}
+
 TEST(AttentionLayout, ScorePairCounts) {
   EXPECT_EQ(AttentionLayout::Dense(10).NumScorePairs(), 100);
   EXPECT_EQ(AttentionLayout::Local(10, 5).NumScorePairs(), 50);

@@ -243,15 +243,15 @@ void RegisterVggtBenches(CLI::App& app, std::vector<Bench>* benches) {
   };
   static Opts o;
   CLI::App* vggt = app.add_subcommand("vggt", "VGGT-1B forward pass per stage (synthetic weights)");
-  vggt->add_option("--frames", vo.frames, "Frame counts S to run")->delimiter(',');
-  vggt->add_option("--width", vo.width, "Image width (multiple of 14)");
-  vggt->add_option("--height", vo.height, "Image height (multiple of 14)");
+  vggt->add_option("--frames", vo.frames, "Frame counts S to run")->delimiter(',')->check(kPositive);
+  vggt->add_option("--width", vo.width, "Image width (multiple of 14)")->check(kPatchMultiple);
+  vggt->add_option("--height", vo.height, "Image height (multiple of 14)")->check(kPatchMultiple);
   vggt->add_option("--config", vo.config, "Architecture JSON (default: VGGT-1B)");
   vggt->add_flag("--no-heads", o.no_heads, "Encoder and aggregator only");
   vggt->add_flag("--bf16", vo.bf16, "bf16 products in the transformer blocks (float32 accumulation)");
   vggt->add_flag("--hunt", vo.hunt, "Token selection with the paper's plan (default: dense)");
-  vggt->add_option("--k", vo.k, "Anchor frames K (--hunt)");
-  vggt->add_option("--sigma", vo.sigma, "Stride of strided layers (--hunt)");
+  vggt->add_option("--k", vo.k, "Anchor frames K (--hunt)")->check(kPositive);
+  vggt->add_option("--sigma", vo.sigma, "Stride of strided layers (--hunt)")->check(kPositive);
   vggt->add_flag("--retain-disk", vo.retain_disk, "Keep the heads' layers in a temporary file (long sequences)");
   vggt->add_flag("--estimate-only", vo.estimate_only, "Print the memory estimate for each S and run nothing");
   benches->push_back({vggt, [] {
@@ -259,10 +259,10 @@ void RegisterVggtBenches(CLI::App& app, std::vector<Bench>* benches) {
                         return BenchVggt(vo);
                       }});
   CLI::App* block = app.add_subcommand("global-block", "One VGGT-1B global block: dense vs the default plan's layers");
-  block->add_option("--frames", o.block_frames, "Frame counts N")->delimiter(',');
-  block->add_option("--dense-max", o.dense_max, "Largest N to run dense attention for (it grows as N^2)");
-  block->add_option("--k", o.k, "Anchor frames K");
-  block->add_option("--sigma", o.sigma, "Stride of strided layers");
+  block->add_option("--frames", o.block_frames, "Frame counts N")->delimiter(',')->check(kPositive);
+  block->add_option("--dense-max", o.dense_max, "Largest N to run dense attention for (it grows as N^2)")->check(kNonNegative);
+  block->add_option("--k", o.k, "Anchor frames K")->check(kPositive);
+  block->add_option("--sigma", o.sigma, "Stride of strided layers")->check(kPositive);
   benches->push_back({block, [] { return BenchGlobalBlock(o.block_frames, o.dense_max, o.k, o.sigma); }});
   CLI::App* attn = app.add_subcommand("attention", "The attention kernel alone (VGGT-1B width)");
   static std::vector<int> attn_keys{1041, 3375, 26025};

@@ -5,6 +5,7 @@
 #include <cstdio>
 
 #include "bench_common.h"
+#include "../common/cli_parse.h"
 #include "core/parallel.h"
 
 int main(int argc, char** argv) {
@@ -17,7 +18,7 @@ int main(int argc, char** argv) {
     gth::bench::RegisterVggtBenches(app, &benches);
     gth::bench::RegisterPi3Benches(app, &benches);
     gth::bench::RegisterMegalocBenches(app, &benches);
-    CLI11_PARSE(app, argc, argv);
+    if (const int rc = gth::tools::ParseCommandLine(app, argc, argv, "gth-bench"); rc >= 0) return rc;
     gth::SetNumThreads(threads);
     gth::bench::PrintEnvironment(gth::NumThreads());
     for (const auto& b : benches)

@@ -19,6 +19,7 @@
 #include <string>
 #include <vector>
 
+#include "../common/cli_parse.h"
 #include "colmap_plugin/reconstruction_io.h"
 #include "core/check.h"
 #include "core/fs.h"
@@ -323,7 +324,7 @@ int main(int argc, char** argv) {
     app.add_option("--output-dir", o.output_dir,
                    "Write the GT overlap and similarity matrices (CSV) here");
     app.add_option("--threads", threads, "Worker threads (0 = all CPUs)");
-    CLI11_PARSE(app, argc, argv);
+    if (const int rc = gth::tools::ParseCommandLine(app, argc, argv, "gth-descriptor-study"); rc >= 0) return rc;
     gth::SetNumThreads(threads);
     return Run(o);
   } catch (const std::exception& e) {

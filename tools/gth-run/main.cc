@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <nlohmann/json.hpp>
 
+#include "../common/cli_parse.h"
 #include "core/check.h"
 #include "core/fs.h"
 #include "core/log.h"
@@ -32,7 +33,7 @@ int Main(int argc, char** argv) {
   app.add_option("--layers", args.layers, "Extra layers to write (VGGT: <run>/agg_LL, Pi3: <run>/dec_LL)")->delimiter(',');
   app.add_option("--threads", threads, "Worker threads (0 = all CPUs)");
   app.add_flag("-v,--verbose", verbose, "Debug logging");
-  CLI11_PARSE(app, argc, argv);
+  if (const int rc = gth::tools::ParseCommandLine(app, argc, argv, "gth-run"); rc >= 0) return rc;
   gth::SetNumThreads(threads);
   if (verbose) gth::SetLogLevel(gth::LogLevel::kDebug);
   const nlohmann::json config = nlohmann::json::parse(gth::ReadTextFile(args.config_path), nullptr, false);

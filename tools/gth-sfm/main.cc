@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <filesystem>
 
+#include "../common/cli_parse.h"
 #include "core/check.h"
 #include "core/log.h"
 #include "core/parallel.h"
@@ -89,16 +90,7 @@ int Run(int argc, char** argv) {
   app.add_option("--threads", threads, "Worker threads (0 = all CPUs)");
   app.add_flag("-q,--quiet", quiet, "Only errors and warnings");
   app.add_flag("-v,--verbose", verbose, "Debug output");
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::CallForHelp& e) {
-    return app.exit(e);
-  } catch (const CLI::CallForVersion& e) {
-    return app.exit(e);
-  } catch (const CLI::ParseError& e) {
-    std::fprintf(stderr, "%s: error: %s (see %s --help)\n", kProgram, e.what(), kProgram);
-    return 2;
-  }
+  if (const int rc = gth::tools::ParseCommandLine(app, argc, argv, kProgram); rc >= 0) return rc;
   gth::SetLogLevel(quiet ? gth::LogLevel::kWarning : verbose ? gth::LogLevel::kDebug : gth::LogLevel::kInfo);
   gth::SetNumThreads(threads);
   o.mode = mode == "pad" ? gth::image::VggtMode::kPad : gth::image::VggtMode::kCrop;
