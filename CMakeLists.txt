@@ -38,6 +38,7 @@ find_package(nlohmann_json 3.10 REQUIRED)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs features2d flann)
 find_package(Ceres REQUIRED)
 find_package(SQLite3 REQUIRED)
+find_package(JPEG REQUIRED)  # libjpeg itself, to see the corruption warnings OpenCV hides
 find_package(CLI11 2.1 REQUIRED)
 if(GTH_TESTS)
   find_package(GTest REQUIRED)

@@ -35,7 +35,8 @@ endfunction()
 
 # gth_add_test(NAME module/foo_test SRCS foo_test.cc LIBS ... [LABELS ...])
 # Target gth_module_foo_test; CTest name module/foo_test; runs from the build dir with
-# GTH_TEST_DATA pointing at tests/data.
+# GTH_TEST_DATA pointing at tests/data. A program that skipped a test exits 77 (tests/test_main.cc):
+# CTest shows it as Skipped.
 function(gth_add_test)
   cmake_parse_arguments(ARG "" "NAME" "SRCS;LIBS;LABELS" ${ARGN})
   string(REPLACE "/" "_" target "gth_${ARG_NAME}")
@@ -45,5 +46,6 @@ function(gth_add_test)
   add_test(NAME ${ARG_NAME} COMMAND ${target})
   set_tests_properties(${ARG_NAME} PROPERTIES
     ENVIRONMENT "GTH_TEST_DATA=${PROJECT_SOURCE_DIR}/tests/data;GTH_SOURCE_DIR=${PROJECT_SOURCE_DIR};GTH_BIN_DIR=${PROJECT_BINARY_DIR}/bin"
-    LABELS "${ARG_LABELS}")
+    LABELS "${ARG_LABELS}"
+    SKIP_RETURN_CODE 77)
 endfunction()

@@ -328,6 +328,17 @@ bool IsSpace(char c) {
   return c == ' ' || c == '\t' || c == '\r' || c == '\n' || c == '\v' || c == '\f';
 }
 
+}  // namespace
+
+bool TextFormatAcceptsName(const std::string& name) {
+  if (name.empty()) return false;
+  for (char c : name)
+    if (IsSpace(c) || c == '\0') return false;
+  return true;
+}
+
+namespace {
+
 // Reads a text model line by line, keeping the line number for messages.
 class LineReader {
  public:
@@ -580,11 +591,9 @@ void SerializeImagesText(std::ostream& out, const std::map<image_t, Image>& imag
       << "\n";
   for (const auto& [id, image] : images) {
     GTH_USER_CHECK(!image.name.empty()) << label << ": image " << id << ": empty name";
-    for (char c : image.name) {
-      GTH_USER_CHECK(!IsSpace(c) && c != '\0')
-          << label << ": image " << id << ": name '" << image.name
-          << "' contains whitespace or a NUL byte, which the text format cannot hold";
-    }
+    GTH_USER_CHECK(TextFormatAcceptsName(image.name))
+        << label << ": image " << id << ": name '" << image.name
+        << "' contains whitespace or a NUL byte, which the text format cannot hold";
     const Eigen::Quaterniond& q = image.cam_from_world.rotation;
     const Eigen::Vector3d& t = image.cam_from_world.translation;
     out << id << " " << q.w() << " " << q.x() << " " << q.y() << " " << q.z() << " " << t.x()

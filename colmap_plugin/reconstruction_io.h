@@ -53,6 +53,9 @@ void WriteCamerasText(std::ostream& out, const std::map<camera_t, Camera>& camer
 void WriteCamerasText(const std::string& path, const std::map<camera_t, Camera>& cameras);
 
 // --- images (the registered images; COLMAP 3.8 files hold only those)
+// Whether images.txt can hold this image name: not empty, no whitespace, no NUL byte (COLMAP
+// splits the line at spaces).
+bool TextFormatAcceptsName(const std::string& name);
 std::map<image_t, Image> ReadImagesBinary(std::istream& in, const std::string& label = "<stream>");
 std::map<image_t, Image> ReadImagesBinary(const std::string& path);
 std::map<image_t, Image> ReadImagesText(std::istream& in, const std::string& label = "<stream>");

@@ -1,7 +1,10 @@
 // Test main: every test starts from the same random seed and one fixed thread count, so tests
-// are deterministic whatever order they run in.
+// are deterministic whatever order they run in. A program whose tests all passed but some were
+// skipped (GTEST_SKIP) exits with kSkipExitCode, which CTest reports as "Skipped" (the
+// SKIP_RETURN_CODE of gth_add_test) instead of a silent pass; a failure still exits 1.
 #include <gtest/gtest.h>
 
+#include <cstdio>
 #include <cstdlib>
 
 #include "core/log.h"
@@ -18,5 +21,12 @@ int main(int argc, char** argv) {
   ::testing::UnitTest::GetInstance()->listeners().Append(new SeedListener);
   gth::SetNumThreads(2);
   gth::SetLogLevel(gth::LogLevel::kWarning);
-  return RUN_ALL_TESTS();
+  const int rc = RUN_ALL_TESTS();
+  constexpr int kSkipExitCode = 77;
+  const int skipped = ::testing::UnitTest::GetInstance()->skipped_test_count();
+  if (rc == 0 && skipped > 0) {
+    std::printf("gth-test: %d test(s) skipped (see [  SKIPPED ] above)\n", skipped);
+    return kSkipExitCode;
+  }
+  return rc;
 }

@@ -12,11 +12,13 @@ packages=(
   libdnnl-dev                 # GEMM (oneDNN sgemm): see README "Dependencies"
   libeigen3-dev               # small linear algebra, geometry
   libopencv-dev               # image decoding, SIFT for refinement
+  libjpeg-dev                 # JPEG stream check (corrupt data OpenCV decodes as grey blocks)
   libceres-dev                # bundle adjustment
   libflann-dev                # k-d trees (evaluation, matching)
   nlohmann-json3-dev libcli11-dev libsqlite3-dev
   libgtest-dev libgmock-dev   # tests
   colmap                      # interop tests and the COLMAP baseline
+  openmpi-bin libopenmpi-dev  # multi-machine runs (optional at build time)
 )
 missing=()
 for p in "${packages[@]}"; do

@@ -1,6 +1,7 @@
 #include "core/fs.h"
 
 #include <fcntl.h>
+#include <signal.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -11,6 +12,8 @@
 #include <vector>
 
 #include "core/check.h"
+#include "core/interrupt.h"
+#include "core/log.h"
 
 namespace fs = std::filesystem;
 
@@ -57,19 +60,82 @@ std::string ReadTextFile(const std::string& path) {
   return ss.str();
 }
 
-StagedDirectory::StagedDirectory(const fs::path& final_path, bool overwrite)
-    : final_(final_path), overwrite_(overwrite) {
+namespace {
+
+// Absolute, symbolic links resolved, without a trailing separator.
+fs::path Resolved(const fs::path& p, std::error_code& ec) {
+  fs::path r = fs::weakly_canonical(fs::absolute(p, ec), ec);
+  while (!r.has_filename() && r.has_relative_path()) r = r.parent_path();
+  return r;
+}
+
+// Whether `a` is `b` or one of its ancestors.
+bool IsSameOrAncestor(const fs::path& a, const fs::path& b) {
+  auto bi = b.begin();
+  for (auto ai = a.begin(); ai != a.end(); ++ai, ++bi)
+    if (bi == b.end() || *ai != *bi) return false;
+  return true;
+}
+
+// Names the staging folders of earlier runs for the same output (".<name>.tmp-<pid>[.old]").
+void WarnAboutStaleStaging(const fs::path& parent, const std::string& name) {
+  const std::string prefix = "." + name + ".tmp-";
+  std::error_code ec;
+  for (fs::directory_iterator it(parent, ec), end; !ec && it != end; it.increment(ec)) {
+    const std::string entry = it->path().filename().string();
+    if (entry.compare(0, prefix.size(), prefix) != 0) continue;
+    const long pid = std::strtol(entry.c_str() + prefix.size(), nullptr, 10);
+    if (pid <= 0 || pid == ::getpid()) continue;
+    const bool alive = ::kill(static_cast<pid_t>(pid), 0) == 0 || errno == EPERM;
+    if (alive)
+      GTH_LOG(kWarning) << it->path().string() << ": another process (pid " << pid
+                        << ") is writing the same output folder now";
+    else if (entry.size() > 4 && entry.compare(entry.size() - 4, 4, ".old") == 0)
+      GTH_LOG(kWarning) << it->path().string() << ": the previous output folder, which an earlier run (process " << pid
+                        << ", now gone) was replacing when it was killed; move it back or remove it";
+    else
+      GTH_LOG(kWarning) << it->path().string() << ": unfinished output of an earlier run that was killed (process "
+                        << pid << " is gone); it is not used: remove it with rm -r '" << it->path().string() << "'";
+  }
+}
+
+}  // namespace
+
+void RefuseOutputOverInputs(const fs::path& output, const std::vector<fs::path>& inputs) {
+  std::error_code ec;
+  const fs::path out = Resolved(output, ec);
+  GTH_USER_CHECK(!ec) << output.string() << ": cannot resolve the output path (" << ec.message() << ")";
+  const fs::path cwd = Resolved(fs::current_path(ec), ec);
+  GTH_USER_CHECK(ec || !IsSameOrAncestor(out, cwd))
+      << output.string() << ": the output folder is the current folder or contains it; replacing it would delete "
+      << "it: name a new folder";
+  for (const fs::path& in : inputs) {
+    if (in.empty() || !fs::exists(in, ec)) continue;
+    const fs::path resolved = Resolved(in, ec);
+    GTH_USER_CHECK(ec || !IsSameOrAncestor(out, resolved))
+        << output.string() << ": the output folder is, or contains, the input " << in.string()
+        << "; replacing it would delete the input: name another output folder";
+  }
+}
+
+StagedDirectory::StagedDirectory(const fs::path& final_path, bool overwrite, const std::vector<fs::path>& inputs)
+    : final_(final_path.lexically_normal()), overwrite_(overwrite) {
+  while (!final_.has_filename() && final_.has_relative_path()) final_ = final_.parent_path();  // "out/"
+  GTH_USER_CHECK(!final_.empty() && final_.has_relative_path() && final_.filename() != "." && final_.filename() != "..")
+      << "'" << final_path.string() << "': not a usable output folder name";
+  RefuseOutputOverInputs(final_, inputs);
   std::error_code ec;
   GTH_USER_CHECK(overwrite || !fs::exists(final_, ec))
       << final_.string() << ": output folder already exists (pass --overwrite to replace it)";
-  fs::path parent = final_.has_parent_path() ? final_.parent_path() : fs::path(".");
-  if (!parent.empty() && !fs::exists(parent, ec)) {
+  const fs::path parent = final_.has_parent_path() ? final_.parent_path() : fs::path(".");
+  if (!fs::exists(parent, ec)) {
     fs::create_directories(parent, ec);
     GTH_USER_CHECK(!ec) << parent.string() << ": cannot create (" << ec.message() << ")";
   }
-  fs::path name = final_.filename();
-  if (name.empty()) name = final_.parent_path().filename();
-  staging_ = parent / ("." + name.string() + ".tmp-" + std::to_string(::getpid()));
+  const std::string name = final_.filename().string();
+  WarnAboutStaleStaging(parent, name);
+  staging_ = parent / ("." + name + ".tmp-" + std::to_string(::getpid()));
+  RemoveOnInterrupt(staging_);
   fs::remove_all(staging_, ec);
   fs::create_directories(staging_, ec);
   GTH_USER_CHECK(!ec) << staging_.string() << ": cannot create (" << ec.message() << ")";
@@ -80,10 +146,12 @@ StagedDirectory::~StagedDirectory() {
     std::error_code ec;
     fs::remove_all(staging_, ec);
   }
+  ForgetOnInterrupt(staging_);
 }
 
 void StagedDirectory::Commit() {
   GTH_CHECK(!committed_);
+  std::lock_guard<std::recursive_mutex> lock(InterruptMutex());
   std::error_code ec;
   if (fs::exists(final_, ec)) {
     GTH_USER_CHECK(overwrite_) << final_.string() << ": output folder appeared while running";
@@ -103,6 +171,7 @@ void StagedDirectory::Commit() {
                         << ")";
   }
   committed_ = true;
+  ForgetOnInterrupt(staging_);
 }
 
 TempDirectory::TempDirectory(const std::string& prefix) {

@@ -5,6 +5,7 @@
 #include <cstddef>
 #include <filesystem>
 #include <string>
+#include <vector>
 
 namespace gth {
 
@@ -13,14 +14,22 @@ void WriteFileAtomic(const std::string& path, const void* data, size_t size);
 void WriteTextFileAtomic(const std::string& path, const std::string& text);
 std::string ReadTextFile(const std::string& path);
 
+// Throws gth::Error when `output` is, or is an ancestor of, one of `inputs` or of the current
+// folder (after resolving symbolic links): replacing it would delete them. Missing inputs and
+// empty entries are ignored.
+void RefuseOutputOverInputs(const std::filesystem::path& output, const std::vector<std::filesystem::path>& inputs);
+
 // A directory that appears at `final_path` only when Commit() is called. Until then everything is
 // written under a hidden sibling `.<name>.tmp-<pid>`; the destructor removes it if not committed
-// (an error or an exception leaves nothing behind).
+// (an error or an exception leaves nothing behind), and so does an interrupt (core/interrupt.h).
+// A staging folder left by a killed run is named in a warning (never reused or deleted).
 class StagedDirectory {
  public:
   // `overwrite`: an existing final_path is replaced at commit; otherwise it is an error (checked
-  // both here, before any work, and again at commit).
-  StagedDirectory(const std::filesystem::path& final_path, bool overwrite);
+  // both here, before any work, and again at commit). A trailing '/' is ignored. `inputs`: what
+  // the run reads, refused as outputs (RefuseOutputOverInputs).
+  StagedDirectory(const std::filesystem::path& final_path, bool overwrite,
+                  const std::vector<std::filesystem::path>& inputs = {});
   ~StagedDirectory();
   StagedDirectory(const StagedDirectory&) = delete;
   StagedDirectory& operator=(const StagedDirectory&) = delete;

@@ -1,7 +1,11 @@
 #include "core/memory.h"
 
+#include <algorithm>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
+#include <fstream>
+#include <sstream>
 
 namespace gth {
 
@@ -26,7 +30,82 @@ int64_t ReadKbField(const char* file, const char* key) {
 
 int64_t PeakRssBytes() { return ReadKbField("/proc/self/status", "VmHWM:"); }
 int64_t CurrentRssBytes() { return ReadKbField("/proc/self/status", "VmRSS:"); }
-int64_t AvailableMemoryBytes() { return ReadKbField("/proc/meminfo", "MemAvailable:"); }
+namespace {
+
+// The first number in a file ("max" and unreadable files give -1).
+int64_t ReadNumber(const std::string& path) {
+  std::ifstream in(path);
+  std::string word;
+  if (!(in >> word) || word.empty() || word[0] < '0' || word[0] > '9') return -1;
+  return std::strtoll(word.c_str(), nullptr, 10);
+}
+
+// `key value` from a memory.stat file, or 0.
+int64_t ReadStat(const std::string& path, const std::string& key) {
+  std::ifstream in(path);
+  std::string k;
+  int64_t v = 0;
+  while (in >> k >> v)
+    if (k == key) return v;
+  return 0;
+}
+
+// Smallest limit - (usage - inactive_file) over `dir` and its ancestors up to `root`.
+int64_t Headroom(const std::string& root, std::string rel, const char* limit_file, const char* usage_file,
+                 const char* inactive_key) {
+  int64_t best = -1;
+  while (true) {
+    const std::string dir = root + rel;
+    const int64_t limit = ReadNumber(dir + "/" + limit_file);
+    // cgroup v1 writes "no limit" as a huge number (PAGE_COUNTER_MAX pages).
+    if (limit >= 0 && limit < (int64_t{1} << 60)) {
+      const int64_t usage = ReadNumber(dir + "/" + usage_file);
+      const int64_t used = std::max<int64_t>(0, usage - ReadStat(dir + "/memory.stat", inactive_key));
+      const int64_t room = std::max<int64_t>(0, limit - used);
+      best = best < 0 ? room : std::min(best, room);
+    }
+    if (rel.empty() || rel == "/") break;
+    rel = rel.substr(0, rel.find_last_of('/'));
+  }
+  return best;
+}
+
+}  // namespace
+
+int64_t CgroupMemoryHeadroomBytes(const std::string& sys_fs_cgroup, const std::string& proc_self_cgroup) {
+  std::istringstream lines(proc_self_cgroup);
+  std::string line;
+  int64_t best = -1;
+  auto take = [&](int64_t room) {
+    if (room >= 0) best = best < 0 ? room : std::min(best, room);
+  };
+  while (std::getline(lines, line)) {
+    // "hierarchy-id:controllers:path"; v2 is "0::/path".
+    const size_t a = line.find(':'), b = line.find(':', a + 1);
+    if (a == std::string::npos || b == std::string::npos) continue;
+    const std::string controllers = line.substr(a + 1, b - a - 1), path = line.substr(b + 1);
+    if (line.compare(0, a, "0") == 0 && controllers.empty()) {
+      take(Headroom(sys_fs_cgroup, path, "memory.max", "memory.current", "inactive_file"));
+    } else {
+      std::istringstream names(controllers);
+      for (std::string c; std::getline(names, c, ',');)
+        if (c == "memory")
+          take(Headroom(sys_fs_cgroup + "/memory", path, "memory.limit_in_bytes", "memory.usage_in_bytes",
+                        "total_inactive_file"));
+    }
+  }
+  return best;
+}
+
+int64_t AvailableMemoryBytes() {
+  const int64_t system = ReadKbField("/proc/meminfo", "MemAvailable:");
+  std::ifstream in("/proc/self/cgroup");
+  std::stringstream text;
+  text << in.rdbuf();
+  const int64_t cgroup = CgroupMemoryHeadroomBytes("/sys/fs/cgroup", text.str());
+  if (cgroup < 0) return system;
+  return system < 0 ? cgroup : std::min(system, cgroup);
+}
 
 bool ResetPeakRss() {
   std::FILE* f = std::fopen("/proc/self/clear_refs", "w");

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <cstdint>
+#include <string>
 
 namespace gth {
 
@@ -9,8 +10,15 @@ namespace gth {
 int64_t PeakRssBytes();
 // Current resident set size (VmRSS), bytes.
 int64_t CurrentRssBytes();
-// Memory the system can give without swapping (MemAvailable), bytes.
+// Memory this process can still get without swapping or being killed, bytes: the system's
+// MemAvailable, capped by the headroom of its cgroup (a container's or a job's memory limit).
 int64_t AvailableMemoryBytes();
+// The headroom under the cgroup memory limits of the process described by `proc_self_cgroup`
+// (the text of /proc/self/cgroup) with the cgroup file systems under `sys_fs_cgroup`: for the
+// cgroup and each ancestor with a limit, limit - (usage - inactive file cache), the smallest
+// of them; v2 (memory.max, memory.current, memory.stat) and v1 (memory.limit_in_bytes,
+// memory.usage_in_bytes, memory.stat's total_inactive_file). -1 when no limit is set.
+int64_t CgroupMemoryHeadroomBytes(const std::string& sys_fs_cgroup, const std::string& proc_self_cgroup);
 // Resets the peak (writes 5 to /proc/self/clear_refs); returns false where not permitted.
 bool ResetPeakRss();
 

@@ -16,6 +16,7 @@
 #include <sstream>
 #include <thread>
 
+#include "core/interrupt.h"
 #include "core/log.h"
 #include "core/timer.h"
 
@@ -105,6 +106,7 @@ ProcessResult RunProcess(const std::vector<std::string>& argv, const ProcessOpti
     return result;
   }
   if (pid == 0) {
+    UnblockInterruptSignalsInChild();
     ::setpgid(0, 0);
     int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
     int in = ::open("/dev/null", O_RDONLY);

@@ -53,6 +53,10 @@ HuntOptions HuntOptions::FromRunJson(const nlohmann::json& run, const std::strin
   if (run.is_null()) return Dense();  // "dense": null in the Pi3 runs file
   GTH_USER_CHECK(run.is_object()) << where << ": a run must be a JSON object or null";
   HuntOptions o;
+  // Fields a run omits take the official command line's defaults (omni_evaluation_code.py):
+  // --frame_topk 10, --frame_include_self on, ds_keep_register on, token_downsample 1.
+  o.frames.top_k = 10;
+  o.frames.include_self = true;
   if ((run.contains("selector") && run["selector"].is_null()) || !run.contains("strategy") ||
       run["strategy"].is_null()) {
     for (auto it = run.begin(); it != run.end(); ++it)
@@ -306,7 +310,10 @@ nn::AttentionLayout GlobalAttentionPlanner::Plan(int layer, const TokenGrid& gri
     dec.has_stats = true;
   }
   LayerKind kind = kinds_[layer];
-  if (adaptive_) {
+  if (grid.frames == 1) {
+    // One frame: the official VGGT and Pi3 skip token selection (plain global attention).
+    kind = LayerKind::kDense;
+  } else if (adaptive_) {
     // Decided online, on the already-modified network's hidden state.
     dec.entropy_ratio = OfficialEntropyRatio(hidden, grid, w, block_config_, &rope, pos);
     kind = adaptive_->Next(dec.entropy_ratio);

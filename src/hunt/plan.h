@@ -55,7 +55,9 @@ struct HuntOptions {
   // include_first, token_downsample, token_ds_layers, ds_keep_register, global_as_frame_layers,
   // global_as_meanpool_layers, token_ds_entropy_threshold, adaptive_ds_threshold,
   // adaptive_frame_threshold, use_covisibility, covisibility_percentile, seed). "selector": null
-  // or no strategy means dense. Unknown fields are an error naming them.
+  // or no strategy means dense. Omitted fields take the official CLI's defaults (top_k 10,
+  // include_self true, ds_keep_register true, token_downsample 1; gotohunt_method.md §1.2), not
+  // the paper's. Unknown fields are an error naming them.
   static HuntOptions FromRunJson(const nlohmann::json& run, const std::string& where);
   // Throws gth::Error naming the bad option.
   void Check(int num_layers) const;
@@ -99,6 +101,7 @@ struct LayerDecision {
 
 // Plans every global layer of one forward pass. Use Callback() as the model's global-attention
 // function.
+// With a single frame every layer is dense, as in the official models (no selection at S = 1).
 class GlobalAttentionPlanner {
  public:
   // similarity: S x S cosine matrix (unused when selection is off or per-layer).

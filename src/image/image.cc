@@ -13,7 +13,9 @@
 #include <opencv2/imgproc.hpp>
 
 #include "core/check.h"
+#include "core/log.h"
 #include "image/exif.h"
+#include "image/jpeg_stream.h"
 
 namespace gth::image {
 
@@ -241,6 +243,14 @@ LoadedImage DecodeImage(const uint8_t* data,
   const bool jpeg = size >= 2 && data[0] == 0xFF && data[1] == 0xD8;
   GTH_USER_CHECK(!jpeg || JpegHasEndOfImage(data, size))
       << label << ": corrupt or truncated JPEG (no end-of-image marker after the image data)";
+  if (jpeg) {
+    const JpegDiagnostics diag = CheckJpegStream(data, size);
+    GTH_USER_CHECK(diag.fatal.empty()) << label << ": cannot decode image (libjpeg: " << diag.fatal << ")";
+    GTH_USER_CHECK(diag.corrupt.empty())
+        << label << ": corrupt JPEG data (libjpeg: " << diag.corrupt[0]
+        << "); parts of the image would decode as grey blocks";
+    for (const std::string& w : diag.warnings) GTH_LOG(kWarning) << label << ": " << w << " (libjpeg)";
+  }
 
   cv::Mat decoded;
   std::string why;

@@ -3,15 +3,16 @@
 //
 // Contract of LoadImage / DecodeImage:
 //  * Output: `RgbImage`, row-major, interleaved R,G,B bytes, top row first (no padding).
-//  * EXIF orientation (tag 0x0112 in JPEG APP1, PNG eXIf, WebP EXIF and the TIFF IFD0) is applied
-//    when LoadOptions::apply_exif_orientation is set (default), so width/height are those of the
-//    image as it is meant to be viewed. We decode with IMREAD_UNCHANGED (needed to see the alpha
-//    channel and the bit depth), under which OpenCV 4.6 ignores EXIF orientation for JPEG and PNG
-//    (IMREAD_COLOR would apply it) but its TIFF decoder still applies the TIFF Orientation tag;
-//    so we parse the tag ourselves (exif.h) and apply it to every format except TIFF (undo it
-//    there when orientation is off). The result is the same for every format. Note that upstream
-//    VGGT (PIL Image.open without ImageOps.exif_transpose) does NOT rotate; we do, because the
-//    reconstruction must match what cameras and COLMAP's feature extractor see.
+//  * EXIF orientation (tag 0x0112 in JPEG APP1, PNG eXIf, WebP EXIF and the TIFF IFD0) is read
+//    and reported, and by default NOT applied: the pixels are those stored in the file, as
+//    COLMAP deliberately reads them (COLMAP PR 1406), and as VGGT's loader (PIL Image.open
+//    without ImageOps.exif_transpose) and MegaLoc's do, so a model's camera sizes match the
+//    pixels COLMAP's feature extractor sees. LoadOptions::apply_exif_orientation rotates/flips
+//    to the viewing orientation instead. We decode with IMREAD_UNCHANGED (needed to see the
+//    alpha channel and the bit depth), under which OpenCV 4.6 ignores EXIF orientation for JPEG
+//    and PNG but its TIFF decoder still applies the TIFF Orientation tag; so we parse the tag
+//    ourselves (exif.h), apply it when asked to every format except TIFF, and undo it for TIFF
+//    when not asked. The result is the same for every format.
 //  * Gray is replicated to R = G = B.
 //  * Alpha (gray+alpha, RGBA, palette with transparency): AlphaMode::kCompositeOnWhite (default)
 //    blends onto opaque white with the integer arithmetic of PIL's
@@ -32,7 +33,8 @@
 //  * Errors: gth::Error with one line "<label>: <problem>" for a missing file, a directory, an
 //    unreadable or empty file, an unrecognised signature, data OpenCV cannot decode (corrupt,
 //    truncated), a JPEG without its end-of-image marker (libjpeg would silently pad it with
-//    gray), a zero-size image, or an unsupported sample type. Never crashes.
+//    gray), a JPEG whose compressed data libjpeg reports as corrupt (it would decode with grey
+//    blocks; jpeg_stream.h), a zero-size image, or an unsupported sample type. Never crashes.
 #pragma once
 
 #include <cstddef>
@@ -63,8 +65,8 @@ enum class AlphaMode {
 };
 
 struct LoadOptions {
-  // Rotate/flip to the EXIF orientation (1..8). Off: pixels as stored.
-  bool apply_exif_orientation = true;
+  // Rotate/flip to the EXIF orientation (1..8). Off (default, as COLMAP): pixels as stored.
+  bool apply_exif_orientation = false;
   AlphaMode alpha = AlphaMode::kCompositeOnWhite;
 };
 

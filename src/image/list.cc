@@ -62,7 +62,29 @@ bool NaturalLess(const std::string& a, const std::string& b) {
   return c != 0 ? c < 0 : a < b;
 }
 
-std::vector<std::string> ListImages(const std::string& folder) {
+namespace {
+
+// Why an entry with an image extension is not a readable image file, or "" when it is one.
+SkippedFile Classify(const fs::directory_entry& entry, const std::string& name) {
+  std::error_code ec;
+  const fs::file_status link = entry.symlink_status(ec);
+  const bool is_link = !ec && fs::is_symlink(link);
+  const fs::file_status target = entry.status(ec);
+  if (ec) {
+    if (ec == std::errc::too_many_symbolic_link_levels) return {name, "symbolic link loop", true};
+    if (is_link && ec == std::errc::no_such_file_or_directory)
+      return {name, "broken symbolic link (its target does not exist)", true};
+    return {name, "cannot be inspected (" + ec.message() + ")", true};
+  }
+  if (is_link && !fs::exists(target)) return {name, "broken symbolic link (its target does not exist)", true};
+  if (fs::is_directory(target)) return {name, "a folder (the image folder is not searched recursively)", false};
+  if (!fs::is_regular_file(target)) return {name, "not a regular file (device, pipe or socket)", true};
+  return {"", "", false};
+}
+
+}  // namespace
+
+std::vector<std::string> ListImages(const std::string& folder, std::vector<SkippedFile>* skipped) {
   std::error_code ec;
   const fs::file_status st = fs::status(folder, ec);
   GTH_USER_CHECK(!ec || ec == std::errc::no_such_file_or_directory)
@@ -76,15 +98,22 @@ std::vector<std::string> ListImages(const std::string& folder) {
   for (; it != fs::directory_iterator(); it.increment(ec)) {
     GTH_USER_CHECK(!ec) << folder << ": cannot read image folder (" << ec.message() << ")";
     const std::string name = it->path().filename().string();
-    if (name.empty() || name[0] == '.' || !HasImageExtension(name)) continue;
-    std::error_code type_ec;
-    if (!it->is_regular_file(type_ec)) continue;  // follows links; skips folders named x.jpg
-    names.push_back(name);
+    if (name.empty() || name[0] == '.') continue;
+    SkippedFile why = Classify(*it, name);  // follows links
+    if (why.name.empty() && !HasImageExtension(name))
+      why = {name, "not an image file name (taken: .jpg .jpeg .png .tif .tiff .bmp)", false};
+    if (why.name.empty())
+      names.push_back(name);
+    else if (skipped)
+      skipped->push_back(std::move(why));
   }
   GTH_USER_CHECK(!ec) << folder << ": cannot read image folder (" << ec.message() << ")";
   GTH_USER_CHECK(!names.empty()) << folder
                                  << ": no image files (looked for .jpg .jpeg .png .tif .tiff .bmp)";
   std::sort(names.begin(), names.end(), NaturalLess);
+  if (skipped)
+    std::sort(skipped->begin(), skipped->end(),
+              [](const SkippedFile& a, const SkippedFile& b) { return NaturalLess(a.name, b.name); });
   std::vector<std::string> paths;
   paths.reserve(names.size());
   const std::string prefix = (!folder.empty() && folder.back() == '/') ? folder : folder + "/";

@@ -15,10 +15,18 @@ bool HasImageExtension(const std::string& file_name);
 // order is total and deterministic.
 bool NaturalLess(const std::string& a, const std::string& b);
 
+// An entry of the folder that is not taken as an image, and why.
+struct SkippedFile {
+  std::string name;
+  std::string reason;  // e.g. "broken symbolic link (its target does not exist)"
+  bool suspicious;     // a link or special file that looks meant as an image (worth a warning)
+};
+
 // Full paths (folder + "/" + name) of the regular files (or links to them) in `folder` with an
 // image extension, sorted with NaturalLess on the file name. Not recursive; names starting with
-// '.' are skipped. Throws gth::Error naming the folder when it does not exist, is not a folder,
-// cannot be read, or holds no image.
-std::vector<std::string> ListImages(const std::string& folder);
+// '.' are ignored. Every other entry not taken (other extensions, folders, broken links, link
+// loops, special files) is appended to *skipped with the reason, when given. Throws gth::Error
+// naming the folder when it does not exist, is not a folder, cannot be read, or holds no image.
+std::vector<std::string> ListImages(const std::string& folder, std::vector<SkippedFile>* skipped = nullptr);
 
 }  // namespace gth::image

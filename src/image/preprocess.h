@@ -31,7 +31,8 @@ struct VggtPreprocessOptions {
   VggtMode mode = VggtMode::kCrop;
   // Output side in pixels (518 for every official VGGT pipeline); a positive multiple of 14.
   int target_size = 518;
-  // Decoding (EXIF orientation is applied; alpha is composited on white as VGGT does).
+  // Decoding (pixels as stored, EXIF orientation not applied, as COLMAP and VGGT read them;
+  // alpha is composited on white as VGGT does).
   LoadOptions load;
   // Throws gth::Error naming the option.
   void Check() const;
@@ -39,7 +40,7 @@ struct VggtPreprocessOptions {
 
 // Where one image sits in the network input, and how it got there.
 struct ImageGeometry {
-  // The decoded image, after EXIF orientation.
+  // The decoded image (as stored, or after EXIF orientation when the load options apply it).
   int original_width = 0;
   int original_height = 0;
   // After the PIL bicubic resize.
@@ -113,7 +114,7 @@ struct MegalocPreprocessOptions {
   // Square side; a multiple of 14 and at least 126 (MegaLoc needs more than 64 patches).
   int size = 322;
   // PIL's plain .convert("RGB") drops alpha; that is what the reference recipe does.
-  LoadOptions load{true, AlphaMode::kDiscard};
+  LoadOptions load{false, AlphaMode::kDiscard};
   void Check() const;
 };
 

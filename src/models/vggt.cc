@@ -8,6 +8,7 @@
 #include "core/parallel.h"
 #include "core/timer.h"
 #include "models/vggt_heads.h"
+#include "nn/linear_bf16.h"
 #include "nn/conv.h"
 #include "nn/gemm.h"
 #include "nn/ops.h"
@@ -95,6 +96,7 @@ VggtModel VggtModel::Load(VggtConfig config, const WeightSource& source) {
 }
 
 void VggtModel::UseBf16Matmuls() {
+  nn::RequireBf16Matmul("--bf16");
   for (auto* blocks : {&dino_.blocks, &frame_blocks_, &global_blocks_, &camera_head_.trunk})
     for (nn::BlockWeights& b : *blocks) {
       if (b.qkv_bf16) continue;

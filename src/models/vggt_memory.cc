@@ -5,9 +5,19 @@
 
 namespace gth::models {
 
+namespace {
+constexpr int64_t kF = 4;  // bytes per float
+}  // namespace
+
+int64_t VggtRetainedBytes(const VggtConfig& c, int64_t s, int64_t h, int64_t w, int extra_kept_layers) {
+  const int64_t p = c.patch_start() + (h / c.patch_size) * (w / c.patch_size);
+  std::set<int> kept(c.dpt.layers.begin(), c.dpt.layers.end());
+  kept.insert(c.aggregator.depth - 1);
+  return (static_cast<int64_t>(kept.size()) + extra_kept_layers) * s * p * 2 * c.aggregator.embed_dim * kF;
+}
+
 VggtMemoryEstimate EstimateVggtMemory(const VggtConfig& c, int64_t s, int64_t h, int64_t w, int64_t kv_rows,
                                       int extra_kept_layers, int64_t weight_bytes, bool retained_on_disk) {
-  constexpr int64_t kF = 4;              // bytes per float
   constexpr int64_t kChunk = 4096;       // transformer.cc kChunkRows
   constexpr int64_t kIm2col = 16 << 20;  // conv.cc kMaxColFloats
   const int64_t hp = h / c.patch_size, wp = w / c.patch_size, np = hp * wp;
@@ -16,10 +26,8 @@ VggtMemoryEstimate EstimateVggtMemory(const VggtConfig& c, int64_t s, int64_t h,
   VggtMemoryEstimate e;
   e.weights = weight_bytes;
   e.inputs = s * 3 * h * w * kF;
-  std::set<int> kept(c.dpt.layers.begin(), c.dpt.layers.end());
-  kept.insert(c.aggregator.depth - 1);
   // On disk only one frame of each layer is in memory at a time (the DPT input).
-  const int64_t kept_bytes = (static_cast<int64_t>(kept.size()) + extra_kept_layers) * (retained_on_disk ? p : t) * 2 * dim * kF;
+  const int64_t kept_bytes = VggtRetainedBytes(c, retained_on_disk ? 1 : s, h, w, extra_kept_layers);
   // Block temporaries: local blocks hold xn, qkv (3C), attn, proj out and the MLP hidden for a
   // chunk of whole frames; global blocks the K/V of kv_rows plus the same per query chunk.
   const int64_t local_rows = std::max(p, std::min<int64_t>(t, kChunk / p * p));

@@ -19,6 +19,11 @@ struct VggtMemoryEstimate {
 
 // kv_rows: the most K/V rows any global layer computes (S*P dense; min(K,S)*P with anchors).
 // retained_on_disk: the heads' layers go through a temporary file (LayerStore::Backend::kDisk).
+// Bytes of the aggregator layers the heads read, for every frame (what LayerStore's kDisk backend
+// writes to its temporary file).
+int64_t VggtRetainedBytes(const VggtConfig& config, int64_t frames, int64_t height, int64_t width,
+                          int extra_kept_layers = 0);
+
 VggtMemoryEstimate EstimateVggtMemory(const VggtConfig& config, int64_t frames, int64_t height, int64_t width,
                                       int64_t kv_rows, int extra_kept_layers, int64_t weight_bytes,
                                       bool retained_on_disk = false);

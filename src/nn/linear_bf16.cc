@@ -50,7 +50,43 @@ const Prim& GetPrim(const Key& key) {
   return cache.emplace(key, std::move(p)).first->second;
 }
 
+const char* IsaName(dnnl::cpu_isa isa) {
+  switch (isa) {
+    case dnnl::cpu_isa::sse41: return "SSE4.1";
+    case dnnl::cpu_isa::avx: return "AVX";
+    case dnnl::cpu_isa::avx2: return "AVX2";
+    case dnnl::cpu_isa::avx2_vnni: return "AVX2 with VNNI";
+    case dnnl::cpu_isa::avx512_core: return "AVX-512 (Core)";
+    case dnnl::cpu_isa::avx512_core_vnni: return "AVX-512 with VNNI";
+    case dnnl::cpu_isa::avx512_core_bf16: return "AVX-512 with BF16";
+    case dnnl::cpu_isa::avx512_core_amx: return "AVX-512 with AMX";
+    default: return "unknown";
+  }
+}
+
 }  // namespace
+
+bool Bf16MatmulSupported(std::string* why) {
+  static const std::string problem = [] {
+    try {
+      const memory::desc a({8, 8}, memory::data_type::bf16, memory::format_tag::ab);
+      const memory::desc c({8, 8}, memory::data_type::f32, memory::format_tag::ab);
+      dnnl::matmul::primitive_desc(dnnl::matmul::desc(a, a, c), Engine());
+      return std::string();
+    } catch (const dnnl::error&) {
+      return std::string("this CPU lacks AVX-512 (oneDNN's bf16 products need AVX512-BF16 or AVX512-Core; oneDNN "
+                         "found ") +
+             IsaName(dnnl::get_effective_cpu_isa()) + "): run without --bf16 (float32 is the reference path)";
+    }
+  }();
+  if (why) *why = problem;
+  return problem.empty();
+}
+
+void RequireBf16Matmul(const std::string& what) {
+  std::string why;
+  GTH_USER_CHECK(Bf16MatmulSupported(&why)) << what << ": " << why;
+}
 
 void ConvertToBf16(const float* src, int64_t n, uint16_t* dst) {
   ParallelFor(n, 1 << 15, [&](int64_t b, int64_t e) {

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "core/tensor.h"
@@ -29,6 +30,13 @@ class LinearBf16 {
   std::vector<float> bias_;
   int64_t in_ = 0, out_ = 0;
 };
+
+// Whether oneDNN can run this path on this CPU (it needs AVX-512: AVX512-BF16 natively, or
+// AVX512-Core, where oneDNN emulates bf16). When not, *why says what the CPU lacks, in one line.
+// Checked once by creating a small bf16 matmul; ONEDNN_MAX_CPU_ISA lowers what oneDNN uses.
+bool Bf16MatmulSupported(std::string* why = nullptr);
+// Throws gth::Error ("<what>: <why>") when Bf16MatmulSupported() is false.
+void RequireBf16Matmul(const std::string& what);
 
 // Float32 -> bf16, round to nearest even (n values).
 void ConvertToBf16(const float* src, int64_t n, uint16_t* dst);

@@ -4,4 +4,4 @@ gth_add_library(NAME gth_refine
   SRCS options.cc camera_models.cc features.cc pairs.cc matching.cc verification.cc tracks.cc
        triangulation.cc bundle_adjustment.cc refine.cc
   PUBLIC_LIBS gth_core gth_colmap Eigen3::Eigen
-  PRIVATE_LIBS Ceres::ceres ${OpenCV_LIBS} nlohmann_json::nlohmann_json)
+  PRIVATE_LIBS gth_image Ceres::ceres ${OpenCV_LIBS} nlohmann_json::nlohmann_json)

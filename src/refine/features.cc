@@ -5,7 +5,6 @@
 #include <cmath>
 #include <filesystem>
 #include <opencv2/features2d.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <tuple>
 #include <vector>
@@ -13,6 +12,7 @@
 #include "core/check.h"
 #include "core/log.h"
 #include "core/parallel.h"
+#include "image/image.h"
 
 namespace gth::refine {
 
@@ -39,10 +39,12 @@ ImageFeatures ExtractImageFeatures(const SiftOptions& options,
                                    int camera_height) {
   std::error_code ec;
   GTH_USER_CHECK(fs::is_regular_file(path, ec)) << path << ": image file not found";
-  const cv::Mat color = cv::imread(path, cv::IMREAD_COLOR);  // 8-bit BGR; alpha is dropped
-  GTH_USER_CHECK(!color.empty()) << path << ": cannot decode image";
+  // The project's one decoder (format guard, corrupt-JPEG check); pixels as stored, as COLMAP
+  // reads them, and alpha dropped, as COLMAP's feature extractor does.
+  image::RgbImage rgb = image::LoadImage(path, image::LoadOptions{false, image::AlphaMode::kDiscard}).rgb;
+  const cv::Mat color(rgb.height, rgb.width, CV_8UC3, rgb.data.data());
   cv::Mat gray;
-  cv::cvtColor(color, gray, cv::COLOR_BGR2GRAY);
+  cv::cvtColor(color, gray, cv::COLOR_RGB2GRAY);
 
   ImageFeatures features;
   features.image_width = gray.cols;

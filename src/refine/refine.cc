@@ -370,7 +370,8 @@ std::string RefineReport::ToJson() const {
   }
   j["frames"] = frame_list;
   j["warnings"] = warnings;
-  return j.dump(1) + "\n";
+  // Image names are file names: bytes that are not UTF-8 become U+FFFD here (the model keeps them).
+  return j.dump(1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
 }
 
 std::string RefineReport::Summary() const {

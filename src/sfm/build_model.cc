@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <filesystem>
 #include <cmath>
+#include <map>
 #include <numeric>
 #include <random>
 #include <unordered_map>
@@ -78,13 +79,10 @@ std::vector<Candidate> VoxelSubsample(std::vector<Candidate> c, int64_t budget) 
 
 colmap::Reconstruction BuildReconstruction(const BuildModelOptions& o, const FramePredictions& pred,
                                            const std::vector<image::ImageGeometry>& geometry,
-                                           const std::vector<std::string>& names,
-                                           const std::vector<const image::RgbImage*>& originals,
-                                           BuildModelStats* stats) {
+                                           const std::vector<std::string>& names, BuildModelStats* stats) {
   o.Check();
   const int s = static_cast<int>(pred.cameras.size());
   GTH_CHECK(static_cast<int>(geometry.size()) == s && static_cast<int>(names.size()) == s);
-  GTH_CHECK(originals.empty() || static_cast<int>(originals.size()) == s);
   const int h = pred.height, w = pred.width;
   const Tensor& conf = o.points == PointSource::kDepth ? pred.depth_conf : pred.points_conf;
   GTH_CHECK(conf.shape() == (Shape{s, h, w})) << ShapeToString(conf.shape());
@@ -205,15 +203,7 @@ colmap::Reconstruction BuildReconstruction(const BuildModelOptions& o, const Fra
     const double fx = cam.params[0], fy = cam.model_id == colmap::CameraModelId::kPinhole ? cam.params[1] : cam.params[0];
     const double cx = cam.params[cam.params.size() - 2], cy = cam.params.back();
     pt.error = xc.z() > 0 ? (Eigen::Vector2d(fx * xc.x() / xc.z() + cx, fy * xc.y() / xc.z() + cy) - kp).norm() : -1;
-    if (!originals.empty() && originals[p.frame]) {
-      const image::RgbImage& im = *originals[p.frame];
-      const int x = std::clamp(static_cast<int>(kp.x()), 0, im.width - 1);
-      const int y = std::clamp(static_cast<int>(kp.y()), 0, im.height - 1);
-      const uint8_t* rgb = im.Pixel(x, y);
-      pt.color << rgb[0], rgb[1], rgb[2];
-    } else {
-      pt.color << 128, 128, 128;
-    }
+    pt.color << 128, 128, 128;  // until ColourPoints
     colmap::Point2D obs;
     obs.xy = kp;
     obs.point3D_id = next_id;
@@ -260,6 +250,24 @@ colmap::Reconstruction BuildReconstruction(const BuildModelOptions& o, const Fra
     }
   }
   return rec;
+}
+
+void ColourPoints(colmap::Reconstruction* rec, const std::function<image::RgbImage(int frame)>& load_original) {
+  std::map<colmap::image_t, std::vector<colmap::Point3D*>> by_image;
+  for (auto& [id, pt] : rec->points3D)
+    if (!pt.track.empty()) by_image[pt.track[0].image_id].push_back(&pt);
+  for (const auto& [image_id, points] : by_image) {
+    const colmap::Image& img = rec->images.at(image_id);
+    const image::RgbImage im = load_original(static_cast<int>(image_id) - 1);
+    GTH_CHECK(!im.empty());
+    for (colmap::Point3D* pt : points) {
+      const Eigen::Vector2d& kp = img.points2D.at(pt->track[0].point2D_idx).xy;
+      const int x = std::clamp(static_cast<int>(kp.x()), 0, im.width - 1);
+      const int y = std::clamp(static_cast<int>(kp.y()), 0, im.height - 1);
+      const uint8_t* rgb = im.Pixel(x, y);
+      pt->color << rgb[0], rgb[1], rgb[2];
+    }
+  }
 }
 
 colmap::Reconstruction DropShortTracks(const colmap::Reconstruction& rec, int min_track_length) {

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -59,13 +60,16 @@ struct BuildModelStats {
   std::vector<double> confidence_sample;  // up to 10k confidences for the report's histogram
 };
 
-// `names` are the image file names stored in the model; `originals` (may be empty) provide the
-// colours, sampled at each point's keypoint in the original image; otherwise points are gray.
+// `names` are the image file names stored in the model (image i + 1 is frame i). Points are gray
+// until ColourPoints.
 colmap::Reconstruction BuildReconstruction(const BuildModelOptions& options, const FramePredictions& predictions,
                                            const std::vector<image::ImageGeometry>& geometry,
-                                           const std::vector<std::string>& names,
-                                           const std::vector<const image::RgbImage*>& originals,
-                                           BuildModelStats* stats);
+                                           const std::vector<std::string>& names, BuildModelStats* stats);
+
+// Colours every point from the original image of its first observation, at that keypoint:
+// `load_original(frame)` decodes frame `frame`'s original, one image at a time (so the originals
+// are never all in memory).
+void ColourPoints(colmap::Reconstruction* rec, const std::function<image::RgbImage(int frame)>& load_original);
 
 // The model without the points whose track is shorter than `min_track_length`; points2D are
 // re-indexed so tracks and observations stay consistent.

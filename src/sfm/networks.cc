@@ -28,6 +28,10 @@ class VggtNetwork : public Network {
     return nn::BlockConfig{a.num_heads, a.eps, a.eps};
   }
   int64_t parameter_count() const override { return model_.parameter_count(); }
+  bool can_retain_on_disk() const override { return true; }
+  int64_t RetainedBytes(int64_t s, int64_t h, int64_t w) const override {
+    return models::VggtRetainedBytes(model_.config(), s, h, w);
+  }
   int64_t EstimatePeakBytes(int64_t s, int64_t h, int64_t w, int64_t kv_rows, bool disk) const override {
     return models::EstimateVggtMemory(model_.config(), s, h, w, kv_rows, 0,
                                       parameter_count() * 4 + model_.bf16_bytes(), disk)
@@ -78,10 +82,12 @@ class Pi3Network : public Network {
     return nn::BlockConfig{d.num_heads, d.eps, d.qk_norm_eps};
   }
   int64_t parameter_count() const override { return model_.parameter_count(); }
+  bool can_retain_on_disk() const override { return false; }
+  int64_t RetainedBytes(int64_t, int64_t, int64_t) const override { return 0; }
   int64_t EstimatePeakBytes(int64_t s, int64_t h, int64_t w, int64_t kv_rows, bool disk) const override {
     // Pi3 keeps two decoder layers of width C (VGGT: four of 2C), so VGGT's estimate at Pi3's
     // parameter count is an upper bound.
-    return models::EstimateVggtMemory(models::VggtConfig(), s, h, w, kv_rows, 0, parameter_count() * 4, disk).total;
+    return models::EstimateVggtMemory(models::VggtConfig(), s, h, w, kv_rows, 0, parameter_count() * 4, false).total;
   }
   FramePredictions Run(const Tensor& images, hunt::GlobalAttentionPlanner* planner, const NetworkRunOptions& o,
                        std::map<std::string, double>* seconds, std::vector<std::string>* warnings) const override {
@@ -94,7 +100,9 @@ class Pi3Network : public Network {
     if (o.progress) run.progress = [&](const std::string&, int step, int total) { o.progress(step, total); };
     models::Pi3Outputs pred = models::RunPi3(model_, images, run);
     *seconds = pred.seconds;
-    return Pi3ToFramePredictions(pred, Pi3ConversionOptions(), warnings);
+    Pi3ConversionOptions conversion;
+    conversion.content = o.geometry;
+    return Pi3ToFramePredictions(pred, conversion, warnings);
   }
 
  private:

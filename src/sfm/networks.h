@@ -11,6 +11,7 @@
 
 #include "core/tensor.h"
 #include "hunt/plan.h"
+#include "image/preprocess.h"
 #include "models/layer_store.h"
 #include "sfm/build_model.h"
 
@@ -23,6 +24,8 @@ struct NetworkRunOptions {
   bool point_map = false;  // VGGT: run the point head too
   models::LayerStore::Backend retain = models::LayerStore::Backend::kMemory;
   std::string spill_dir;
+  // Where each image sits in the input (Pi3: the intrinsics fit skips the padding).
+  std::vector<image::ImageGeometry> geometry;
   // Called with the encoder's patch tokens [S, h*w, C] (fallback frame descriptors).
   std::function<void(const Tensor&)> on_patch_tokens;
   std::function<void(int step, int total)> progress;
@@ -36,6 +39,10 @@ class Network {
   // Configuration of the global blocks (for the planner's probes).
   virtual nn::BlockConfig block_config() const = 0;
   virtual int64_t parameter_count() const = 0;
+  // Whether NetworkRunOptions::retain = kDisk changes anything (VGGT; Pi3 holds its two layers).
+  virtual bool can_retain_on_disk() const = 0;
+  // Bytes of the layers the heads read (what kDisk writes to its temporary file).
+  virtual int64_t RetainedBytes(int64_t frames, int64_t height, int64_t width) const = 0;
   virtual int64_t EstimatePeakBytes(int64_t frames, int64_t height, int64_t width, int64_t kv_rows,
                                     bool retained_on_disk) const = 0;
   // images [S, 3, H, W] in [0, 1]; `planner` chooses each global layer's attention.

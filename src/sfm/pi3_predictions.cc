@@ -126,6 +126,8 @@ FramePredictions Pi3ToFramePredictions(const Tensor& local_points,
                                        std::vector<std::string>* warnings,
                                        std::vector<Pi3IntrinsicsFit>* fits) {
   options.Check();
+  GTH_USER_CHECK(options.content.empty() || static_cast<int64_t>(options.content.size()) == local_points.dim(0))
+      << "Pi3 conversion: " << options.content.size() << " image geometries for " << local_points.dim(0) << " frames";
   GTH_USER_CHECK(local_points.ndim() == 4 && local_points.dim(3) == 3)
       << "Pi3 local_points must be [S, H, W, 3], got " << ShapeToString(local_points.shape());
   const int64_t s = local_points.dim(0), h = local_points.dim(1), w = local_points.dim(2);
@@ -159,11 +161,12 @@ FramePredictions Pi3ToFramePredictions(const Tensor& local_points,
   for (int64_t f = 0; f < s; ++f) {
     const float* lp = local_points.data() + f * hw * 3;
     std::vector<bool> mask;
-    if (options.fit_min_confidence > 0) {
+    if (options.fit_min_confidence > 0 || !options.content.empty()) {
       mask.resize(hw);
       int64_t kept = 0;
       for (int64_t i = 0; i < hw; ++i) {
-        mask[i] = fp.depth_conf[f * hw + i] >= options.fit_min_confidence;
+        const bool on_content = options.content.empty() || options.content[f].Contains(i % w + 0.5, i / w + 0.5);
+        mask[i] = on_content && fp.depth_conf[f * hw + i] >= options.fit_min_confidence;
         kept += mask[i] ? 1 : 0;
       }
       if (kept < kMinFitPixels) mask.clear();

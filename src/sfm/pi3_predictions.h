@@ -10,8 +10,8 @@
 //      kCentredPrincipalPoint: cx = (W-1)/2, cy = (H-1)/2 fixed; fx = sum a (u - cx) / sum a^2
 //                              (the reference's force_center_principal_point = True);
 //      kFreePrincipalPoint:    fx, cx (and fy, cy) by ordinary linear regression of u on a.
-//    Every pixel with a finite local point takes part (unweighted, as the reference), unless
-//    fit_min_confidence excludes the low-confidence ones. A focal length outside the range that
+//    Every pixel on image content (not padding) with a finite local point takes part
+//    (unweighted, as the reference), unless fit_min_confidence excludes the low-confidence ones. A focal length outside the range that
 //    corresponds to a field of view of [kMinFov, kMaxFov] (an untrained or failing network) is
 //    clamped into it, with a warning.
 //  * depth = z of the local points (> 0); world_points = Pi3's `points` (R local + t).
@@ -24,6 +24,7 @@
 #include <vector>
 
 #include "core/tensor.h"
+#include "image/preprocess.h"
 #include "models/pi3.h"
 #include "sfm/build_model.h"
 #include "sfm/cameras.h"
@@ -37,6 +38,9 @@ struct Pi3ConversionOptions {
   // Pixels whose sigmoid(conf) is below this are left out of the intrinsics fit (0: every pixel,
   // the reference's choice). A frame with fewer than 16 such pixels is fitted on all of them.
   double fit_min_confidence = 0;
+  // Per frame, where the image sits in the network input: only pixels on image content enter the
+  // fit, not the white padding of pad mode or of a batch of mixed sizes (empty: every pixel).
+  std::vector<image::ImageGeometry> content;
   void Check() const;  // throws gth::Error naming the option
 };
 

@@ -11,10 +11,12 @@
 #include "core/memory.h"
 #include "core/parallel.h"
 #include "core/timer.h"
+#include "core/utf8.h"
 #include "image/image.h"
 #include "image/list.h"
 #include "eval/geometry.h"
 #include "models/megaloc.h"
+#include "nn/linear_bf16.h"
 #include "refine/refine.h"
 #include "sfm/descriptors.h"
 #include "sfm/report.h"
@@ -37,15 +39,8 @@ void SfmOptions::Check() const {
   model.Check();
   if (refine) refine_options.Check();
   hunt.Check(network == NetworkKind::kPi3 ? 18 : 24);
-}
-
-int64_t EstimateSfmPeakBytes(const SfmOptions& o, const Network& net, int frames, int width, int height,
-                             bool retained_on_disk) {
-  const int64_t p = 5 + static_cast<int64_t>(height / 14) * (width / 14);
-  const int64_t anchors = o.hunt.enabled ? std::min<int64_t>(o.hunt.frames.top_k, frames) : frames;
-  // Reconstruction and colours: the point budget and one decoded original at a time.
-  const int64_t model_bytes = std::max<int64_t>(o.model.max_points, 100000) * 200;
-  return net.EstimatePeakBytes(frames, height, width, anchors * p, retained_on_disk) + model_bytes;
+  GTH_USER_CHECK(!bf16 || network == NetworkKind::kVggt) << "--bf16 is implemented for VGGT only";
+  if (bf16) nn::RequireBf16Matmul("--bf16");
 }
 
 namespace {
@@ -55,6 +50,32 @@ std::string Gb(int64_t bytes) {
   std::snprintf(buf, sizeof(buf), "%.1f GB", bytes / 1e9);
   return buf;
 }
+
+}  // namespace
+
+int64_t EstimateSfmPeakBytes(const SfmOptions& o, const Network& net, int frames, int width, int height,
+                             int64_t largest_original_pixels, bool retained_on_disk) {
+  const int64_t p = 5 + static_cast<int64_t>(height / 14) * (width / 14);
+  const int64_t anchors = o.hunt.enabled ? std::min<int64_t>(o.hunt.frames.top_k, frames) : frames;
+  // Reconstruction: the point budget. Colours: one original decoded at a time (RGB, OpenCV's
+  // decode and its orientation copy, 3 bytes a pixel each).
+  const int64_t model_bytes = std::max<int64_t>(o.model.max_points, 100000) * 200;
+  const int64_t original_bytes = 9 * largest_original_pixels;
+  return net.EstimatePeakBytes(frames, height, width, anchors * p, retained_on_disk) + model_bytes + original_bytes;
+}
+
+void CheckFreeDisk(const std::string& dir, int64_t bytes, const std::string& what) {
+  std::error_code ec;
+  const fs::space_info space = fs::space(dir, ec);
+  if (ec) return;  // unknown: the write itself will report a full disk
+  // 5% and 100 MB spare for everything else written meanwhile.
+  const int64_t need = bytes + bytes / 20 + (int64_t{100} << 20);
+  GTH_USER_CHECK(static_cast<int64_t>(space.available) >= need)
+      << dir << ": " << what << " need about " << Gb(need) << " of disk but only "
+      << Gb(static_cast<int64_t>(space.available)) << " is free (set TMPDIR to a larger disk, or pass --max-frames)";
+}
+
+namespace {
 
 // Stage timings in order of execution.
 class Stages {
@@ -75,36 +96,59 @@ nlohmann::json RunSfm(const SfmOptions& o) {
   nlohmann::json report;
   std::vector<std::string> warnings;
 
-  // 0. Output folder and inputs.
+  // 0. Output folder (never over an input) and the image list.
   Timer t;
-  StagedDirectory out(o.output_dir, o.overwrite);
-  std::vector<std::string> paths = image::ListImages(o.image_dir);
+  StagedDirectory out(o.output_dir, o.overwrite,
+                      {o.image_dir, o.weights, o.config, o.descriptor_weights, o.descriptor_config});
+  std::vector<image::SkippedFile> skipped_files;
+  std::vector<std::string> paths = image::ListImages(o.image_dir, &skipped_files);
+  for (const image::SkippedFile& f : skipped_files) {
+    const std::string line = EscapeInvalidUtf8(f.name) + ": not used (" + f.reason + ")";
+    if (f.suspicious)
+      GTH_LOG(kWarning) << o.image_dir << "/" << line;
+    else
+      GTH_LOG(kInfo) << o.image_dir << "/" << line;
+  }
   {
     std::vector<std::string> kept;
     for (size_t i = 0; i < paths.size(); i += o.stride) kept.push_back(paths[i]);
     if (o.max_frames > 0 && static_cast<int>(kept.size()) > o.max_frames) kept.resize(o.max_frames);
     paths = kept;
   }
+  std::vector<std::string> non_utf8;
+  for (const std::string& p : paths) {
+    const std::string name = fs::path(p).filename().string();
+    GTH_USER_CHECK(!o.text || colmap::TextFormatAcceptsName(name))
+        << p << ": COLMAP's text format cannot hold a name with whitespace (drop --text, or rename the file)";
+    if (!IsValidUtf8(name)) non_utf8.push_back(EscapeInvalidUtf8(name));
+  }
+  if (!non_utf8.empty())
+    warnings.push_back(std::to_string(non_utf8.size()) + " file name(s) are not valid UTF-8 (first: " + non_utf8[0] +
+                       "): kept byte for byte in sparse/0 and database.db, shown with U+FFFD in the reports");
 
-  // 1. Weights (a bad file stops the run before any image work).
-  const std::unique_ptr<Network> net = LoadNetwork(o.network, o.weights, o.config, o.bf16);
-  stages.Done("load_weights", t);
-
-  // 2. Decode (validating every image) and preprocess.
-  t.Restart();
+  // 1. Decode every image once to validate it (format, corruption, a size VGGT can take) and
+  // check what depends on the sizes, before the weights are loaded.
+  image::VggtPreprocessOptions pre;
+  pre.mode = o.mode;
   std::vector<std::string> good;
   nlohmann::json inputs = nlohmann::json::array();
+  int64_t largest_original = 0;
+  std::vector<std::string> rotated;
   {
     Progress progress("decode", static_cast<int64_t>(paths.size()));
     for (size_t i = 0; i < paths.size(); ++i) {
       try {
-        image::LoadedImage im = image::LoadImage(paths[i]);
+        const image::LoadedImage im = image::LoadImage(paths[i], pre.load);
+        int rw = 0, rh = 0;
+        image::VggtResizedSize(im.rgb.width, im.rgb.height, pre, paths[i], &rw, &rh);
         inputs.push_back({{"name", fs::path(paths[i]).filename().string()},
                           {"width", im.rgb.width},
                           {"height", im.rgb.height},
                           {"channels", im.source_channels},
                           {"bit_depth", im.source_bit_depth},
                           {"exif_orientation", im.exif_orientation}});
+        if (im.exif_orientation != 1) rotated.push_back(fs::path(paths[i]).filename().string());
+        largest_original = std::max<int64_t>(largest_original, int64_t{im.rgb.width} * im.rgb.height);
         good.push_back(paths[i]);
       } catch (const Error& e) {
         if (!o.skip_bad_images) throw Error(std::string(e.what()) + " (pass --skip-bad-images to skip it)");
@@ -116,8 +160,26 @@ nlohmann::json RunSfm(const SfmOptions& o) {
     progress.Finish();
   }
   GTH_USER_CHECK(!good.empty()) << o.image_dir << ": no readable image";
-  image::VggtPreprocessOptions pre;
-  pre.mode = o.mode;
+  if (o.model.shared_camera)
+    for (const auto& in : inputs)
+      GTH_USER_CHECK(in["width"] == inputs[0]["width"] && in["height"] == inputs[0]["height"])
+          << "--shared-camera needs images of one size, but " << inputs[0]["name"].get<std::string>() << " is "
+          << inputs[0]["width"] << "x" << inputs[0]["height"] << " and " << in["name"].get<std::string>() << " is "
+          << in["width"] << "x" << in["height"];
+  if (!rotated.empty())
+    warnings.push_back(std::to_string(rotated.size()) + " image(s) carry an EXIF orientation (first: " +
+                       EscapeInvalidUtf8(rotated[0]) +
+                       "); as COLMAP does, the stored pixels are used, not rotated: the cameras match "
+                       "the pixels COLMAP reads");
+  stages.Done("decode", t);
+
+  // 2. Weights (a wrong or truncated file stops here, before any compute).
+  t.Restart();
+  const std::unique_ptr<Network> net = LoadNetwork(o.network, o.weights, o.config, o.bf16);
+  stages.Done("load_weights", t);
+
+  // 3. Preprocess as VGGT's loader does.
+  t.Restart();
   image::VggtBatch batch = image::PreprocessVggt(good, pre);
   const int s = static_cast<int>(batch.images.dim(0));
   const int h = static_cast<int>(batch.images.dim(2)), w = static_cast<int>(batch.images.dim(3));
@@ -125,13 +187,17 @@ nlohmann::json RunSfm(const SfmOptions& o) {
   for (const auto& p : good) names.push_back(fs::path(p).filename().string());
   stages.Done("preprocess", t);
 
-  // 3. Memory.
+  // 4. Memory (this process's share: a container's or job's cgroup limit counts) and disk.
   const int64_t available = AvailableMemoryBytes() + CurrentRssBytes();
-  bool on_disk = o.retain == SfmOptions::Retain::kDisk;
-  int64_t estimate = EstimateSfmPeakBytes(o, *net, s, w, h, on_disk);
-  if (o.retain == SfmOptions::Retain::kAuto && available > 0 && estimate > o.memory_fraction * available) {
+  if (o.retain == SfmOptions::Retain::kDisk && !net->can_retain_on_disk())
+    warnings.push_back(std::string("--retain disk has no effect with ") + NetworkName(o.network) +
+                       ": its heads read two decoder layers, held in memory");
+  bool on_disk = o.retain == SfmOptions::Retain::kDisk && net->can_retain_on_disk();
+  int64_t estimate = EstimateSfmPeakBytes(o, *net, s, w, h, largest_original, on_disk);
+  if (o.retain == SfmOptions::Retain::kAuto && net->can_retain_on_disk() && available > 0 &&
+      estimate > o.memory_fraction * available) {
     on_disk = true;  // stream the heads' layers through a temporary file instead
-    estimate = EstimateSfmPeakBytes(o, *net, s, w, h, true);
+    estimate = EstimateSfmPeakBytes(o, *net, s, w, h, largest_original, true);
   }
   GTH_LOG(kInfo) << s << " frames at " << w << "x" << h << ", estimated peak memory " << Gb(estimate) << " of "
                  << Gb(available) << " available" << (on_disk ? " (retained layers streamed through a temporary file)" : "");
@@ -139,6 +205,10 @@ nlohmann::json RunSfm(const SfmOptions& o) {
       << s << " frames need about " << Gb(estimate) << " but only " << Gb(available)
       << " is available: pass --max-frames " << std::max(1, static_cast<int>(s * o.memory_fraction * available / estimate))
       << " or --stride 2" << (o.hunt.enabled ? "" : ", or drop --dense (token selection needs far less memory)");
+  if (on_disk) {
+    const std::string spill = o.spill_dir.empty() ? fs::temp_directory_path().string() : o.spill_dir;
+    CheckFreeDisk(spill, net->RetainedBytes(s, h, w), "the retained layers (--retain disk)");
+  }
 
   // 4. Frame descriptors: MegaLoc when its weights are given, else the network's own DINO tokens
   // (mean-pooled, computed inside the forward pass).
@@ -164,6 +234,7 @@ nlohmann::json RunSfm(const SfmOptions& o) {
   run.point_map = o.model.points == PointSource::kPointMap;
   run.retain = on_disk ? models::LayerStore::Backend::kDisk : models::LayerStore::Backend::kMemory;
   run.spill_dir = o.spill_dir;
+  run.geometry = batch.geometry;
   if (!megaloc) {
     run.on_patch_tokens = [&](const Tensor& tokens) {
       similarity = CosineSimilarity(PooledDescriptors(tokens));
@@ -193,13 +264,9 @@ nlohmann::json RunSfm(const SfmOptions& o) {
     });
     fp.track_candidates.push_back(others);
   }
-  std::vector<image::RgbImage> originals;
-  for (const auto& p : good) originals.push_back(image::LoadImage(p).rgb);
-  std::vector<const image::RgbImage*> colour_sources;
-  for (const auto& im : originals) colour_sources.push_back(&im);
   BuildModelStats build_stats;
-  colmap::Reconstruction rec = BuildReconstruction(o.model, fp, batch.geometry, names, colour_sources, &build_stats);
-  originals.clear();
+  colmap::Reconstruction rec = BuildReconstruction(o.model, fp, batch.geometry, names, &build_stats);
+  ColourPoints(&rec, [&](int frame) { return image::LoadImage(good[frame], pre.load).rgb; });
   if (o.model.max_track_views > 0) {
     for (const auto& [id, img] : rec.images) {
       bool shared = false;
@@ -254,7 +321,10 @@ nlohmann::json RunSfm(const SfmOptions& o) {
   report["summary"] = std::to_string(rec.images.size()) + " images, " + std::to_string(model_points) +
                       " multi-view points in sparse/0 and " + std::to_string(rec.points3D.size()) +
                       " in points.ply, from " + o.image_dir;
-  report["inputs"] = {{"image_dir", o.image_dir}, {"images", inputs}, {"network_size", {w, h}}};
+  nlohmann::json skipped_json = nlohmann::json::array();
+  for (const image::SkippedFile& f : skipped_files) skipped_json.push_back({{"name", f.name}, {"reason", f.reason}});
+  report["inputs"] = {{"image_dir", o.image_dir}, {"images", inputs}, {"network_size", {w, h}},
+                      {"skipped_files", skipped_json}};
   report["settings"] = {{"network", NetworkName(o.network)},
                         {"weights", o.weights},
                         {"config", o.config.empty() ? "(the published model's defaults)" : o.config},
@@ -294,6 +364,8 @@ nlohmann::json RunSfm(const SfmOptions& o) {
   }
   report["similarity"] = sim_rows;
   report["counts"] = {{"images", rec.images.size()},
+                      {"skipped_files", skipped_files.size()},
+                      {"skipped_images", paths.size() - good.size()},
                       {"cameras", rec.cameras.size()},
                       {"points3D", model_points},
                       {"points_ply", rec.points3D.size()},
@@ -304,13 +376,14 @@ nlohmann::json RunSfm(const SfmOptions& o) {
                       {"confidence_cutoff", build_stats.confidence_cutoff}};
   report["memory"] = {{"estimated_peak_bytes", estimate},
                       {"retained_layers", on_disk ? "temporary file" : "memory"},
+                      {"available_bytes", available},
                       {"forward_peak_rss_bytes", forward_peak},
                       {"peak_rss_bytes", PeakRssBytes()}};
   report["warnings"] = warnings;
   stages.Done("write", t);
   report["timings"] = stages.json_;
   report["timings"]["total"] = total.Seconds();
-  WriteTextFileAtomic((out.path() / "report.json").string(), report.dump(1) + "\n");
+  WriteTextFileAtomic((out.path() / "report.json").string(), report.dump(1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
   ReportData rd{report, similarity, anchors, names, build_stats.confidence_sample, build_stats.confidence_cutoff, &model};
   WriteTextFileAtomic((out.path() / "report.html").string(), RenderReportHtml(rd));
   out.Commit();

@@ -60,8 +60,13 @@ struct SfmOptions {
 // gth::Error on any failure, leaving no output folder behind.
 nlohmann::json RunSfm(const SfmOptions& options);
 
-// Estimated peak memory (bytes) of the run: weights, activations, the model being built.
+// Estimated peak memory (bytes) of the run: the network's estimate, the model being built, and
+// the largest original image (decoded one at a time for the colours).
 int64_t EstimateSfmPeakBytes(const SfmOptions& options, const Network& network, int frames, int width, int height,
-                             bool retained_on_disk);
+                             int64_t largest_original_pixels, bool retained_on_disk);
+
+// Throws gth::Error naming `dir` when its file system has less than `bytes` (plus a margin) free
+// for `what`; an unknown free space passes.
+void CheckFreeDisk(const std::string& dir, int64_t bytes, const std::string& what);
 
 }  // namespace gth::sfm

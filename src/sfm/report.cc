@@ -34,7 +34,7 @@ std::string Table(const nlohmann::json& obj) {
   for (auto it = obj.begin(); it != obj.end(); ++it) {
     s << "<tr><th>" << svg::Escape(it.key()) << "</th><td>";
     if (it.value().is_string()) s << svg::Escape(it.value().get<std::string>());
-    else s << svg::Escape(it.value().dump());
+    else s << svg::Escape(it.value().dump(-1, ' ', false, nlohmann::json::error_handler_t::replace));
     s << "</td></tr>";
   }
   s << "</table>";

@@ -5,6 +5,7 @@
 #include <fstream>
 
 #include "core/check.h"
+#include "core/log.h"
 
 namespace fs = std::filesystem;
 
@@ -52,6 +53,58 @@ TEST(StagedDirectory, RefusesExistingUnlessOverwrite) {
   }
   EXPECT_FALSE(fs::exists(out / "old.txt"));
   EXPECT_TRUE(fs::exists(out / "new.txt"));
+}
+
+TEST(StagedDirectory, TrailingSlashNamesTheFolderItself) {
+  TempDirectory tmp;
+  const fs::path out = tmp.path() / "out";
+  {
+    StagedDirectory staged(out.string() + "/", false);
+    EXPECT_EQ(staged.final_path(), out);
+    EXPECT_EQ(staged.path().parent_path(), tmp.path());
+    EXPECT_FALSE(fs::exists(out));  // nothing created inside the final path
+    staged.Commit();
+  }
+  EXPECT_TRUE(fs::is_directory(out));
+  EXPECT_THROW(StagedDirectory("/", true), Error);
+  EXPECT_THROW(StagedDirectory("", true), Error);
+}
+
+TEST(RefuseOutputOverInputs, TheInputItselfAndEveryAncestorAreRefused) {
+  TempDirectory tmp;
+  const fs::path images = tmp.path() / "scene" / "images";
+  fs::create_directories(images);
+  std::ofstream(images / "a.png") << "x";
+  for (const fs::path& out : {images, images.parent_path(), tmp.path(), images / ".", images / "../..",
+                              fs::path(images.string() + "/")}) {
+    EXPECT_THROW(RefuseOutputOverInputs(out, {images}), Error) << out;
+    EXPECT_THROW(StagedDirectory(out, true, {images}), Error) << out;
+  }
+  EXPECT_THROW(RefuseOutputOverInputs(images / "a.png", {images / "a.png"}), Error);
+  // Beside or below the input is fine (below: the listing skips folders).
+  EXPECT_NO_THROW(RefuseOutputOverInputs(tmp.path() / "scene" / "out", {images}));
+  EXPECT_NO_THROW(RefuseOutputOverInputs(images / "out", {images}));
+  EXPECT_NO_THROW(RefuseOutputOverInputs(tmp.path() / "scene" / "images2", {images}));
+  // A symbolic link to the input is the input.
+  fs::create_directory_symlink(images, tmp.path() / "link");
+  EXPECT_THROW(RefuseOutputOverInputs(tmp.path() / "link", {images}), Error);
+  // The current folder is never replaced.
+  EXPECT_THROW(RefuseOutputOverInputs(".", {}), Error);
+  EXPECT_TRUE(fs::is_regular_file(images / "a.png"));
+}
+
+TEST(StagedDirectory, NamesTheStagingFolderOfAKilledRun) {
+  TempDirectory tmp;
+  const fs::path stale = tmp.path() / ".out.tmp-999999999";  // no such process
+  fs::create_directories(stale);
+  ::testing::internal::CaptureStderr();
+  const LogLevel level = GetLogLevel();
+  SetLogLevel(LogLevel::kWarning);
+  { StagedDirectory staged(tmp.path() / "out", false); }
+  SetLogLevel(level);
+  const std::string err = ::testing::internal::GetCapturedStderr();
+  EXPECT_NE(err.find(stale.string() + ": unfinished output of an earlier run that was killed"), std::string::npos) << err;
+  EXPECT_TRUE(fs::exists(stale));
 }
 
 TEST(WriteFileAtomic, WritesAndReplaces) {

@@ -114,6 +114,23 @@ TEST(HuntOptions, ParsesOfficialRunFields) {
   EXPECT_THROW(bad.Check(24), Error);
 }
 
+// A run that omits top_k / include_self gets the official command line's defaults (10 / on, as
+// FrameSelector's), not the paper's 25 / off.
+TEST(HuntOptions, OmittedRunFieldsTakeTheOfficialDefaults) {
+  const HuntOptions o = HuntOptions::FromRunJson(nlohmann::json::parse(R"({"strategy": "diverse"})"), "r");
+  EXPECT_EQ(o.frames.top_k, 10);
+  EXPECT_TRUE(o.frames.include_self);
+  EXPECT_TRUE(o.ds_keep_register);
+  EXPECT_EQ(o.token_downsample, 1);
+  const HuntOptions given =
+      HuntOptions::FromRunJson(nlohmann::json::parse(R"({"strategy": "diverse", "top_k": 4, "include_self": false})"), "r");
+  EXPECT_EQ(given.frames.top_k, 4);
+  EXPECT_FALSE(given.frames.include_self);
+  // gth-sfm's own defaults stay the paper's.
+  EXPECT_EQ(HuntOptions::Paper().frames.top_k, 25);
+  EXPECT_FALSE(HuntOptions::Paper().frames.include_self);
+}
+
 TEST(AdaptivePartition, OneWayFrameThenDownsampleThenFull) {
   AdaptivePartition p(0.9, 0.6);
   // Entropy falls, rises again (the machine never goes back), falls.

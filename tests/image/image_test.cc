@@ -1,5 +1,5 @@
-// Decoding: every supported layout decodes to the expected RGB bytes, EXIF orientation is applied
-// for each container, and bad input fails with one line that names the file.
+// Decoding: every supported layout decodes to the expected RGB bytes, EXIF orientation is read
+// for each container (applied only when asked), and bad input fails with one line naming the file.
 #include "image/image.h"
 
 #include <gtest/gtest.h>
@@ -265,6 +265,22 @@ TEST(LoadImage, RgbaFixtureHasTranslucentPixelsAndNoneDarkerThanItsColour) {
   EXPECT_GT(lighter, 0);
 }
 
+// A JPEG whose entropy-coded data is damaged but that still ends with its end marker: libjpeg
+// decodes it with grey blocks and a warning; we refuse it, naming the file and libjpeg's words,
+// and nothing is printed by libjpeg itself.
+TEST(LoadImage, CorruptJpegDataIsABadImage) {
+  const Bytes good = Encode(".jpg", RandomMat(96, 128, CV_8UC3, 3), {cv::IMWRITE_JPEG_QUALITY, 90});
+  ::testing::internal::CaptureStderr();
+  EXPECT_EQ(DecodeImage(good.data(), good.size(), "good.jpg").rgb.width, 128);
+  Bytes bad = good;
+  for (size_t i = bad.size() / 2; i < bad.size() / 2 + 40; ++i) bad[i] = static_cast<uint8_t>(i * 37);
+  ASSERT_EQ(bad[bad.size() - 2], 0xFF);
+  ASSERT_EQ(bad[bad.size() - 1], 0xD9);
+  EXPECT_TRUE(gth::testing::ThrowsWith([&] { DecodeImage(bad.data(), bad.size(), "bad.jpg"); },
+                         {"bad.jpg: corrupt JPEG data (libjpeg: Corrupt JPEG data", "grey blocks"}));
+  EXPECT_EQ(::testing::internal::GetCapturedStderr(), "");
+}
+
 // ---------------------------------------------------------------------------------- orientation
 
 // 48x32 image of six flat 16x16 colour blocks (flat so that JPEG keeps them apart).
@@ -278,13 +294,28 @@ cv::Mat Blocks() {
   return bgr;
 }
 
+// The default keeps the stored pixels, as COLMAP (PR 1406), VGGT's loader and MegaLoc's do;
+// apply_exif_orientation rotates.
+const LoadOptions kRotate{true};
+
+TEST(LoadImage, ByDefaultTheStoredPixelsAreKeptWhateverTheExifOrientation) {
+  const Bytes plain = Encode(".jpg", Blocks(), {cv::IMWRITE_JPEG_QUALITY, 95});
+  const RgbImage stored = DecodeImage(plain.data(), plain.size(), "plain.jpg").rgb;
+  for (int o = 1; o <= 8; ++o) {
+    const Bytes jpeg = testing::InsertJpegExif(plain, o);
+    const LoadedImage im = DecodeImage(jpeg.data(), jpeg.size(), "exif.jpg");
+    EXPECT_EQ(im.exif_orientation, o);
+    EXPECT_TRUE(SameImage(im.rgb, stored)) << "orientation " << o;
+  }
+}
+
 TEST(LoadImage, JpegExifOrientationIsApplied) {
   const Bytes plain = Encode(".jpg", Blocks(), {cv::IMWRITE_JPEG_QUALITY, 95});
   const RgbImage stored = DecodeImage(plain.data(), plain.size(), "plain.jpg").rgb;
   ASSERT_EQ(stored.width, 48);
   for (int o = 1; o <= 8; ++o) {
     const Bytes jpeg = testing::InsertJpegExif(plain, o);
-    const LoadedImage im = DecodeImage(jpeg.data(), jpeg.size(), "exif.jpg");
+    const LoadedImage im = DecodeImage(jpeg.data(), jpeg.size(), "exif.jpg", kRotate);
     EXPECT_EQ(im.exif_orientation, o);
     // The APP1 segment does not change the compressed data, so the pixels are exactly the
     // plain decode moved by the reference transform...
@@ -313,7 +344,7 @@ TEST(LoadImage, JpegOrientationsThreeSixEightPutTheRedCornerWhereExpected) {
   } cases[] = {{3, 48, 32, 40, 24}, {6, 32, 48, 24, 8}, {8, 32, 48, 8, 40}};
   for (const Case& c : cases) {
     const Bytes jpeg = testing::InsertJpegExif(plain, c.orientation);
-    const RgbImage im = DecodeImage(jpeg.data(), jpeg.size(), "o.jpg").rgb;
+    const RgbImage im = DecodeImage(jpeg.data(), jpeg.size(), "o.jpg", kRotate).rgb;
     EXPECT_EQ(im.width, c.width);
     EXPECT_EQ(im.height, c.height);
     EXPECT_TRUE(red_at(im, c.x, c.y)) << "orientation " << c.orientation;
@@ -326,7 +357,7 @@ TEST(LoadImage, PngExifChunkOrientationIsApplied) {
   const Bytes plain = Encode(".png", bgr);
   for (int o : {3, 6, 8}) {
     const Bytes png = testing::InsertPngChunk(plain, "eXIf", testing::ExifTiffBlock(o, false));
-    const LoadedImage im = DecodeImage(png.data(), png.size(), "exif.png");
+    const LoadedImage im = DecodeImage(png.data(), png.size(), "exif.png", kRotate);
     EXPECT_EQ(im.exif_orientation, o);
     EXPECT_TRUE(SameImage(im.rgb, testing::Orient(FromBgr(bgr), o))) << o;
     // OpenCV 4.6 applies PNG eXIf too, but only without IMREAD_UNCHANGED.
@@ -350,7 +381,7 @@ TEST(LoadImage, TiffOrientationIsAppliedOnceForEveryDepth) {
   for (int o = 1; o <= 8; ++o) {
     for (int bits : {8, 16}) {
       const Bytes tiff = testing::EncodeTiff(bits == 8 ? stored.data : samples16, w, h, 3, bits, o);
-      const LoadedImage im = DecodeImage(tiff.data(), tiff.size(), "o.tiff");
+      const LoadedImage im = DecodeImage(tiff.data(), tiff.size(), "o.tiff", kRotate);
       EXPECT_EQ(im.exif_orientation, o);
       EXPECT_TRUE(SameImage(im.rgb, testing::Orient(stored, o))) << o << " " << bits;
       const LoadedImage raw = DecodeImage(tiff.data(), tiff.size(), "o.tiff", LoadOptions{false});

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <map>
+
 #include <algorithm>
 #include <filesystem>
 #include <fstream>
@@ -78,6 +80,30 @@ TEST(ListImages, ListsImageFilesInNaturalOrder) {
   for (size_t i = 0; i < names.size(); ++i) EXPECT_EQ(got[i], folder + "/" + names[i]);
   // A trailing slash does not double.
   EXPECT_EQ(ListImages(folder + "/").front(), folder + "/a.tif");
+}
+
+TEST(ListImages, SaysWhyEveryOtherEntryIsNotTaken) {
+  TempDirectory dir;
+  Touch(dir.path() / "a.png");
+  Touch(dir.path() / "notes.txt");
+  Touch(dir.path() / ".hidden.png");
+  fs::create_directory(dir.path() / "masks");
+  fs::create_symlink("gone.png", dir.path() / "dangling.png");
+  fs::create_symlink("loop2.jpg", dir.path() / "loop1.jpg");
+  fs::create_symlink("loop1.jpg", dir.path() / "loop2.jpg");
+  std::vector<SkippedFile> skipped;
+  const std::vector<std::string> got = ListImages(dir.path().string(), &skipped);
+  ASSERT_EQ(got.size(), 1u);
+  std::map<std::string, std::pair<std::string, bool>> why;
+  for (const SkippedFile& f : skipped) why[f.name] = {f.reason, f.suspicious};
+  ASSERT_EQ(why.size(), 5u);  // hidden names are ignored silently
+  EXPECT_EQ(why["dangling.png"].first, "broken symbolic link (its target does not exist)");
+  EXPECT_TRUE(why["dangling.png"].second);
+  EXPECT_EQ(why["loop1.jpg"].first, "symbolic link loop");
+  EXPECT_EQ(why["loop2.jpg"].first, "symbolic link loop");
+  EXPECT_NE(why["notes.txt"].first.find("not an image file name"), std::string::npos);
+  EXPECT_FALSE(why["notes.txt"].second);
+  EXPECT_NE(why["masks"].first.find("a folder"), std::string::npos);
 }
 
 void ExpectError(const std::string& folder, const std::string& problem) {

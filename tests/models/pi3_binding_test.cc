@@ -5,6 +5,7 @@
 #include "core/check.h"
 #include "models/pi3.h"
 #include "models/weights.h"
+#include "recording_source.h"
 #include "test_util.h"
 
 namespace gth::models {
@@ -51,12 +52,16 @@ TEST(Pi3Binding, AcceptsExactlyThePi3Checkpoint) {
 TEST(Pi3Binding, EveryCheckpointTensorIsBound) {
   const auto keys = Keys();
   auto source = ShapeOnlySource(keys, "model.safetensors");
-  Pi3Config config = FullConfig();
-  config.ResolveFromWeights(*source);
-  // Rebinding through a binder that sees the same names: Load() would have reported any unused
-  // tensor as unexpected, so binding succeeded iff every name was consumed. Check the counts too.
+  RecordingSource recording(*source);
+  Pi3Model::Load(FullConfig(), recording);
+  std::set<std::string> all;
   int64_t total = 0;
-  for (const auto& [name, shape] : keys) total += ShapeNumel(shape);
+  for (const auto& [name, shape] : keys) {
+    all.insert(name);
+    if (recording.loaded().count(name)) total += ShapeNumel(shape);
+  }
+  EXPECT_EQ(recording.loaded(), all);
+  // docs/pi3_arch.md §7: 958,696,732 parameters + 6 buffer values.
   EXPECT_EQ(total, 958696738);
 }
 

@@ -4,6 +4,7 @@
 
 #include "core/safetensors.h"
 #include "models/vggt.h"
+#include "nn/linear_bf16.h"
 #include "test_util.h"
 
 namespace gth::models {
@@ -12,6 +13,8 @@ namespace {
 constexpr double kBf16Bound = 2e-2;
 
 TEST(VggtBf16, HeadsWithinTheStatedBoundOfFloat32) {
+  std::string why;
+  if (!nn::Bf16MatmulSupported(&why)) GTEST_SKIP() << why;
   auto source = OpenSafetensorsSource(testing::DataPath("fixtures/vggt_tiny.safetensors"));
   const VggtConfig config = VggtConfig::FromJsonFile(testing::DataPath("fixtures/vggt_tiny.json"));
   VggtModel f32 = VggtModel::Load(config, *source);

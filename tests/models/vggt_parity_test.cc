@@ -1,6 +1,8 @@
-// The tiny VGGT of the fixtures (official code, small widths, real key names) must reproduce the
+// The small VGGTs of the fixtures (official code, small widths, real key names) must reproduce the
 // official PyTorch outputs within max|ours - ref| <= 1e-4 * max|ref| for every tensor of every run
-// (dense and GoToHunt token selection), and the anchor sets exactly.
+// (dense and GoToHunt token selection), and the anchor sets exactly: vggt_tiny (one attention head
+// per layer, five runs) and vggt_mh (2 to 4 heads of width 64 everywhere, as in VGGT-1B, so the
+// per-head split, q/k norm and RoPE per head are compared too; dense and hunt_k3_s2).
 #include <gtest/gtest.h>
 
 #include <map>
@@ -22,12 +24,14 @@ struct RunResult {
   hunt::FrameNeighbors neighbors;
 };
 
-// Loads the model once and runs each fixture run on first use.
+// Loads a fixture model ("vggt_tiny", "vggt_mh") once and runs each of its runs on first use.
 class Fixture {
  public:
-  static Fixture& Get() {
-    static Fixture f;
-    return f;
+  static Fixture& Get(const std::string& model = "vggt_tiny") {
+    static std::map<std::string, std::unique_ptr<Fixture>> fixtures;
+    std::unique_ptr<Fixture>& f = fixtures[model];
+    if (!f) f.reset(new Fixture(model));
+    return *f;
   }
   const RunResult& Run(const std::string& name, LayerStore::Backend retain = LayerStore::Backend::kMemory) {
     const std::string key = name + (retain == LayerStore::Backend::kDisk ? "@disk" : "");
@@ -49,17 +53,16 @@ class Fixture {
   Tensor Ref(const std::string& key, const Shape& shape) const { return expected_->GetFloat(key).Reshape(shape); }
 
  private:
-  Fixture() {
-    source_ = OpenSafetensorsSource(testing::DataPath("fixtures/vggt_tiny.safetensors"));
-    model_ = std::make_unique<VggtModel>(
-        VggtModel::Load(VggtConfig::FromJsonFile(testing::DataPath("fixtures/vggt_tiny.json")), *source_));
-    expected_ = std::make_unique<SafetensorsFile>(
-        SafetensorsFile::Open(testing::DataPath("fixtures/vggt_tiny_expected.safetensors")));
+  explicit Fixture(const std::string& model) {
+    const std::string base = testing::DataPath("fixtures/" + model);
+    source_ = OpenSafetensorsSource(base + ".safetensors");
+    model_ = std::make_unique<VggtModel>(VggtModel::Load(VggtConfig::FromJsonFile(base + ".json"), *source_));
+    expected_ = std::make_unique<SafetensorsFile>(SafetensorsFile::Open(base + "_expected.safetensors"));
     Tensor images = expected_->GetFloat("inputs/images");
     images_ = images.Reshape({images.dim(1), 3, images.dim(3), images.dim(4)});
     Tensor cov = expected_->GetFloat("inputs/covisibility");
     similarity_ = Eigen::Map<const Eigen::Matrix<float, -1, -1, Eigen::RowMajor>>(cov.data(), cov.dim(0), cov.dim(1));
-    runs_ = nlohmann::json::parse(ReadTextFile(testing::DataPath("fixtures/vggt_tiny_runs.json")));
+    runs_ = nlohmann::json::parse(ReadTextFile(base + "_runs.json"));
   }
   std::unique_ptr<WeightSource> source_;
   std::unique_ptr<VggtModel> model_;
@@ -70,34 +73,42 @@ class Fixture {
   std::map<std::string, RunResult> results_;
 };
 
-class VggtTinyParity : public ::testing::TestWithParam<std::string> {};
+struct Case {
+  std::string model, run;
+};
 
-TEST_P(VggtTinyParity, AggregatorLayers) {
-  const RunResult& r = Fixture::Get().Run(GetParam());
+class VggtParity : public ::testing::TestWithParam<Case> {
+ protected:
+  Fixture& F() const { return Fixture::Get(GetParam().model); }
+  const std::string& Name() const { return GetParam().run; }
+};
+
+TEST_P(VggtParity, AggregatorLayers) {
+  const RunResult& r = F().Run(Name());
   for (int layer : {0, 2, 9, 23}) {
     char key[64];
-    std::snprintf(key, sizeof(key), "%s/agg_%02d", GetParam().c_str(), layer);
+    std::snprintf(key, sizeof(key), "%s/agg_%02d", Name().c_str(), layer);
     const Tensor& ours = r.out.aggregated.at(layer);
-    EXPECT_TRUE(testing::TensorNear(ours, Fixture::Get().Ref(key, ours.shape()), kTolerance)) << key;
+    EXPECT_TRUE(testing::TensorNear(ours, F().Ref(key, ours.shape()), kTolerance)) << key;
   }
 }
 
-TEST_P(VggtTinyParity, CameraHeadIterations) {
-  const RunResult& r = Fixture::Get().Run(GetParam());
+TEST_P(VggtParity, CameraHeadIterations) {
+  const RunResult& r = F().Run(Name());
   ASSERT_EQ(r.out.pose_enc_iterations.size(), 4u);
   for (int i = 0; i < 4; ++i) {
     const Tensor& ours = r.out.pose_enc_iterations[i];
-    const std::string key = GetParam() + "/pose_enc_iter" + std::to_string(i);
-    EXPECT_TRUE(testing::TensorNear(ours, Fixture::Get().Ref(key, ours.shape()), kTolerance)) << key;
+    const std::string key = Name() + "/pose_enc_iter" + std::to_string(i);
+    EXPECT_TRUE(testing::TensorNear(ours, F().Ref(key, ours.shape()), kTolerance)) << key;
   }
-  EXPECT_TRUE(testing::TensorNear(r.out.pose_enc, Fixture::Get().Ref(GetParam() + "/pose_enc", r.out.pose_enc.shape()),
+  EXPECT_TRUE(testing::TensorNear(r.out.pose_enc, F().Ref(Name() + "/pose_enc", r.out.pose_enc.shape()),
                                   kTolerance));
 }
 
-TEST_P(VggtTinyParity, DepthAndPointHeads) {
-  const RunResult& r = Fixture::Get().Run(GetParam());
-  const std::string p = GetParam() + "/";
-  const Fixture& f = Fixture::Get();
+TEST_P(VggtParity, DepthAndPointHeads) {
+  const RunResult& r = F().Run(Name());
+  const std::string p = Name() + "/";
+  const Fixture& f = F();
   EXPECT_TRUE(testing::TensorNear(r.out.depth, f.Ref(p + "depth", r.out.depth.shape()), kTolerance));
   EXPECT_TRUE(testing::TensorNear(r.out.depth_conf, f.Ref(p + "depth_conf", r.out.depth_conf.shape()), kTolerance));
   EXPECT_TRUE(testing::TensorNear(r.out.world_points, f.Ref(p + "world_points", r.out.world_points.shape()), kTolerance));
@@ -105,15 +116,15 @@ TEST_P(VggtTinyParity, DepthAndPointHeads) {
                                   kTolerance));
 }
 
-TEST_P(VggtTinyParity, AnchorSetsExactly) {
-  const std::string key = GetParam() + "/frame_neighbors";
-  const RunResult& r = Fixture::Get().Run(GetParam());
-  if (!Fixture::Get().expected().Has(key)) {
+TEST_P(VggtParity, AnchorSetsExactly) {
+  const std::string key = Name() + "/frame_neighbors";
+  const RunResult& r = F().Run(Name());
+  if (!F().expected().Has(key)) {
     EXPECT_TRUE(r.neighbors.empty());  // dense run: no selection
     return;
   }
-  const TensorInfo& info = Fixture::Get().expected().Info(key);
-  std::vector<int64_t> ref = Fixture::Get().expected().GetInt64(key);
+  const TensorInfo& info = F().expected().Info(key);
+  std::vector<int64_t> ref = F().expected().GetInt64(key);
   ASSERT_EQ(static_cast<int64_t>(r.neighbors.size()), info.shape[0]);
   for (size_t i = 0; i < r.neighbors.size(); ++i) {
     ASSERT_EQ(static_cast<int64_t>(r.neighbors[i].size()), info.shape[1]);
@@ -122,8 +133,12 @@ TEST_P(VggtTinyParity, AnchorSetsExactly) {
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(Runs, VggtTinyParity,
-                         ::testing::Values("dense", "hunt_k3_s2", "hunt_k4_s3", "anchors_k3", "hunt_k3_s2_self"));
+INSTANTIATE_TEST_SUITE_P(Runs, VggtParity,
+                         ::testing::Values(Case{"vggt_tiny", "dense"}, Case{"vggt_tiny", "hunt_k3_s2"},
+                                           Case{"vggt_tiny", "hunt_k4_s3"}, Case{"vggt_tiny", "anchors_k3"},
+                                           Case{"vggt_tiny", "hunt_k3_s2_self"}, Case{"vggt_mh", "dense"},
+                                           Case{"vggt_mh", "hunt_k3_s2"}),
+                         [](const ::testing::TestParamInfo<Case>& info) { return info.param.model + "_" + info.param.run; });
 
 TEST(VggtTinyParityDino, PatchTokens) {
   const RunResult& r = Fixture::Get().Run("dense");
@@ -139,6 +154,34 @@ TEST(VggtTinyParityDisk, SameOutputsAsInMemory) {
   EXPECT_TRUE(testing::TensorNear(disk.out.world_points, mem.out.world_points, 0));
   EXPECT_TRUE(testing::TensorNear(disk.out.pose_enc, mem.out.pose_enc, 0));
   EXPECT_TRUE(testing::TensorNear(disk.out.aggregated.at(9), mem.out.aggregated.at(9), 0));
+}
+
+// With one frame the official model skips token selection: a GoToHunt plan (local, strided and
+// full layers) must give exactly the dense result, and the planner must report dense layers.
+TEST(VggtOneFrame, TokenSelectionIsOffAsInTheOfficialModel) {
+  auto source = OpenSafetensorsSource(testing::DataPath("fixtures/vggt_tiny.safetensors"));
+  const VggtModel model = VggtModel::Load(VggtConfig::FromJsonFile(testing::DataPath("fixtures/vggt_tiny.json")), *source);
+  const Tensor all = Fixture::Get().Ref("inputs/images", {6, 3, 70, 98});
+  Tensor one = Tensor::Empty({1, 3, 70, 98});
+  std::copy(all.data(), all.data() + one.numel(), one.data());
+  const auto& agg = model.config().aggregator;
+  auto run = [&](const hunt::HuntOptions& options, std::vector<hunt::LayerDecision>* decisions) {
+    hunt::GlobalAttentionPlanner planner(options, Eigen::MatrixXf::Ones(1, 1), agg.depth,
+                                         nn::BlockConfig{agg.num_heads, agg.eps, agg.eps});
+    VggtRunOptions ro;
+    ro.global_attention = [&](int layer, const hunt::TokenGrid& g, const Tensor& x, const nn::BlockWeights& w,
+                              const nn::Rope2d& rope, const int32_t* pos) { return planner.Plan(layer, g, x, w, rope, pos); };
+    VggtOutputs out = RunVggt(model, one, ro);
+    *decisions = planner.decisions();
+    return out;
+  };
+  std::vector<hunt::LayerDecision> hunt_decisions, dense_decisions;
+  const VggtOutputs hunted = run(hunt::HuntOptions::Paper(3, 2, 2, 9, -1, 24), &hunt_decisions);
+  const VggtOutputs dense = run(hunt::HuntOptions::Dense(), &dense_decisions);
+  EXPECT_TRUE(testing::TensorNear(hunted.depth, dense.depth, 0));
+  EXPECT_TRUE(testing::TensorNear(hunted.world_points, dense.world_points, 0));
+  EXPECT_TRUE(testing::TensorNear(hunted.pose_enc, dense.pose_enc, 0));
+  for (const auto& d : hunt_decisions) EXPECT_EQ(d.kind, hunt::LayerKind::kDense);
 }
 
 }  // namespace

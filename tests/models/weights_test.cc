@@ -4,6 +4,7 @@
 
 #include "core/check.h"
 #include "models/vggt.h"
+#include "recording_source.h"
 #include "test_util.h"
 
 namespace gth::models {
@@ -37,12 +38,20 @@ TEST(VggtBinding, BindsEveryTensorButTheTrackHead) {
   auto source = ShapeOnlySource(keys, "model.safetensors");
   VggtConfig config;
   config.ResolveFromWeights(*source);
-  WeightBinder b(*source);
-  // Rebind through the model's own loader and count what it touched.
-  VggtModel::Load(config, *source);
+  RecordingSource recording(*source);
+  VggtModel::Load(config, recording);
+  std::set<std::string> expected;
   int track = 0;
-  for (const auto& [name, shape] : keys) track += name.rfind("track_head.", 0) == 0;
+  for (const auto& [name, shape] : keys) {
+    if (name.rfind("track_head.", 0) == 0)
+      ++track;
+    else
+      expected.insert(name);
+  }
   EXPECT_GT(track, 0);
+  EXPECT_EQ(expected.size() + track, 1797u);
+  // Every tensor but the track head's was bound, and nothing else was asked for.
+  EXPECT_EQ(recording.loaded(), expected);
 }
 
 TEST(VggtBinding, RejectsRenamedMissingAndMisShapedTensors) {

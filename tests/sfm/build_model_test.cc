@@ -49,7 +49,7 @@ TEST(BuildReconstruction, DepthPointsAreExactAndReprojectOntoTheirKeypoints) {
   o.conf_percentile = 0;
   o.max_points = 0;
   BuildModelStats st;
-  colmap::Reconstruction rec = BuildReconstruction(o, sc.pred, sc.geom, sc.names, {}, &st);
+  colmap::Reconstruction rec = BuildReconstruction(o, sc.pred, sc.geom, sc.names, &st);
   ASSERT_EQ(rec.images.size(), 2u);
   ASSERT_EQ(rec.cameras.size(), 2u);
   EXPECT_EQ(st.points, 2 * 392 * 518);
@@ -75,19 +75,19 @@ TEST(BuildReconstruction, ConfidenceFiltersAndBudget) {
   o.conf_percentile = 0;
   o.max_points = 0;
   BuildModelStats st;
-  BuildReconstruction(o, sc.pred, sc.geom, sc.names, {}, &st);
+  BuildReconstruction(o, sc.pred, sc.geom, sc.names, &st);
   EXPECT_NEAR(static_cast<double>(st.after_confidence) / st.candidate_pixels, 0.5, 0.01);
   o.conf_threshold = 0;
   // The 80th percentile of ten equally common values 1..10 is 8 (numpy's linear interpolation),
   // and pixels at the cut-off stay (conf >= cut-off, as VGGT's demos filter): 8, 9, 10 remain.
   o.conf_percentile = 80;
-  BuildReconstruction(o, sc.pred, sc.geom, sc.names, {}, &st);
+  BuildReconstruction(o, sc.pred, sc.geom, sc.names, &st);
   EXPECT_NEAR(st.confidence_cutoff, 8.0, 1e-6);
   EXPECT_NEAR(static_cast<double>(st.after_confidence) / st.candidate_pixels, 0.3, 0.01);
   for (Subsample sub : {Subsample::kVoxel, Subsample::kUniform}) {
     o.max_points = 5000;
     o.subsample = sub;
-    colmap::Reconstruction rec = BuildReconstruction(o, sc.pred, sc.geom, sc.names, {}, &st);
+    colmap::Reconstruction rec = BuildReconstruction(o, sc.pred, sc.geom, sc.names, &st);
     EXPECT_LE(rec.points3D.size(), 5000u);
     EXPECT_GT(rec.points3D.size(), 4000u);
     EXPECT_TRUE(colmap::ValidateReconstruction(rec).empty());
@@ -100,7 +100,7 @@ TEST(BuildReconstruction, CameraModelsAndSharedCamera) {
   o.max_points = 10;
   o.camera_model = CameraModel::kSimplePinhole;
   o.shared_camera = true;
-  colmap::Reconstruction rec = BuildReconstruction(o, sc.pred, sc.geom, sc.names, {}, nullptr);
+  colmap::Reconstruction rec = BuildReconstruction(o, sc.pred, sc.geom, sc.names, nullptr);
   ASSERT_EQ(rec.cameras.size(), 1u);
   const colmap::Camera& cam = rec.cameras.at(1);
   EXPECT_EQ(cam.model_id, colmap::CameraModelId::kSimplePinhole);
@@ -109,7 +109,7 @@ TEST(BuildReconstruction, CameraModelsAndSharedCamera) {
   for (const auto& [id, img] : rec.images) EXPECT_EQ(img.camera_id, 1u);
   // Different sizes cannot share a camera.
   sc.geom[1].original_width = 800;
-  EXPECT_THROW(BuildReconstruction(o, sc.pred, sc.geom, sc.names, {}, nullptr), Error);
+  EXPECT_THROW(BuildReconstruction(o, sc.pred, sc.geom, sc.names, nullptr), Error);
 }
 
 TEST(BuildReconstruction, ColoursFromTheOriginalsAndNothingFromPadding) {
@@ -127,7 +127,11 @@ TEST(BuildReconstruction, ColoursFromTheOriginalsAndNothingFromPadding) {
   BuildModelOptions o;
   o.conf_percentile = 0;
   o.max_points = 0;
-  colmap::Reconstruction rec = BuildReconstruction(o, p, b.geometry, {"a.png"}, {&a}, nullptr);
+  colmap::Reconstruction rec = BuildReconstruction(o, p, b.geometry, {"a.png"}, nullptr);
+  ColourPoints(&rec, [&](int frame) {
+    EXPECT_EQ(frame, 0);
+    return a;
+  });
   EXPECT_EQ(rec.points3D.size(), 518u * 392u);  // 63 white columns each side excluded
   for (const auto& pt : rec.images.at(1).points2D) {
     const colmap::Point3D& q = rec.points3D.at(pt.point3D_id);
@@ -164,7 +168,7 @@ TEST(BuildReconstruction, MultiViewTracksWhereDepthAgrees) {
   o.conf_percentile = 0;
   o.max_points = 3000;
   BuildModelStats st;
-  colmap::Reconstruction rec = BuildReconstruction(o, p, geom, {"a.png", "b.png", "c.png"}, {}, &st);
+  colmap::Reconstruction rec = BuildReconstruction(o, p, geom, {"a.png", "b.png", "c.png"}, &st);
   EXPECT_TRUE(colmap::ValidateReconstruction(rec).empty());
   EXPECT_GT(st.observations, 2 * st.points);  // most points are seen by the other two cameras
   // Every observation is the projection of its point through that image's COLMAP camera.
@@ -178,7 +182,7 @@ TEST(BuildReconstruction, MultiViewTracksWhereDepthAgrees) {
     }
   // Depth maps that disagree (frames see planes at 4, 8 and 16) give single-view points only.
   for (int64_t i = 392 * 518; i < p.depth.numel(); ++i) p.depth[i] = i < 2 * 392 * 518 ? 8.0f : 16.0f;
-  BuildReconstruction(o, p, geom, {"a.png", "b.png", "c.png"}, {}, &st);
+  BuildReconstruction(o, p, geom, {"a.png", "b.png", "c.png"}, &st);
   EXPECT_LT(st.observations, st.points * 1.05);
 }
 
@@ -189,7 +193,7 @@ TEST(WriteModelFiles, ColmapTriangulatesFromOurDatabaseAndModel) {
   BuildModelOptions o;
   o.conf_percentile = 0;
   o.max_points = 500;
-  colmap::Reconstruction rec = BuildReconstruction(o, p, geom, {"a.png", "b.png", "c.png"}, {}, nullptr);
+  colmap::Reconstruction rec = BuildReconstruction(o, p, geom, {"a.png", "b.png", "c.png"}, nullptr);
   TempDirectory tmp;
   const colmap::Reconstruction multi_view = DropShortTracks(rec, 2);
   EXPECT_LT(multi_view.points3D.size(), rec.points3D.size());  // the single-view points are dropped

@@ -168,6 +168,34 @@ TEST(Pi3Predictions, ConfidenceGateKeepsOutliersOutOfTheFit) {
   }
 }
 
+// Pad mode: the white padding is not the scene, and Pi3's local points there follow no camera.
+// With the content geometry given, the fit uses only the image's own pixels.
+TEST(Pi3Predictions, PaddingStaysOutOfTheIntrinsicsFit) {
+  Scene sc(/*centred=*/true);
+  image::ImageGeometry g;
+  g.pad_left = 10;
+  g.resized_width = kW - 20;  // 10 white columns each side
+  g.pad_top = 0;
+  g.visible_height = kH;
+  for (int f = 0; f < kS; ++f)
+    for (int v = 0; v < kH; ++v)
+      for (int u = 0; u < kW; ++u)
+        if (!g.Contains(u + 0.5, v + 0.5)) sc.local[3 * ((static_cast<int64_t>(f) * kH + v) * kW + u)] *= 4.0f;
+  Pi3ConversionOptions o;
+  const FramePredictions all = Pi3ToFramePredictions(sc.local, sc.points, sc.conf, sc.poses, o);
+  o.content.assign(kS, g);
+  std::vector<Pi3IntrinsicsFit> fits;
+  const FramePredictions masked = Pi3ToFramePredictions(sc.local, sc.points, sc.conf, sc.poses, o, nullptr, &fits);
+  for (int f = 0; f < kS; ++f) {
+    EXPECT_GT(std::abs(all.cameras[f].fx - sc.cams[f].fx), 1.0);
+    EXPECT_NEAR(masked.cameras[f].fx, sc.cams[f].fx, 1e-4 * sc.cams[f].fx);
+    EXPECT_NEAR(masked.cameras[f].fy, sc.cams[f].fy, 1e-4 * sc.cams[f].fy);
+    EXPECT_EQ(fits[f].pixels, (kW - 20) * kH);
+  }
+  o.content.resize(1);
+  EXPECT_THROW(Pi3ToFramePredictions(sc.local, sc.points, sc.conf, sc.poses, o), Error);
+}
+
 TEST(Pi3Predictions, DegenerateFocalIsClampedWithAWarning) {
   Scene sc(/*centred=*/true);
   for (int64_t px = 0; px < kH * kW; ++px)
@@ -199,7 +227,7 @@ TEST(Pi3Predictions, BuildsAModelWhosePointsReprojectOntoTheirPixels) {
     o.min_track_length = 1;
     BuildModelStats st;
     const colmap::Reconstruction rec = BuildReconstruction(
-        o, fp, std::vector<image::ImageGeometry>(kS, g), {"a", "b", "c"}, {}, &st);
+        o, fp, std::vector<image::ImageGeometry>(kS, g), {"a", "b", "c"}, &st);
     EXPECT_EQ(st.points, kS * kH * kW);
     ASSERT_EQ(rec.cameras.size(), static_cast<size_t>(kS));
     // PINHOLE in COLMAP's convention: principal point + 0.5.

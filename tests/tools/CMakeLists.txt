@@ -1,5 +1,5 @@
-gth_add_test(NAME tools/gth_sfm_test SRCS gth_sfm_test.cc LIBS gth_colmap gth_core opencv_core opencv_imgcodecs opencv_imgproc nlohmann_json::nlohmann_json)
-add_dependencies(gth_tools_gth_sfm_test gth-sfm)
+gth_add_test(NAME tools/gth_sfm_test SRCS gth_sfm_test.cc LIBS gth_colmap gth_core gth_image gth_image_test_util opencv_core opencv_imgcodecs opencv_imgproc nlohmann_json::nlohmann_json)
+add_dependencies(gth_tools_gth_sfm_test gth-sfm gth-refine gth-compare)
 gth_add_test(NAME tools/gth_run_test SRCS gth_run_test.cc LIBS gth_core)
 add_dependencies(gth_tools_gth_run_test gth-run)
 gth_add_test(NAME tools/download_test SRCS download_test.cc LIBS gth_sfm gth_core)

@@ -2,8 +2,12 @@
 // and every bad input answered with one line naming the problem, a non-zero exit and no output.
 #include <gtest/gtest.h>
 
+#include <signal.h>
+#include <sys/types.h>
+
 #include <chrono>
 #include <filesystem>
+#include <thread>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -11,6 +15,8 @@
 
 #include "colmap_plugin/reconstruction_io.h"
 #include "core/fs.h"
+#include "image/image.h"
+#include "image/image_test_util.h"
 #include "test_util.h"
 
 namespace fs = std::filesystem;
@@ -240,6 +246,276 @@ TEST_F(GthSfm, UsageErrorsExitWithTwo) {
   for (const char* flag : {"--max-frames", "--stride", "--conf-percentile", "--max-points", "--dense", "--k", "--sigma",
                            "--l-local", "--l-sample", "--threads", "--quiet", "--overwrite", "--skip-bad-images"})
     EXPECT_NE(out.find(flag), std::string::npos) << flag;
+}
+
+// ------------------------------------------------------------------ outputs and the user's data
+
+// -o equal to, or above, the image folder would replace the images with --overwrite: refused
+// before any work, for every program that writes an output folder.
+TEST_F(GthSfm, NeverWritesOverItsInputs) {
+  const fs::path images = Images(2);
+  const size_t before = std::distance(fs::directory_iterator(images), fs::directory_iterator());
+  std::string out;
+  for (const fs::path& o : {images, images.parent_path(), images / "..", images / "."}) {
+    EXPECT_EQ(Sfm(images.string() + " -o " + o.string() + TinyModel() + " --overwrite", &out), 1) << o << out;
+    EXPECT_NE(out.find("replacing it would delete"), std::string::npos) << out;
+  }
+  // Through a symbolic link too.
+  fs::create_directory_symlink(images, tmp_.path() / "link");
+  EXPECT_EQ(Sfm(images.string() + " -o " + (tmp_.path() / "link").string() + TinyModel() + " --overwrite", &out), 1);
+  EXPECT_NE(out.find("replacing it would delete the input"), std::string::npos) << out;
+  // The weights file is an input as well.
+  const fs::path w = tmp_.path() / "w.safetensors";
+  fs::copy_file(DataPath("fixtures/vggt_tiny.safetensors"), w);
+  EXPECT_EQ(Sfm(images.string() + " -o " + w.string() + " --weights " + w.string() + " --config " +
+                    DataPath("fixtures/vggt_tiny.json") + " --overwrite",
+                &out),
+            1);
+  EXPECT_TRUE(fs::is_regular_file(w));
+  // gth-sfm refine, gth-refine and gth-compare refuse the same.
+  const fs::path model = tmp_.path() / "model";
+  ASSERT_EQ(Sfm(images.string() + " -o " + model.string() + TinyModel() + " --max-points 200", &out), 0) << out;
+  EXPECT_EQ(RunCommand(BinPath("gth-sfm") + " refine " + (model / "sparse/0").string() + " --images " + images.string() +
+                           " -o " + images.string() + " --overwrite",
+                       &out),
+            1);
+  EXPECT_NE(out.find("gth-sfm refine: error: "), std::string::npos) << out;
+  EXPECT_NE(out.find("replacing it would delete the input"), std::string::npos) << out;
+  EXPECT_EQ(RunCommand(BinPath("gth-refine") + " " + (model / "sparse/0").string() + " --images " + images.string() +
+                           " -o " + model.string() + " --overwrite",
+                       &out),
+            1);
+  EXPECT_NE(out.find("replacing it would delete the input"), std::string::npos) << out;
+  EXPECT_EQ(RunCommand(BinPath("gth-compare") + " " + images.string() + " -o " + tmp_.path().string() +
+                           " --overwrite --skip-gth-sfm",
+                       &out),
+            1);
+  EXPECT_NE(out.find("replacing it would delete the input"), std::string::npos) << out;
+  EXPECT_EQ(static_cast<size_t>(std::distance(fs::directory_iterator(images), fs::directory_iterator())), before);
+  EXPECT_TRUE(fs::is_regular_file(model / "sparse/0/images.bin"));
+}
+
+// "-o out/" is the folder out, not a staging folder inside it.
+TEST_F(GthSfm, TrailingSlashInTheOutputPath) {
+  const fs::path out = tmp_.path() / "slash";
+  std::string log;
+  ASSERT_EQ(Sfm(Images(1).string() + " -o " + out.string() + "/" + TinyModel() + " --max-points 100", &log), 0) << log;
+  EXPECT_TRUE(fs::is_regular_file(out / "report.json"));
+  for (auto& e : fs::directory_iterator(out)) EXPECT_EQ(e.path().filename().string().find(".tmp-"), std::string::npos);
+  for (auto& e : fs::directory_iterator(tmp_.path()))
+    EXPECT_EQ(e.path().filename().string().find(".slash.tmp"), std::string::npos) << e.path();
+}
+
+// Starts gth-sfm in the background; returns its pid. Its exit status lands in `rc_file`. (The
+// subshell must not hold RunCommand's pipe, or RunCommand would wait for it.)
+pid_t StartSfm(const std::string& args, const fs::path& log, const fs::path& rc_file) {
+  const fs::path pid_file = rc_file.string() + ".pid";
+  const std::string cmd = "(" + BinPath("gth-sfm") + " " + args + " --threads 2 > " + log.string() + " 2>&1 & p=$!; echo $p > " +
+                          pid_file.string() + "; wait $p; echo $? > " + rc_file.string() + ") > /dev/null 2>&1 < /dev/null &";
+  EXPECT_EQ(RunCommand(cmd), 0);
+  for (int i = 0; i < 5000 && !fs::exists(pid_file); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  std::this_thread::sleep_for(std::chrono::milliseconds(20));  // the shell writes the file
+  return static_cast<pid_t>(std::stol(ReadTextFile(pid_file.string())));
+}
+
+// Waits for the staging folder of `out` (".<name>.tmp-<pid>") to appear; false after 60 s.
+bool WaitForStaging(const fs::path& out, pid_t pid) {
+  const fs::path staging = out.parent_path() / ("." + out.filename().string() + ".tmp-" + std::to_string(pid));
+  for (int i = 0; i < 60000; ++i) {
+    if (fs::exists(staging)) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  return false;
+}
+
+int WaitForExit(const fs::path& rc_file) {
+  for (int i = 0; i < 120000 && !fs::exists(rc_file); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  return std::stoi(ReadTextFile(rc_file.string()));
+}
+
+// SIGTERM and Ctrl-C (SIGINT) in the middle of a run remove the staging folder and say so; a
+// SIGKILL (what the OOM killer sends) cannot be caught: the next run names what it left.
+TEST_F(GthSfm, InterruptsLeaveNothingAndKillsAreNamedNextTime) {
+  const fs::path images = Images(16);
+  const std::string args = images.string() + TinyModel() + " --max-points 20000";
+  for (int sig : {SIGTERM, SIGINT}) {
+    const fs::path out = tmp_.path() / ("sig" + std::to_string(sig)), log = tmp_.path() / "sig.log",
+                   rc = tmp_.path() / ("rc" + std::to_string(sig));
+    const pid_t pid = StartSfm(args + " -o " + out.string(), log, rc);
+    ASSERT_TRUE(WaitForStaging(out, pid));
+    // Stopped first so that the signal surely arrives mid-run, however fast the machine.
+    ::kill(pid, SIGSTOP);
+    ::kill(pid, sig);
+    ::kill(pid, SIGCONT);
+    EXPECT_EQ(WaitForExit(rc), 128 + sig);
+    const std::string text = ReadTextFile(log.string());
+    EXPECT_NE(text.find(sig == SIGTERM ? "interrupted by SIGTERM" : "interrupted by SIGINT"), std::string::npos) << text;
+    EXPECT_NE(text.find("removed the unfinished output"), std::string::npos) << text;
+    EXPECT_FALSE(fs::exists(out));
+    for (auto& e : fs::directory_iterator(tmp_.path()))
+      EXPECT_EQ(e.path().filename().string().find("." + out.filename().string() + ".tmp"), std::string::npos)
+          << e.path();
+  }
+  const fs::path out = tmp_.path() / "killed", log = tmp_.path() / "kill.log", rc = tmp_.path() / "rc9";
+  const pid_t pid = StartSfm(args + " -o " + out.string(), log, rc);
+  ASSERT_TRUE(WaitForStaging(out, pid));
+  ::kill(pid, SIGKILL);
+  EXPECT_EQ(WaitForExit(rc), 128 + SIGKILL);
+  const fs::path staging = tmp_.path() / (".killed.tmp-" + std::to_string(pid));
+  ASSERT_TRUE(fs::exists(staging));
+  std::string next;
+  ASSERT_EQ(Sfm(Images(1).string() + " -o " + out.string() + TinyModel() + " --max-points 100", &next), 0) << next;
+  EXPECT_NE(next.find(staging.string() + ": unfinished output of an earlier run that was killed"), std::string::npos)
+      << next;
+  EXPECT_TRUE(fs::exists(staging));  // named, never deleted behind the user's back
+  EXPECT_TRUE(fs::is_regular_file(out / "report.json"));
+}
+
+// ------------------------------------------------------------------ CI on any CPU
+
+// Where oneDNN has no bf16 products (here: oneDNN held to AVX2, as on an AVX2-only CPU), --bf16
+// stops at once with one line saying what the CPU lacks, before any output.
+TEST_F(GthSfm, Bf16WithoutAvx512FailsAtOnceSayingWhy) {
+  std::string out;
+  EXPECT_EQ(RunCommand("ONEDNN_MAX_CPU_ISA=AVX2 GTH_WEIGHTS=" + (tmp_.path() / "none").string() + " " + BinPath("gth-sfm") +
+                           " " + Images(1).string() + " -o " + (tmp_.path() / "out").string() + TinyModel() + " --bf16",
+                       &out),
+            1)
+      << out;
+  EXPECT_NE(out.find("gth-sfm: error: --bf16: this CPU lacks AVX-512"), std::string::npos) << out;
+  EXPECT_NE(out.find("oneDNN found AVX2"), std::string::npos) << out;
+  EXPECT_EQ(std::count(out.begin(), out.end(), '\n'), 1) << out;
+  EXPECT_FALSE(fs::exists(tmp_.path() / "out"));
+}
+
+// ------------------------------------------------------------------ failing before the compute
+
+// Every check that needs only the names and sizes runs before the weights are read: with a
+// weights file that is not even a safetensors file, these runs must fail on the images.
+TEST_F(GthSfm, ImageProblemsAreFoundBeforeTheWeightsAreRead) {
+  const fs::path junk = tmp_.path() / "junk.safetensors";
+  std::ofstream(junk) << "not weights";
+  const std::string bad_weights = " --weights " + junk.string() + " --config " + DataPath("fixtures/vggt_tiny.json");
+  // A name with a space under --text.
+  fs::path spaced = tmp_.path() / "spaced";
+  fs::create_directories(spaced);
+  fs::copy_file(TempleImage(1), spaced / "my image.png");
+  ExpectRefused(spaced.string() + bad_weights + " --text", "my image.png: COLMAP's text format cannot hold a name");
+  // --shared-camera with two sizes.
+  fs::path mixed = tmp_.path() / "mixed2";
+  fs::create_directories(mixed);
+  cv::Mat a = cv::imread(TempleImage(1)), b;
+  cv::resize(a, b, cv::Size(320, 240));
+  cv::imwrite((mixed / "a.png").string(), a);
+  cv::imwrite((mixed / "b.png").string(), b);
+  ExpectRefused(mixed.string() + bad_weights + " --shared-camera", "--shared-camera needs images of one size");
+  // An image too elongated for VGGT's preprocessing is a bad image: named, and skippable.
+  fs::path thin = tmp_.path() / "thin";
+  fs::create_directories(thin);
+  fs::copy_file(TempleImage(1), thin / "a.png");
+  cv::imwrite((thin / "b.png").string(), cv::Mat(4, 4000, CV_8UC3, cv::Scalar(90, 90, 90)));
+  ExpectRefused(thin.string() + bad_weights, "b.png");
+  ExpectRefused(thin.string() + bad_weights + " --skip-bad-images", "junk.safetensors");
+  std::string log;
+  const fs::path out = tmp_.path() / "thin_out";
+  ASSERT_EQ(Sfm(thin.string() + " -o " + out.string() + TinyModel() + " --skip-bad-images --max-points 100", &log), 0)
+      << log;
+  const nlohmann::json report = nlohmann::json::parse(ReadTextFile((out / "report.json").string()));
+  EXPECT_EQ(report["counts"]["images"], 1);
+  EXPECT_EQ(report["counts"]["skipped_images"], 1);
+}
+
+// A file name that is not UTF-8 is kept byte for byte in the model; the reports stay valid JSON
+// and say so.
+TEST_F(GthSfm, NonUtf8FileNames) {
+  fs::path dir = tmp_.path() / "latin1";
+  fs::create_directories(dir);
+  const std::string name = "caf\xE9.png";  // Latin-1 e-acute
+  fs::copy_file(TempleImage(1), dir / name);
+  fs::copy_file(TempleImage(2), dir / "b.png");
+  const fs::path out = tmp_.path() / "latin1_out";
+  std::string log;
+  ASSERT_EQ(Sfm(dir.string() + " -o " + out.string() + TinyModel() + " --max-points 500", &log), 0) << log;
+  const colmap::Reconstruction rec = colmap::ReadReconstruction((out / "sparse/0").string());
+  bool found = false;
+  for (const auto& [id, img] : rec.images) found = found || img.name == name;
+  EXPECT_TRUE(found);
+  const nlohmann::json report = nlohmann::json::parse(ReadTextFile((out / "report.json").string()));
+  EXPECT_NE(report["warnings"].dump().find("caf\\\\xE9.png"), std::string::npos) << report["warnings"].dump();
+  EXPECT_TRUE(fs::is_regular_file(out / "report.html"));
+}
+
+// A corrupt JPEG that still ends with its end marker decodes with grey blocks: a bad image.
+// Symbolic link loops, dangling links and other files are logged with the reason and counted.
+TEST_F(GthSfm, CorruptJpegsAndOddFilesAreNamed) {
+  fs::path dir = tmp_.path() / "odd";
+  fs::create_directories(dir);
+  fs::copy_file(TempleImage(1), dir / "a.png");
+  std::vector<uint8_t> jpeg;
+  cv::imencode(".jpg", cv::imread(TempleImage(2)), jpeg);
+  // Overwrite a stretch of the entropy-coded data in the middle; the end marker stays.
+  for (size_t i = jpeg.size() / 2; i < jpeg.size() / 2 + 64; ++i) jpeg[i] = static_cast<uint8_t>(i * 37);
+  std::ofstream(dir / "b.jpg", std::ios::binary).write(reinterpret_cast<const char*>(jpeg.data()), jpeg.size());
+  fs::create_symlink("missing.png", dir / "dangling.png");
+  fs::create_symlink("loop2.png", dir / "loop1.png");
+  fs::create_symlink("loop1.png", dir / "loop2.png");
+  std::ofstream(dir / "notes.txt") << "x";
+  ExpectRefused(dir.string() + TinyModel(), "b.jpg: corrupt JPEG data (libjpeg: Corrupt JPEG data");
+  const fs::path out = tmp_.path() / "odd_out";
+  std::string log;
+  ASSERT_EQ(Sfm(dir.string() + " -o " + out.string() + TinyModel() + " --skip-bad-images --max-points 100", &log), 0)
+      << log;
+  EXPECT_NE(log.find("dangling.png: not used (broken symbolic link"), std::string::npos) << log;
+  EXPECT_NE(log.find("loop1.png: not used (symbolic link loop)"), std::string::npos) << log;
+  EXPECT_EQ(log.find("Corrupt JPEG data: "), log.find("b.jpg: corrupt JPEG data (libjpeg: Corrupt JPEG data") +
+                                                 std::string("b.jpg: corrupt JPEG data (libjpeg: ").size())
+      << "libjpeg printed on its own: " << log;
+  const nlohmann::json report = nlohmann::json::parse(ReadTextFile((out / "report.json").string()));
+  EXPECT_EQ(report["counts"]["images"], 1);
+  EXPECT_EQ(report["counts"]["skipped_images"], 1);
+  EXPECT_EQ(report["counts"]["skipped_files"], 4);  // dangling, two loops, notes.txt
+  std::string reasons = report["inputs"]["skipped_files"].dump();
+  EXPECT_NE(reasons.find("not an image file name"), std::string::npos) << reasons;
+}
+
+// ------------------------------------------------------------------ the official behaviour
+
+// As COLMAP, VGGT's and MegaLoc's loaders: the stored pixels, not the EXIF-rotated ones, so the
+// cameras have the size of the pixels COLMAP reads.
+TEST_F(GthSfm, ExifOrientationIsNotAppliedAsInColmap) {
+  fs::path dir = tmp_.path() / "exif";
+  fs::create_directories(dir);
+  std::vector<uint8_t> jpeg;
+  cv::imencode(".jpg", cv::imread(TempleImage(1)), jpeg);  // 640 x 480 stored
+  const std::vector<uint8_t> tagged = image::testing::InsertJpegExif(jpeg, 6);  // "rotate 90 to view"
+  std::ofstream(dir / "phone.jpg", std::ios::binary).write(reinterpret_cast<const char*>(tagged.data()), tagged.size());
+  EXPECT_EQ(image::LoadImage((dir / "phone.jpg").string()).exif_orientation, 6);
+  const fs::path out = tmp_.path() / "exif_out";
+  std::string log;
+  ASSERT_EQ(Sfm(dir.string() + " -o " + out.string() + TinyModel() + " --max-points 100", &log), 0) << log;
+  const colmap::Reconstruction rec = colmap::ReadReconstruction((out / "sparse/0").string());
+  EXPECT_EQ(rec.cameras.at(1).width, 640u);
+  EXPECT_EQ(rec.cameras.at(1).height, 480u);
+  const nlohmann::json report = nlohmann::json::parse(ReadTextFile((out / "report.json").string()));
+  EXPECT_EQ(report["inputs"]["images"][0]["exif_orientation"], 6);
+  EXPECT_NE(report["warnings"].dump().find("the stored pixels are used, not rotated"), std::string::npos);
+}
+
+// Pi3 holds its two decoder layers in memory: --retain disk says it has no effect, and the report
+// does not claim a temporary file.
+TEST_F(GthSfm, Pi3RetainIsReportedTruthfully) {
+  const fs::path out = tmp_.path() / "pi3disk";
+  std::string log;
+  ASSERT_EQ(Sfm(Images(2).string() + " -o " + out.string() + " --model pi3 --weights " +
+                    DataPath("fixtures/pi3_tiny.safetensors") + " --config " + DataPath("fixtures/pi3_tiny.json") +
+                    " --retain disk --max-points 200",
+                &log),
+            0)
+      << log;
+  const nlohmann::json report = nlohmann::json::parse(ReadTextFile((out / "report.json").string()));
+  EXPECT_EQ(report["memory"]["retained_layers"], "memory");
+  EXPECT_NE(report["warnings"].dump().find("--retain disk has no effect with pi3"), std::string::npos);
 }
 
 }  // namespace

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "core/check.h"
+#include "core/interrupt.h"
 #include "core/log.h"
 #include "eval/compare.h"
 
@@ -139,6 +140,7 @@ gth::eval::CompareOptions Parse(int argc, char** argv) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  gth::InstallInterruptHandler("gth-compare");
   try {
     gth::eval::CompareOptions o = Parse(argc, argv);
     gth::eval::CompareReport report = gth::eval::RunCompare(o);

@@ -242,7 +242,10 @@ int Run(const Options& o) {
     const std::string scene_cell = name + " (" + std::to_string(n) + ")";
     table += "| " + scene_cell + " | *GT overlap itself (FPS on the truth)* | 1 |" +
              coverage_cells([&](int k) { return gth::study::FpsAnchors(cov.overlap, k); }) + "\n";
-    for (const auto& [label, sim] : sims) {
+    for (const auto& entry : sims) {
+      // Not a structured binding: C++17 does not let a lambda capture one (clang rejects it).
+      const std::string& label = entry.first;
+      const auto& sim = entry.second;
       std::snprintf(buf, sizeof(buf), "%.3f", gth::study::SpearmanUpper(sim, cov.overlap));
       const std::string rho = buf;
       const std::string cells =

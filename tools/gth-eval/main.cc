@@ -282,7 +282,7 @@ int main(int argc, char** argv) {
       j = RunDepth(a);
     if (!a.json.empty()) {
       j["command"] = a.command;
-      gth::WriteTextFileAtomic(a.json, j.dump(1) + "\n");
+      gth::WriteTextFileAtomic(a.json, j.dump(1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
     }
     return 0;
   } catch (const std::exception& e) {

@@ -9,6 +9,7 @@
 #include "colmap_plugin/reconstruction_io.h"
 #include "core/check.h"
 #include "core/fs.h"
+#include "core/interrupt.h"
 #include "core/log.h"
 #include "core/parallel.h"
 #include "refine/features.h"
@@ -121,6 +122,7 @@ class UsageError : public Error {
 }  // namespace
 
 int RefineCommandMain(int argc, char** argv) {
+  InstallInterruptHandler(argc > 0 && argv[0] ? argv[0] : "gth-refine");
   const std::string prog =
       argc > 0 && argv[0] ? fs::path(argv[0]).filename().string() : std::string("gth-refine");
   Args args;
@@ -143,7 +145,7 @@ int RefineCommandMain(int argc, char** argv) {
     GTH_USER_CHECK(fs::is_directory(args.model_dir, ec))
         << args.model_dir << ": model folder not found";
     // Fails now, before any work, when the output exists and --overwrite is not given.
-    StagedDirectory out(args.output_dir, args.overwrite);
+    StagedDirectory out(args.output_dir, args.overwrite, {args.model_dir, args.image_dir});
     colmap::Reconstruction rec = colmap::ReadReconstruction(args.model_dir);
     GTH_USER_CHECK(!rec.images.empty()) << args.model_dir << ": the model has no images";
     CheckImagesExist(args.image_dir, rec);

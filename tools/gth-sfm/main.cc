@@ -8,6 +8,7 @@
 
 #include "../common/cli_parse.h"
 #include "core/check.h"
+#include "core/interrupt.h"
 #include "core/log.h"
 #include "core/parallel.h"
 #include "doctor.h"
@@ -129,6 +130,7 @@ int Run(int argc, char** argv) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  gth::InstallInterruptHandler(kProgram);
   if (argc > 1 && std::string(argv[1]) == "doctor") return DoctorMain(argc - 1, argv + 1);
   if (argc > 1 && std::string(argv[1]) == "refine") {
     std::string name = "gth-sfm refine";  // the command's messages say what the user typed
