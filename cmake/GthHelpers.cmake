@@ -4,6 +4,11 @@ macro(gth_configure_compiler)
   add_compile_options(-Wall -Wextra -Wno-unused-parameter)
   if(GTH_WERROR)
     add_compile_options(-Werror)
+    if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+      # GCC 12 reports these two from Eigen's headers after inlining (its AVX-512 packet code),
+      # past the system-header suppression: warnings, not errors; clang checks our own code.
+      add_compile_options(-Wno-error=maybe-uninitialized -Wno-error=aggressive-loop-optimizations)
+    endif()
   endif()
   if(GTH_NATIVE)
     add_compile_options(-march=native)

@@ -1,7 +1,9 @@
 #include "core/log.h"
 
+#include <sys/mman.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cstdio>
 #include <mutex>
@@ -21,6 +23,37 @@ void LogMessage(LogLevel level, const std::string& text) {
   std::lock_guard<std::mutex> lock(g_mutex);
   const char* prefix = level == LogLevel::kWarning ? "warning: " : "";
   std::fprintf(stderr, "%s%s\n", prefix, text.c_str());
+}
+
+std::string CaptureStderr(const std::function<void()>& fn) {
+  std::lock_guard<std::mutex> lock(g_mutex);
+  std::fflush(stderr);
+  struct Fd {  // closed on every way out, exceptions included
+    int fd;
+    ~Fd() {
+      if (fd >= 0) ::close(fd);
+    }
+  };
+  const Fd saved{::dup(2)}, file{::memfd_create("gth-stderr", MFD_CLOEXEC)};
+  if (saved.fd < 0 || file.fd < 0 || ::dup2(file.fd, 2) < 0) {  // no capture: run as is
+    fn();
+    return "";
+  }
+  struct Restore {
+    int saved;
+    ~Restore() {
+      std::fflush(stderr);
+      ::dup2(saved, 2);
+    }
+  };
+  {
+    const Restore restore{saved.fd};
+    fn();
+  }
+  std::string text(static_cast<size_t>(std::clamp<off_t>(::lseek(file.fd, 0, SEEK_CUR), 0, 1 << 20)), '\0');
+  const ssize_t n = text.empty() ? 0 : ::pread(file.fd, text.data(), text.size(), 0);
+  text.resize(n > 0 ? static_cast<size_t>(n) : 0);
+  return text;
 }
 
 Progress::Progress(std::string stage, int64_t total)

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <chrono>
+#include <functional>
 #include <sstream>
 #include <string>
 
@@ -12,6 +13,12 @@ enum class LogLevel { kQuiet = 0, kWarning = 1, kInfo = 2, kDebug = 3 };
 void SetLogLevel(LogLevel level);
 LogLevel GetLogLevel();
 void LogMessage(LogLevel level, const std::string& text);
+
+// Runs `fn` with this process's stderr (file descriptor 2) sent to a memory file and returns what
+// was written there: C libraries that print on their own (libpng, libtiff, libwebp, OpenCV's
+// logger) are heard through our log instead, with the file they were about. Our own log lines
+// from other threads wait meanwhile (one lock); concurrent captures run one at a time.
+std::string CaptureStderr(const std::function<void()>& fn);
 
 namespace internal {
 class LogLine {

@@ -4,10 +4,12 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
 #include <new>
+#include <sstream>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -243,35 +245,55 @@ LoadedImage DecodeImage(const uint8_t* data,
   const bool jpeg = size >= 2 && data[0] == 0xFF && data[1] == 0xD8;
   GTH_USER_CHECK(!jpeg || JpegHasEndOfImage(data, size))
       << label << ": corrupt or truncated JPEG (no end-of-image marker after the image data)";
+  std::vector<std::string> notes;  // what the decoding libraries said, one line each
   if (jpeg) {
     const JpegDiagnostics diag = CheckJpegStream(data, size);
+    for (const std::string& w : diag.warnings) notes.push_back(w + " (libjpeg)");
     GTH_USER_CHECK(diag.fatal.empty()) << label << ": cannot decode image (libjpeg: " << diag.fatal << ")";
     GTH_USER_CHECK(diag.corrupt.empty())
         << label << ": corrupt JPEG data (libjpeg: " << diag.corrupt[0]
         << "); parts of the image would decode as grey blocks";
-    for (const std::string& w : diag.warnings) GTH_LOG(kWarning) << label << ": " << w << " (libjpeg)";
   }
 
   cv::Mat decoded;
   std::string why;
-  try {
-    // IMREAD_UNCHANGED keeps alpha and 16-bit/float samples; orientation is handled below.
-    const cv::Mat buffer(1, static_cast<int>(size), CV_8U, const_cast<uint8_t*>(data));
-    decoded = cv::imdecode(buffer, cv::IMREAD_UNCHANGED);
-  } catch (const cv::Exception& e) {
-    why = OneLine(e.err.empty() ? e.what() : e.err);
-  } catch (const std::bad_alloc&) {
-    why = "out of memory";
+  // libpng, libtiff, libwebp and OpenCV's logger print on stderr themselves: heard here instead.
+  const std::string printed = CaptureStderr([&] {
+    try {
+      // IMREAD_UNCHANGED keeps alpha and 16-bit/float samples; orientation is handled below.
+      const cv::Mat buffer(1, static_cast<int>(size), CV_8U, const_cast<uint8_t*>(data));
+      decoded = cv::imdecode(buffer, cv::IMREAD_UNCHANGED);
+    } catch (const cv::Exception& e) {
+      why = OneLine(e.err.empty() ? e.what() : e.err);
+    } catch (const std::bad_alloc&) {
+      why = "out of memory";
+    }
+  });
+  std::istringstream lines(printed);
+  for (std::string line; std::getline(lines, line);) {
+    line = OneLine(line);
+    const bool repeat = std::any_of(notes.begin(), notes.end(), [&](const std::string& n) {
+      return n.compare(0, line.size(), line) == 0;  // libjpeg saying again what the check heard
+    });
+    if (!line.empty() && !repeat) notes.push_back(line);
   }
-  GTH_USER_CHECK(why.empty()) << label << ": cannot decode image (" << why << ")";
-  GTH_USER_CHECK(!decoded.empty())
-      << label << ": cannot decode image (corrupt, truncated, or not a format OpenCV reads)";
+  std::string said;
+  for (const std::string& n : notes) said += (said.empty() ? "" : "; ") + n;
+  GTH_USER_CHECK(why.empty()) << label << ": cannot decode image (" << why << (said.empty() ? "" : "; " + said)
+                              << ")";
+  GTH_USER_CHECK(!decoded.empty()) << label << ": cannot decode image ("
+                                   << (said.empty() ? "corrupt, truncated, or not a format OpenCV reads" : said)
+                                   << ")";
   GTH_USER_CHECK(decoded.dims == 2 && decoded.rows > 0 && decoded.cols > 0)
       << label << ": zero-size image";
   GTH_USER_CHECK(decoded.channels() >= 1 && decoded.channels() <= 4)
       << label << ": unsupported channel count " << decoded.channels();
 
   LoadedImage out;
+  for (const std::string& n : notes) {
+    if (options.log_warnings) GTH_LOG(kWarning) << label << ": " << n;
+    out.warnings.push_back(n);
+  }
   out.source_channels = decoded.channels();
   out.source_bit_depth = BitDepth(decoded.depth());
   out.exif_orientation = ReadExifOrientation(data, size);

@@ -30,6 +30,9 @@
 //  * Formats: data reaches OpenCV only when its signature is one of JPEG, PNG, TIFF/BigTIFF, BMP,
 //    WebP, PNM/PAM/PFM, Sun raster, Radiance HDR, JPEG 2000 or OpenEXR; DICOM is refused (its
 //    decoder can abort the process on malformed input).
+//  * Messages the C libraries print themselves (libpng, libtiff, libwebp, OpenCV's logger) are
+//    captured (core/log.h CaptureStderr): in the error message of a file that fails, as warnings
+//    of one that decodes (LoadedImage::warnings); nothing reaches stderr on its own.
 //  * Errors: gth::Error with one line "<label>: <problem>" for a missing file, a directory, an
 //    unreadable or empty file, an unrecognised signature, data OpenCV cannot decode (corrupt,
 //    truncated), a JPEG without its end-of-image marker (libjpeg would silently pad it with
@@ -68,6 +71,9 @@ struct LoadOptions {
   // Rotate/flip to the EXIF orientation (1..8). Off (default, as COLMAP): pixels as stored.
   bool apply_exif_orientation = false;
   AlphaMode alpha = AlphaMode::kCompositeOnWhite;
+  // Log the decoding libraries' messages (off for a file decoded again, whose messages were
+  // already heard).
+  bool log_warnings = true;
 };
 
 struct LoadedImage {
@@ -80,6 +86,9 @@ struct LoadedImage {
   int source_bit_depth = 0;
   // The EXIF orientation found in the file (1 when absent or invalid), applied or not.
   int exif_orientation = 1;
+  // What the decoding libraries said about a file they could decode (libpng, libtiff, libjpeg
+  // notes), one line each; also logged as "<file>: <message>" warnings.
+  std::vector<std::string> warnings;
 };
 
 // Reads and decodes `path`. Throws gth::Error naming the file.

@@ -94,7 +94,11 @@ nlohmann::json RunSfm(const SfmOptions& o) {
   Timer total;
   Stages stages;
   nlohmann::json report;
-  std::vector<std::string> warnings;
+  std::vector<std::string> warnings;  // all go to report.json
+  auto warn = [&](const std::string& message) {
+    GTH_LOG(kWarning) << message;
+    warnings.push_back(message);
+  };
 
   // 0. Output folder (never over an input) and the image list.
   Timer t;
@@ -123,7 +127,7 @@ nlohmann::json RunSfm(const SfmOptions& o) {
     if (!IsValidUtf8(name)) non_utf8.push_back(EscapeInvalidUtf8(name));
   }
   if (!non_utf8.empty())
-    warnings.push_back(std::to_string(non_utf8.size()) + " file name(s) are not valid UTF-8 (first: " + non_utf8[0] +
+    warn(std::to_string(non_utf8.size()) + " file name(s) are not valid UTF-8 (first: " + non_utf8[0] +
                        "): kept byte for byte in sparse/0 and database.db, shown with U+FFFD in the reports");
 
   // 1. Decode every image once to validate it (format, corruption, a size VGGT can take) and
@@ -132,7 +136,7 @@ nlohmann::json RunSfm(const SfmOptions& o) {
   pre.mode = o.mode;
   std::vector<std::string> good;
   nlohmann::json inputs = nlohmann::json::array();
-  int64_t largest_original = 0;
+  int64_t largest_original = 0, decoder_warnings = 0;
   std::vector<std::string> rotated;
   {
     Progress progress("decode", static_cast<int64_t>(paths.size()));
@@ -148,6 +152,9 @@ nlohmann::json RunSfm(const SfmOptions& o) {
                           {"bit_depth", im.source_bit_depth},
                           {"exif_orientation", im.exif_orientation}});
         if (im.exif_orientation != 1) rotated.push_back(fs::path(paths[i]).filename().string());
+        // Already logged by the decoder, one line each; counted for the report.
+        for (const std::string& n : im.warnings) warnings.push_back(paths[i] + ": " + n);
+        decoder_warnings += static_cast<int64_t>(im.warnings.size());
         largest_original = std::max<int64_t>(largest_original, int64_t{im.rgb.width} * im.rgb.height);
         good.push_back(paths[i]);
       } catch (const Error& e) {
@@ -167,11 +174,13 @@ nlohmann::json RunSfm(const SfmOptions& o) {
           << inputs[0]["width"] << "x" << inputs[0]["height"] << " and " << in["name"].get<std::string>() << " is "
           << in["width"] << "x" << in["height"];
   if (!rotated.empty())
-    warnings.push_back(std::to_string(rotated.size()) + " image(s) carry an EXIF orientation (first: " +
+    warn(std::to_string(rotated.size()) + " image(s) carry an EXIF orientation (first: " +
                        EscapeInvalidUtf8(rotated[0]) +
                        "); as COLMAP does, the stored pixels are used, not rotated: the cameras match "
                        "the pixels COLMAP reads");
   stages.Done("decode", t);
+
+  pre.load.log_warnings = false;  // heard once, above
 
   // 2. Weights (a wrong or truncated file stops here, before any compute).
   t.Restart();
@@ -190,7 +199,7 @@ nlohmann::json RunSfm(const SfmOptions& o) {
   // 4. Memory (this process's share: a container's or job's cgroup limit counts) and disk.
   const int64_t available = AvailableMemoryBytes() + CurrentRssBytes();
   if (o.retain == SfmOptions::Retain::kDisk && !net->can_retain_on_disk())
-    warnings.push_back(std::string("--retain disk has no effect with ") + NetworkName(o.network) +
+    warn(std::string("--retain disk has no effect with ") + NetworkName(o.network) +
                        ": its heads read two decoder layers, held in memory");
   bool on_disk = o.retain == SfmOptions::Retain::kDisk && net->can_retain_on_disk();
   int64_t estimate = EstimateSfmPeakBytes(o, *net, s, w, h, largest_original, on_disk);
@@ -221,7 +230,9 @@ nlohmann::json RunSfm(const SfmOptions& o) {
   if (megaloc && o.hunt.enabled) {
     t.Restart();
     const models::MegalocModel ml = models::MegalocModel::Load(o.descriptor_weights, o.descriptor_config);
-    similarity = CosineSimilarity(models::MegalocDescriptors(ml, image::PreprocessMegaloc(good, {})));
+    image::MegalocPreprocessOptions megaloc_pre;
+    megaloc_pre.load.log_warnings = false;
+    similarity = CosineSimilarity(models::MegalocDescriptors(ml, image::PreprocessMegaloc(good, megaloc_pre)));
     planner.SetSimilarity(similarity);
     descriptor_name = "megaloc (" + o.descriptor_weights + ")";
     stages.Done("descriptors", t);
@@ -245,11 +256,12 @@ nlohmann::json RunSfm(const SfmOptions& o) {
   run.progress = [&](int step, int total) { progress.Update(step, total); };
   ResetPeakRss();
   std::map<std::string, double> model_seconds;
+  const size_t warnings_before = warnings.size();
   FramePredictions fp = net->Run(batch.images, &planner, run, &model_seconds, &warnings);
   progress.Finish();
   const int64_t forward_peak = PeakRssBytes();
   for (const auto& [stage, sec] : model_seconds) report["model_seconds"][stage] = sec;
-  for (const std::string& wmsg : warnings) GTH_LOG(kWarning) << wmsg;
+  for (size_t i = warnings_before; i < warnings.size(); ++i) GTH_LOG(kWarning) << warnings[i];
   stages.Done("forward", t);
 
   // 6. Predictions -> model in original pixels, colours from the originals.
@@ -366,6 +378,7 @@ nlohmann::json RunSfm(const SfmOptions& o) {
   report["counts"] = {{"images", rec.images.size()},
                       {"skipped_files", skipped_files.size()},
                       {"skipped_images", paths.size() - good.size()},
+                      {"decoder_warnings", decoder_warnings},
                       {"cameras", rec.cameras.size()},
                       {"points3D", model_points},
                       {"points_ply", rec.points3D.size()},

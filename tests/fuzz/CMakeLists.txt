@@ -14,6 +14,11 @@ function(gth_add_fuzzer)
   set_target_properties(${ARG_NAME} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/fuzz)
 endfunction()
 
+# The seed corpora in tests/data/fuzz/ (colmap/, images/) are written by make_seeds.
+add_executable(make_seeds make_seeds.cc)
+target_link_libraries(make_seeds PRIVATE gth_colmap opencv_core opencv_imgcodecs)
+set_target_properties(make_seeds PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/fuzz)
+
 file(GLOB fuzzer_cmakes ${CMAKE_CURRENT_SOURCE_DIR}/*_fuzzer.cmake)
 foreach(f ${fuzzer_cmakes})
   include(${f})

@@ -281,6 +281,26 @@ TEST(LoadImage, CorruptJpegDataIsABadImage) {
   EXPECT_EQ(::testing::internal::GetCapturedStderr(), "");
 }
 
+// What the C libraries print on their own comes back as the file's warnings (and our log),
+// never as raw lines on stderr: here libpng's for an ancillary chunk with a bad CRC, which it
+// drops with a warning.
+TEST(LoadImage, DecoderWarningsAreCapturedNotPrinted) {
+  const Bytes plain = Encode(".png", RandomMat(8, 8, CV_8UC3, 5));
+  Bytes png = testing::InsertPngChunk(plain, "tEXt", {'a', 0, 'b'});
+  png[8 + 25 + 4 + 4 + 3] ^= 0xFF;  // the new chunk's CRC (after IHDR; length, type, 3 data bytes)
+  ::testing::internal::CaptureStderr();
+  const LoadedImage im = DecodeImage(png.data(), png.size(), "crc.png", LoadOptions{false, AlphaMode::kDiscard, false});
+  const std::string printed = ::testing::internal::GetCapturedStderr();
+  EXPECT_EQ(printed, "");
+  ASSERT_EQ(im.warnings.size(), 1u);
+  EXPECT_NE(im.warnings[0].find("libpng warning: tEXt: CRC error"), std::string::npos) << im.warnings[0];
+  EXPECT_EQ(im.rgb.width, 8);
+  // A failing file carries what the library said in its one-line error.
+  const Bytes cut(plain.begin(), plain.begin() + static_cast<std::ptrdiff_t>(plain.size() / 2));
+  EXPECT_TRUE(gth::testing::ThrowsWith([&] { DecodeImage(cut.data(), cut.size(), "cut.png"); },
+                                       {"cut.png: cannot decode image", "libpng error"}));
+}
+
 // ---------------------------------------------------------------------------------- orientation
 
 // 48x32 image of six flat 16x16 colour blocks (flat so that JPEG keeps them apart).
