@@ -9,6 +9,7 @@ option(GTH_TESTS "Build the unit tests" ON)
 option(GTH_NATIVE "Compile for the build machine's CPU (-march=native)" ON)
 option(GTH_FUZZ "Build libFuzzer targets (needs clang)" OFF)
 option(GTH_ASAN "Build with AddressSanitizer and UBSan" OFF)
+option(GTH_TSAN "Build with ThreadSanitizer (clang; OpenMP through libomp and its Archer tool)" OFF)
 option(GTH_WERROR "Treat warnings as errors" OFF)
 
 set(CMAKE_CXX_STANDARD 17)

@@ -72,6 +72,12 @@ Tensor RandomNormal(const Shape& shape, uint32_t seed, float scale) {
                                        << d.relative() << ")";
 }
 
+double TimeScale() {
+  const char* v = std::getenv("GTH_TEST_TIME_SCALE");
+  const double scale = v ? std::atof(v) : 1.0;
+  return scale > 0 ? scale : 1.0;
+}
+
 int RunCommand(const std::string& command, std::string* output) {
   std::FILE* pipe = ::popen((command + " 2>&1").c_str(), "r");
   if (!pipe) return -1;

@@ -28,6 +28,10 @@ Tensor RandomNormal(const Shape& shape, uint32_t seed, float scale = 1.0f);
 // gtest assertion: fn() throws gth::Error whose message is one line containing every needle.
 ::testing::AssertionResult ThrowsWith(const std::function<void()>& fn, const std::vector<std::string>& needles);
 
+// Factor for the tests' time limits: GTH_TEST_TIME_SCALE, else 1 (the sanitizer builds, several
+// times slower at start-up, set it: tools/sanitize.sh).
+double TimeScale();
+
 // Runs a shell command, returns its exit status; stdout+stderr captured into *output if given.
 int RunCommand(const std::string& command, std::string* output = nullptr);
 

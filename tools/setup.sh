@@ -32,7 +32,9 @@ if [ ${#missing[@]} -gt 0 ]; then
   DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}"
 fi
 
-cmake -S . -B build -DCMAKE_BUILD_TYPE=Release
+# GTH_CMAKE_ARGS: extra configure flags (CI passes -DGTH_WERROR=ON).
+# shellcheck disable=SC2086
+cmake -S . -B build -DCMAKE_BUILD_TYPE=Release ${GTH_CMAKE_ARGS:-}
 cmake --build build -j"$(nproc)"
 echo "setup: built build/bin/{gth-sfm,gth-run,gth-bench,gth-eval,gth-compare}"
 

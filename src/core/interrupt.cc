@@ -1,5 +1,6 @@
 #include "core/interrupt.h"
 
+#include <fcntl.h>
 #include <pthread.h>
 #include <signal.h>
 #include <unistd.h>
@@ -29,6 +30,10 @@ sigset_t InterruptSignals() {
   return set;
 }
 
+// The handler writes here, a copy of stderr taken at installation: fd 2 itself may be pointing at
+// a capture file at that moment (core/log.h CaptureStderr).
+int g_stderr = 2;
+
 [[noreturn]] void HandleSignals(std::string program, sigset_t set) {
   int sig = 0;
   while (sigwait(&set, &sig) != 0) {
@@ -37,18 +42,21 @@ sigset_t InterruptSignals() {
   // running concurrently, and _exit below stops them all.
   std::lock_guard<std::recursive_mutex> lock(InterruptMutex());
   const char* name = sig == SIGINT ? "SIGINT (Ctrl-C)" : sig == SIGTERM ? "SIGTERM" : "SIGHUP";
-  std::fprintf(stderr, "\n%s: interrupted by %s", program.c_str(), name);
-  if (Registered().empty()) std::fprintf(stderr, "\n");
+  std::string message = "\n" + program + ": interrupted by " + name;
   for (const fs::path& p : Registered()) {
     std::error_code ec;
     fs::remove_all(p, ec);
     if (ec)
-      std::fprintf(stderr, "; could not remove the unfinished output %s (%s): remove it by hand\n", p.c_str(),
-                   ec.message().c_str());
+      message += "; could not remove the unfinished output " + p.string() + " (" + ec.message() + "): remove it by hand";
     else
-      std::fprintf(stderr, "; removed the unfinished output %s (nothing was written)\n", p.c_str());
+      message += "; removed the unfinished output " + p.string() + " (nothing was written)";
   }
-  std::fflush(stderr);
+  message += "\n";
+  for (size_t done = 0; done < message.size();) {
+    const ssize_t n = ::write(g_stderr, message.data() + done, message.size() - done);
+    if (n <= 0) break;
+    done += static_cast<size_t>(n);
+  }
   ::_exit(128 + sig);
 }
 
@@ -64,6 +72,8 @@ void InstallInterruptHandler(const std::string& program) {
   std::call_once(once, [&] {
     sigset_t set = InterruptSignals();
     pthread_sigmask(SIG_BLOCK, &set, nullptr);
+    const int copy = ::fcntl(2, F_DUPFD_CLOEXEC, 3);
+    if (copy >= 0) g_stderr = copy;
     std::thread(HandleSignals, program, set).detach();
   });
 }

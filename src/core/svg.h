@@ -4,6 +4,7 @@
 
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace gth::svg {
@@ -17,6 +18,17 @@ struct Series {
   double marker_radius = 3;
   // Optional text per point (drawn next to the marker), e.g. frame numbers.
   std::vector<std::string> point_labels;
+
+  // A series with its style and no points yet.
+  static Series Styled(std::string label, std::string color, bool line, bool markers, double marker_radius = 3) {
+    Series s;
+    s.label = std::move(label);
+    s.color = std::move(color);
+    s.line = line;
+    s.markers = markers;
+    s.marker_radius = marker_radius;
+    return s;
+  }
 };
 
 struct PlotOptions {

@@ -46,20 +46,11 @@ std::string DecisionsToCsv(const std::vector<LayerDecision>& decisions) {
 }
 
 std::string DecisionsToSvg(const std::vector<LayerDecision>& decisions, const std::string& title) {
-  auto series = [](const char* label, const char* color, bool line) {
-    svg::Series s;
-    s.label = label;
-    s.color = color;
-    s.line = line;
-    s.markers = true;
-    return s;
-  };
-  svg::Series ent = series("normalised entropy (Ent/Max)", "#1f77b4", true);
-  svg::Series top1 = series("top-1 attention weight", "#d62728", true);
-  svg::Series frame1 = series("mass on top-1 frame", "#2ca02c", true);
-  svg::Series frame5 = series("mass on top-5 frames", "#ff7f0e", true);
-  svg::Series kinds = series("", "#999999", false);
-  kinds.marker_radius = 0;
+  svg::Series ent = svg::Series::Styled("normalised entropy (Ent/Max)", "#1f77b4", true, true);
+  svg::Series top1 = svg::Series::Styled("top-1 attention weight", "#d62728", true, true);
+  svg::Series frame1 = svg::Series::Styled("mass on top-1 frame", "#2ca02c", true, true);
+  svg::Series frame5 = svg::Series::Styled("mass on top-5 frames", "#ff7f0e", true, true);
+  svg::Series kinds = svg::Series::Styled("", "#999999", false, true, 0);
   for (size_t g = 0; g < decisions.size(); ++g) {
     const LayerDecision& d = decisions[g];
     if (d.has_stats) {

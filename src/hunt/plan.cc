@@ -220,6 +220,25 @@ nn::AttentionLayout SparseLayout(const TokenGrid& grid, const FrameNeighbors& ne
   return layout;
 }
 
+std::optional<StreamPlan> MakeStreamPlan(const HuntOptions& o, const Eigen::MatrixXf& similarity, int num_layers,
+                                         const TokenGrid& grid) {
+  if (!o.enabled || grid.frames < 2 || o.frames.include_self || IsPerLayer(o.frames.strategy) ||
+      o.adaptive_ds_threshold || o.adaptive_frame_threshold || o.ds_entropy_threshold || !o.meanpool_layers.empty())
+    return std::nullopt;
+  if (similarity.rows() != grid.frames || similarity.cols() != grid.frames) return std::nullopt;
+  const CandidateMask mask = o.use_covisibility_mask ? CovisibilityMask(similarity, o.covisibility_percentile)
+                                                     : CandidateMask();
+  const FrameNeighbors neighbors = SelectFrames(o.frames, similarity, mask);
+  if (!IsShared(neighbors) || neighbors.empty() || neighbors[0].empty() || neighbors[0][0] != 0) return std::nullopt;
+  StreamPlan plan;
+  plan.anchors = neighbors[0];
+  plan.kinds = o.LayerKinds(num_layers);
+  for (LayerKind kind : plan.kinds)
+    if (kind != LayerKind::kLocal && kind != LayerKind::kStrided && kind != LayerKind::kFull) return std::nullopt;
+  plan.strided_tokens = StridedTokens(grid, o.token_downsample, o.ds_keep_register);
+  return plan;
+}
+
 GlobalAttentionPlanner::GlobalAttentionPlanner(HuntOptions options, Eigen::MatrixXf similarity, int num_layers,
                                                nn::BlockConfig block_config)
     : options_(std::move(options)), similarity_(std::move(similarity)), block_config_(block_config) {
@@ -234,6 +253,17 @@ void GlobalAttentionPlanner::SetSimilarity(Eigen::MatrixXf similarity) {
   similarity_ = std::move(similarity);
   neighbors_.clear();
   mask_.resize(0, 0);
+}
+
+void GlobalAttentionPlanner::RecordStream(const StreamPlan& plan, const TokenGrid& grid) {
+  neighbors_.assign(grid.frames, plan.anchors);
+  const int64_t k = static_cast<int64_t>(plan.anchors.size());
+  for (size_t g = 0; g < decisions_.size() && g < plan.kinds.size(); ++g) {
+    decisions_[g].kind = plan.kinds[g];
+    decisions_[g].keys_per_query = plan.kinds[g] == LayerKind::kLocal     ? grid.tokens_per_frame()
+                                   : plan.kinds[g] == LayerKind::kStrided ? k * static_cast<int64_t>(plan.strided_tokens.size())
+                                                                          : k * grid.tokens_per_frame();
+  }
 }
 
 LayerKind AdaptivePartition::Next(double e) {

@@ -76,6 +76,23 @@ std::vector<int64_t> StridedTokens(const TokenGrid& grid, int sigma, bool keep_s
 nn::AttentionLayout SparseLayout(const TokenGrid& grid, const FrameNeighbors& neighbors,
                                  const std::vector<int64_t>& kept);
 
+// What frame streaming needs from a plan (models/vggt_stream.h): one anchor set shared by every
+// query frame, and every global layer's kind fixed before the pass: local (own frame), strided
+// or full (the anchors' kept tokens).
+struct StreamPlan {
+  std::vector<int> anchors;              // ascending; frame 0 first
+  std::vector<LayerKind> kinds;          // per global layer: kLocal, kStrided or kFull
+  std::vector<int64_t> strided_tokens;   // the per-frame tokens a strided layer keeps
+};
+
+// The stream plan of `options` for the frames of `grid` with this similarity, or nullopt when
+// the plan has no single shared anchor set or decides layers online: dense attention, one frame,
+// include_self (the query frame joins its own anchors), per-layer strategies, adaptive or
+// entropy-driven layers, mean-pooled layers (they pool over every frame), a covisibility mask
+// that gives frames different anchors.
+std::optional<StreamPlan> MakeStreamPlan(const HuntOptions& options, const Eigen::MatrixXf& similarity,
+                                         int num_layers, const TokenGrid& grid);
+
 // The appendix's entropy-threshold partition as a one-way state machine over global layers:
 // FRAME (local) while entropy >= tau1 (skipped without tau1), then DS (strided) while entropy >=
 // tau2, then FULL for every remaining layer. The layer that leaves a state is evaluated in the next.
@@ -116,6 +133,10 @@ class GlobalAttentionPlanner {
 
   // Anchors of the static strategies (per-layer strategies: those of the last sparse layer).
   const FrameNeighbors& neighbors() const { return neighbors_; }
+  const Eigen::MatrixXf& similarity() const { return similarity_; }
+  // Records a frame-streamed pass of `plan` on `grid` (anchors and layer kinds) as this planner's
+  // own decisions, for reports.
+  void RecordStream(const StreamPlan& plan, const TokenGrid& grid);
   const std::vector<LayerDecision>& decisions() const { return decisions_; }
   const HuntOptions& options() const { return options_; }
 

@@ -135,6 +135,7 @@ struct VggtOutputs {
   Tensor world_points, world_points_conf;    // [S, H, W, 3], [S, H, W]
   std::map<std::string, double> seconds;     // per stage
   std::map<std::string, int64_t> flops;      // per stage
+  int64_t anchor_cache_bytes = 0;            // frame-streamed runs (vggt_stream.h)
 };
 
 // images: [S, 3, H, W] in [0, 1] (H, W multiples of the patch size).

@@ -49,4 +49,15 @@ VggtMemoryEstimate EstimateVggtMemory(const VggtConfig& c, int64_t s, int64_t h,
   return e;
 }
 
+int64_t EstimateVggtStreamedMemory(const VggtConfig& c, int64_t s, int64_t anchors, int64_t batch, int64_t h,
+                                   int64_t w, int64_t anchor_cache_bytes, int64_t weight_bytes) {
+  const int64_t rest = s - anchors;
+  const int64_t in_batch = batch > 0 ? std::min(batch, rest) : rest;
+  const int64_t busy = std::max(anchors, in_batch);
+  const int64_t p = c.patch_start() + (h / c.patch_size) * (w / c.patch_size);
+  const VggtMemoryEstimate e = EstimateVggtMemory(c, busy, h, w, anchors * p, 0, weight_bytes, false);
+  const int64_t per_frame = (3 + 2 + 4) * h * w * kF;  // image; depth, conf; points, conf
+  return e.total + anchor_cache_bytes + (s - busy) * per_frame;
+}
+
 }  // namespace gth::models

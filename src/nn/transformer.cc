@@ -149,21 +149,33 @@ void RunGlobal(const BlockWeights& w, const BlockConfig& cfg, const AttentionLay
   const int64_t c = x->dim(1);
   const int heads = cfg.heads;
   const int d = static_cast<int>(c / heads);
-  // 1. Keys and values of the selected tokens, from the input before any row is updated.
-  const int64_t nkv = static_cast<int64_t>(layout.kv_tokens.size());
-  for (int64_t i : layout.kv_tokens) GTH_CHECK(i >= 0 && i < t) << "kv token " << i;
-  float* kv = ws->Get(kKv, nkv * 2 * c);
-  for (int64_t b = 0; b < nkv; b += kChunkRows) {
-    const int64_t n = std::min(kChunkRows, nkv - b);
-    float* xn = ws->Get(kNormed, n * c);
-    NormRows(*x, layout.kv_tokens.data(), b, n, w.norm1_w, w.norm1_b, cfg.norm_eps, xn);
-    // Rows [C, 3C) of the qkv weight are the k and v projections.
-    Project(w.qkv_w, w.qkv_b, w.qkv_bf16.get(), xn, n, c, kv + b * 2 * c, 2 * c, c, 3 * c);
-  }
-  HeadNorm(kv, nkv, 2 * c, heads, d, w.k_norm_w, w.k_norm_b, cfg.qk_norm_eps);
-  if (rope) {
-    std::vector<int32_t> kv_pos = GatherPos(pos, layout.kv_tokens.data(), 0, nkv);
-    rope->Apply(kv, nkv, 2 * c, heads, kv_pos.data());
+  // 1. Keys and values of the selected tokens, from the input before any row is updated (or
+  // given).
+  const float* kv = nullptr;
+  if (layout.external_kv) {
+    GTH_CHECK(layout.kv_tokens.empty() && layout.external_kv->ndim() == 2 && layout.external_kv->dim(1) == 2 * c);
+    kv = layout.external_kv->data();
+  } else {
+    const int64_t nkv = static_cast<int64_t>(layout.kv_tokens.size());
+    for (int64_t i : layout.kv_tokens) GTH_CHECK(i >= 0 && i < t) << "kv token " << i;
+    float* computed = ws->Get(kKv, nkv * 2 * c);
+    for (int64_t b = 0; b < nkv; b += kChunkRows) {
+      const int64_t n = std::min(kChunkRows, nkv - b);
+      float* xn = ws->Get(kNormed, n * c);
+      NormRows(*x, layout.kv_tokens.data(), b, n, w.norm1_w, w.norm1_b, cfg.norm_eps, xn);
+      // Rows [C, 3C) of the qkv weight are the k and v projections.
+      Project(w.qkv_w, w.qkv_b, w.qkv_bf16.get(), xn, n, c, computed + b * 2 * c, 2 * c, c, 3 * c);
+    }
+    HeadNorm(computed, nkv, 2 * c, heads, d, w.k_norm_w, w.k_norm_b, cfg.qk_norm_eps);
+    if (rope) {
+      std::vector<int32_t> kv_pos = GatherPos(pos, layout.kv_tokens.data(), 0, nkv);
+      rope->Apply(computed, nkv, 2 * c, heads, kv_pos.data());
+    }
+    if (layout.capture_kv) {
+      *layout.capture_kv = Tensor::Empty({nkv, 2 * c});
+      std::copy(computed, computed + nkv * 2 * c, layout.capture_kv->data());
+    }
+    kv = computed;
   }
   // 2. Queries in chunks of rows; each chunk sees the parts of the groups it overlaps.
   for (int64_t r0 = 0; r0 < t; r0 += kChunkRows) {

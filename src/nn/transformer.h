@@ -57,6 +57,11 @@ struct AttentionLayout {
   // Replace attention by the plain mean of V over each group's keys (uniform weights; the
   // method's mean-pooling ablation). Non-local layouts only.
   bool mean_pool = false;
+  // Keys and values given instead of computed from x: rows [n, 2C] = k | v after k-norm and
+  // RoPE, e.g. other frames' cached ones (kv_tokens must then be empty; KeyRanges index them).
+  const Tensor* external_kv = nullptr;
+  // When set, receives the K/V rows the block computed ([kv_tokens, 2C], the external_kv form).
+  Tensor* capture_kv = nullptr;
 
   // Each consecutive run of `tokens_per_group` tokens attends to itself.
   static AttentionLayout Local(int64_t num_tokens, int64_t tokens_per_group);

@@ -265,8 +265,10 @@ std::vector<char> RansacEssential(const std::vector<Eigen::Vector2d>& x1,
       if (p_good >= 1) {
         needed = min_iterations;
       } else if (p_good > 0) {
-        const double k = std::log(1 - confidence) / std::log(1 - p_good);
-        needed = std::max(min_iterations, static_cast<int>(std::min<double>(k, max_iterations)));
+        // log1p: for a tiny p_good, log(1 - p_good) rounds to 0 and k to -inf, whose conversion
+        // to int is undefined (found by UBSan: it used to end the search at min_iterations).
+        const double k = std::log(1 - confidence) / std::log1p(-p_good);
+        needed = std::isfinite(k) && k < max_iterations ? std::max(min_iterations, static_cast<int>(k)) : max_iterations;
       }
     }
   }

@@ -3,9 +3,11 @@
 // layers, returning per-frame predictions in the network's pixel convention.
 #pragma once
 
+#include <Eigen/Core>
 #include <functional>
 #include <map>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -26,9 +28,23 @@ struct NetworkRunOptions {
   std::string spill_dir;
   // Where each image sits in the input (Pi3: the intrinsics fit skips the padding).
   std::vector<image::ImageGeometry> geometry;
-  // Called with the encoder's patch tokens [S, h*w, C] (fallback frame descriptors).
-  std::function<void(const Tensor&)> on_patch_tokens;
+  // Set for the fallback frame descriptors: called with every frame's mean-pooled, unit DINO
+  // patch tokens [S, C] (descriptors.h) before the first global layer, so that it can set the
+  // planner's similarity.
+  std::function<void(const Eigen::MatrixXf& descriptors)> on_dino_descriptors;
+  // Frame streaming (models/vggt_stream.h), used whenever the plan has one shared anchor set:
+  // frames per batch of the frame pass (<= 0: all at once); false keeps the layer-major pass.
+  bool stream = true;
+  int stream_batch = 1;
   std::function<void(int step, int total)> progress;
+};
+
+// How a forward pass ran.
+struct NetworkRunStats {
+  std::map<std::string, double> seconds;  // per stage
+  std::string execution = "layer-major";  // or "streamed"
+  int batch = 0;                          // frames per batch (streamed)
+  int64_t anchor_cache_bytes = 0;         // streamed
 };
 
 class Network {
@@ -45,9 +61,13 @@ class Network {
   virtual int64_t RetainedBytes(int64_t frames, int64_t height, int64_t width) const = 0;
   virtual int64_t EstimatePeakBytes(int64_t frames, int64_t height, int64_t width, int64_t kv_rows,
                                     bool retained_on_disk) const = 0;
+  // The peak of a frame-streamed pass of `options` (batches of `batch` frames), or nullopt when
+  // this network or plan does not stream.
+  virtual std::optional<int64_t> EstimateStreamedPeakBytes(int64_t frames, int64_t height, int64_t width,
+                                                           const hunt::HuntOptions& options, int batch) const = 0;
   // images [S, 3, H, W] in [0, 1]; `planner` chooses each global layer's attention.
   virtual FramePredictions Run(const Tensor& images, hunt::GlobalAttentionPlanner* planner, const NetworkRunOptions& options,
-                               std::map<std::string, double>* seconds, std::vector<std::string>* warnings) const = 0;
+                               NetworkRunStats* stats, std::vector<std::string>* warnings) const = 0;
 };
 
 // Binds the weights (throws gth::Error naming the file and the tensors on any mismatch).

@@ -31,6 +31,7 @@ void SfmOptions::Check() const {
   GTH_USER_CHECK(!weights.empty()) << "no weights given (--weights)";
   GTH_USER_CHECK(max_frames >= 0) << "--max-frames must be >= 0, got " << max_frames;
   GTH_USER_CHECK(stride >= 1) << "--stride must be >= 1, got " << stride;
+  GTH_USER_CHECK(batch >= 0) << "--batch must be >= 0 (0: all frames at once), got " << batch;
   GTH_USER_CHECK(memory_fraction > 0 && memory_fraction <= 1) << "memory fraction must be in (0, 1]";
   GTH_USER_CHECK(descriptors != DescriptorKind::kMegaloc || !descriptor_weights.empty())
       << "--descriptors megaloc needs --descriptor-weights <megaloc model.safetensors> (or the weights cache)";
@@ -61,7 +62,10 @@ int64_t EstimateSfmPeakBytes(const SfmOptions& o, const Network& net, int frames
   // decode and its orientation copy, 3 bytes a pixel each).
   const int64_t model_bytes = std::max<int64_t>(o.model.max_points, 100000) * 200;
   const int64_t original_bytes = 9 * largest_original_pixels;
-  return net.EstimatePeakBytes(frames, height, width, anchors * p, retained_on_disk) + model_bytes + original_bytes;
+  const std::optional<int64_t> streamed =
+      o.stream ? net.EstimateStreamedPeakBytes(frames, height, width, o.hunt, o.batch) : std::nullopt;
+  return (streamed ? *streamed : net.EstimatePeakBytes(frames, height, width, anchors * p, retained_on_disk)) +
+         model_bytes + original_bytes;
 }
 
 void CheckFreeDisk(const std::string& dir, int64_t bytes, const std::string& what) {
@@ -201,9 +205,13 @@ nlohmann::json RunSfm(const SfmOptions& o) {
   if (o.retain == SfmOptions::Retain::kDisk && !net->can_retain_on_disk())
     warn(std::string("--retain disk has no effect with ") + NetworkName(o.network) +
                        ": its heads read two decoder layers, held in memory");
-  bool on_disk = o.retain == SfmOptions::Retain::kDisk && net->can_retain_on_disk();
+  // A streamed pass keeps each batch's layers in memory: --retain concerns the layer-major pass.
+  const bool streams = o.stream && net->EstimateStreamedPeakBytes(s, h, w, o.hunt, o.batch).has_value();
+  bool on_disk = o.retain == SfmOptions::Retain::kDisk && net->can_retain_on_disk() && !streams;
+  if (o.retain == SfmOptions::Retain::kDisk && streams)
+    warn("--retain disk has no effect on a streamed pass (each batch's layers stay in memory); --layer-major uses it");
   int64_t estimate = EstimateSfmPeakBytes(o, *net, s, w, h, largest_original, on_disk);
-  if (o.retain == SfmOptions::Retain::kAuto && net->can_retain_on_disk() && available > 0 &&
+  if (o.retain == SfmOptions::Retain::kAuto && net->can_retain_on_disk() && !streams && available > 0 &&
       estimate > o.memory_fraction * available) {
     on_disk = true;  // stream the heads' layers through a temporary file instead
     estimate = EstimateSfmPeakBytes(o, *net, s, w, h, largest_original, true);
@@ -246,21 +254,31 @@ nlohmann::json RunSfm(const SfmOptions& o) {
   run.retain = on_disk ? models::LayerStore::Backend::kDisk : models::LayerStore::Backend::kMemory;
   run.spill_dir = o.spill_dir;
   run.geometry = batch.geometry;
+  run.stream = o.stream;
+  run.stream_batch = o.batch;
   if (!megaloc) {
-    run.on_patch_tokens = [&](const Tensor& tokens) {
-      similarity = CosineSimilarity(PooledDescriptors(tokens));
+    run.on_dino_descriptors = [&](const Eigen::MatrixXf& descriptors) {
+      similarity = CosineSimilarity(descriptors);
       planner.SetSimilarity(similarity);
     };
   }
   Progress progress(NetworkName(o.network), net->global_layers());
   run.progress = [&](int step, int total) { progress.Update(step, total); };
   ResetPeakRss();
-  std::map<std::string, double> model_seconds;
+  NetworkRunStats run_stats;
   const size_t warnings_before = warnings.size();
-  FramePredictions fp = net->Run(batch.images, &planner, run, &model_seconds, &warnings);
+  FramePredictions fp = net->Run(batch.images, &planner, run, &run_stats, &warnings);
   progress.Finish();
   const int64_t forward_peak = PeakRssBytes();
-  for (const auto& [stage, sec] : model_seconds) report["model_seconds"][stage] = sec;
+  for (const auto& [stage, sec] : run_stats.seconds) report["model_seconds"][stage] = sec;
+  report["execution"] = {{"mode", run_stats.execution},
+                         {"batch", run_stats.batch},
+                         {"anchor_cache_bytes", run_stats.anchor_cache_bytes}};
+  GTH_LOG(kInfo) << "forward pass: " << run_stats.execution
+                 << (run_stats.execution == "streamed"
+                         ? " (batches of " + std::to_string(run_stats.batch) + " frames, anchor cache " +
+                               Gb(run_stats.anchor_cache_bytes) + ")"
+                         : std::string());
   for (size_t i = warnings_before; i < warnings.size(); ++i) GTH_LOG(kWarning) << warnings[i];
   stages.Done("forward", t);
 
@@ -388,7 +406,9 @@ nlohmann::json RunSfm(const SfmOptions& o) {
                       {"after_confidence_filter", build_stats.after_confidence},
                       {"confidence_cutoff", build_stats.confidence_cutoff}};
   report["memory"] = {{"estimated_peak_bytes", estimate},
-                      {"retained_layers", on_disk ? "temporary file" : "memory"},
+                      {"retained_layers", run_stats.execution == "streamed" ? "memory, one batch at a time"
+                                          : on_disk                                ? "temporary file"
+                                                                                   : "memory"},
                       {"available_bytes", available},
                       {"forward_peak_rss_bytes", forward_peak},
                       {"peak_rss_bytes", PeakRssBytes()}};

@@ -51,6 +51,10 @@ struct SfmOptions {
   enum class Retain { kAuto, kMemory, kDisk } retain = Retain::kAuto;
   std::string spill_dir;  // temporary file location for kDisk (default $TMPDIR or /tmp)
   bool bf16 = false;      // bf16 products in the transformer blocks (README: measured error)
+  // Frame streaming whenever the plan has one shared anchor set (VGGT): the anchors first, then
+  // the other frames in batches of `batch` against their cached keys and values.
+  bool stream = true;
+  int batch = 1;
   bool refine = false;    // bundle adjustment of the feed-forward model (src/refine)
   refine::RefineOptions refine_options;
   void Check() const;  // throws gth::Error naming the option

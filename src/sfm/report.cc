@@ -71,10 +71,9 @@ std::string RenderReportHtml(const ReportData& d) {
       is_anchor.push_back(std::find(d.anchors.begin(), d.anchors.end(), static_cast<int>(id) - 1) != d.anchors.end());
     }
     const Eigen::MatrixX2d xy = TopViewCoordinates(centres, centres);
-    svg::Series path{"camera path", {}, {}, "#999999", true, false};
-    svg::Series cams{"cameras", {}, {}, "#1f77b4", false, true};
-    svg::Series anchors{"anchor frames", {}, {}, "#d62728", false, true};
-    anchors.marker_radius = 5;
+    svg::Series path = svg::Series::Styled("camera path", "#999999", true, false);
+    svg::Series cams = svg::Series::Styled("cameras", "#1f77b4", false, true);
+    svg::Series anchors = svg::Series::Styled("anchor frames", "#d62728", false, true, 5);
     for (int i = 0; i < xy.rows(); ++i) {
       path.x.push_back(xy(i, 0));
       path.y.push_back(xy(i, 1));
@@ -109,11 +108,11 @@ std::string RenderReportHtml(const ReportData& d) {
     std::map<std::string, size_t> by_colour;
     for (int i = 0; i < pxy.rows(); ++i) {
       auto [it, inserted] = by_colour.emplace(colours[i], series.size());
-      if (inserted) series.push_back(svg::Series{"", {}, {}, colours[i], false, true, 1.2});
+      if (inserted) series.push_back(svg::Series::Styled("", colours[i], false, true, 1.2));
       series[it->second].x.push_back(pxy(i, 0));
       series[it->second].y.push_back(pxy(i, 1));
     }
-    svg::Series cam_dots{"cameras", {}, {}, "#d62728", false, true, 3};
+    svg::Series cam_dots = svg::Series::Styled("cameras", "#d62728", false, true, 3);
     for (int i = 0; i < xy.rows(); ++i) cam_dots.x.push_back(xy(i, 0)), cam_dots.y.push_back(xy(i, 1));
     series.push_back(cam_dots);
     po.title = "3D points from above (" + std::to_string(rec.points3D.size()) + " points, subsampled)";

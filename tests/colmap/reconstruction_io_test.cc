@@ -13,6 +13,7 @@
 #include "colmap_test_util.h"
 #include "core/check.h"
 #include "core/fs.h"
+#include "test_util.h"
 
 namespace gth::colmap {
 namespace {
@@ -384,6 +385,29 @@ TEST(Validate, FindsEachInconsistency) {
   Reconstruction bad = good;
   for (auto& [id, image] : bad.images) image.camera_id = 999;
   EXPECT_EQ(ValidateReconstruction(bad, 2).size(), 2u);
+}
+
+// The fuzzer's committed seeds (tests/data/fuzz/colmap, written by tests/fuzz/make_seeds.cc) are
+// valid inputs of the reader their first byte selects, so fuzzing starts from real models.
+TEST(FuzzSeeds, EveryColmapSeedParsesWithItsReader) {
+  int seen = 0;
+  for (const auto& e : std::filesystem::directory_iterator(gth::testing::DataPath("fuzz/colmap"))) {
+    const std::string bytes = ReadTextFile(e.path().string());
+    ASSERT_FALSE(bytes.empty()) << e.path();
+    std::istringstream in(bytes.substr(1));
+    const std::string label = e.path().filename().string();
+    switch (bytes[0]) {
+      case 0: EXPECT_NO_THROW(ReadCamerasBinary(in, label)) << label; break;
+      case 1: EXPECT_NO_THROW(ReadImagesBinary(in, label)) << label; break;
+      case 2: EXPECT_NO_THROW(ReadPoints3DBinary(in, label)) << label; break;
+      case 3: EXPECT_NO_THROW(ReadCamerasText(in, label)) << label; break;
+      case 4: EXPECT_NO_THROW(ReadImagesText(in, label)) << label; break;
+      case 5: EXPECT_NO_THROW(ReadPoints3DText(in, label)) << label; break;
+      default: ADD_FAILURE() << label << ": selector byte " << int(bytes[0]);
+    }
+    ++seen;
+  }
+  EXPECT_GE(seen, 6);
 }
 
 }  // namespace

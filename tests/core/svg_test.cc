@@ -29,8 +29,12 @@ TEST(BarChart, BarsAreProportionalAndInsideThePlot) {
 }
 
 TEST(LinePlot, EscapesTextAndDrawsEverySeries) {
-  Series a{"a<b", {0, 1, 2}, {0, 1, 4}};
-  Series b{"c", {0, 1}, {1, 1}, "", false, true};
+  Series a = Series::Styled("a<b", "", true, false);
+  a.x = {0, 1, 2};
+  a.y = {0, 1, 4};
+  Series b = Series::Styled("c", "", false, true);
+  b.x = {0, 1};
+  b.y = {1, 1};
   const std::string s = LinePlot({a, b}, {});
   EXPECT_NE(s.find("a&lt;b"), std::string::npos);
   EXPECT_EQ(s.find("a<b"), std::string::npos);

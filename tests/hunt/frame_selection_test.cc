@@ -74,8 +74,9 @@ TEST(Diverse, MaskRestrictsCandidatesAndMayShortenRows) {
   for (int i = 0; i < 6; ++i) {
     EXPECT_EQ(nb[i].size(), 3u);
     for (int f : nb[i]) EXPECT_NE(f, 0);
-    if (i >= 3)
+    if (i >= 3) {
       for (int f : nb[i]) EXPECT_NE(f, 5);
+    }
   }
   CandidateMask tight = CandidateMask::Constant(6, 6, false);
   tight(2, 4) = true;

@@ -301,6 +301,17 @@ TEST(LoadImage, DecoderWarningsAreCapturedNotPrinted) {
                                        {"cut.png: cannot decode image", "libpng error"}));
 }
 
+// The image fuzzer's committed seeds (tests/data/fuzz/images, tests/fuzz/make_seeds.cc): one of
+// every format and layout we read, each of which must decode.
+TEST(FuzzSeeds, EveryImageSeedDecodes) {
+  int seen = 0;
+  for (const auto& e : std::filesystem::directory_iterator(gth::testing::DataPath("fuzz/images"))) {
+    EXPECT_NO_THROW(LoadImage(e.path().string())) << e.path();
+    ++seen;
+  }
+  EXPECT_GE(seen, 12);
+}
+
 // ---------------------------------------------------------------------------------- orientation
 
 // 48x32 image of six flat 16x16 colour blocks (flat so that JPEG keeps them apart).

@@ -4,3 +4,4 @@ gth_add_test(NAME models/megaloc_test SRCS megaloc_test.cc LIBS gth_models gth_h
 gth_add_test(NAME models/pi3_parity_test SRCS pi3_parity_test.cc LIBS gth_models gth_hunt)
 gth_add_test(NAME models/pi3_binding_test SRCS pi3_binding_test.cc LIBS gth_models gth_hunt)
 gth_add_test(NAME models/vggt_bf16_test SRCS vggt_bf16_test.cc LIBS gth_models)
+gth_add_test(NAME models/vggt_stream_test SRCS vggt_stream_test.cc LIBS gth_models gth_hunt)

@@ -743,7 +743,7 @@ TEST_F(FirstRun, MainCommandWithNoWeightsAnywhereFailsFastAndLeavesNothing) {
         seconds, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
     EXPECT_EQ(rc, 1) << out;
   }
-  EXPECT_LT(seconds, 1.0);
+  EXPECT_LT(seconds, 1.0 * testing::TimeScale());
   EXPECT_EQ(CountLines(out), 1) << out;
   EXPECT_EQ(out.rfind("gth-sfm: error: no VGGT-1B weights given and none in " +
                           (home() / ".cache/gth-sfm/vggt-1b/").string() + "; fetch them (about ",

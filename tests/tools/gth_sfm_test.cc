@@ -192,7 +192,7 @@ TEST_F(GthSfm, NoWeightsAnywhereFailsFastWithTheFetchCommand) {
     sec = std::min(sec, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
   }
   EXPECT_EQ(rc, 1) << out;
-  EXPECT_LT(sec, 1.0);
+  EXPECT_LT(sec, 1.0 * testing::TimeScale());
   EXPECT_NE(out.find("tools/download-weights.sh vggt"), std::string::npos) << out;
   EXPECT_FALSE(fs::exists(tmp_.path() / "out"));
 }
@@ -516,6 +516,36 @@ TEST_F(GthSfm, Pi3RetainIsReportedTruthfully) {
   const nlohmann::json report = nlohmann::json::parse(ReadTextFile((out / "report.json").string()));
   EXPECT_EQ(report["memory"]["retained_layers"], "memory");
   EXPECT_NE(report["warnings"].dump().find("--retain disk has no effect with pi3"), std::string::npos);
+}
+
+// The default plan streams (anchors first, then the other frames in batches against the anchor
+// cache): the same model as the layer-major pass, within float rounding.
+TEST_F(GthSfm, StreamedAndLayerMajorRunsGiveTheSameModel) {
+  const std::string images = Images(5).string();
+  std::string log;
+  const fs::path streamed = tmp_.path() / "streamed", layer_major = tmp_.path() / "layer_major";
+  ASSERT_EQ(Sfm(images + " -o " + streamed.string() + TinyModel() + " --k 2 --batch 2 --max-points 3000", &log), 0) << log;
+  ASSERT_EQ(Sfm(images + " -o " + layer_major.string() + TinyModel() + " --k 2 --layer-major --max-points 3000", &log), 0)
+      << log;
+  const nlohmann::json a = nlohmann::json::parse(ReadTextFile((streamed / "report.json").string()));
+  const nlohmann::json b = nlohmann::json::parse(ReadTextFile((layer_major / "report.json").string()));
+  EXPECT_EQ(a["execution"]["mode"], "streamed");
+  EXPECT_EQ(a["execution"]["batch"], 2);
+  EXPECT_GT(a["execution"]["anchor_cache_bytes"].get<int64_t>(), 0);
+  EXPECT_EQ(b["execution"]["mode"], "layer-major");
+  EXPECT_EQ(a["anchors"]["frames"], b["anchors"]["frames"]);
+  EXPECT_EQ(a["anchors"]["layer_plan"], b["anchors"]["layer_plan"]);
+  const colmap::Reconstruction ra = colmap::ReadReconstruction((streamed / "sparse/0").string());
+  const colmap::Reconstruction rb = colmap::ReadReconstruction((layer_major / "sparse/0").string());
+  ASSERT_EQ(ra.images.size(), 5u);
+  for (const auto& [id, img] : ra.images) {
+    const colmap::Image& other = rb.images.at(id);
+    EXPECT_LT((img.cam_from_world.translation - other.cam_from_world.translation).norm(),
+              1e-4 * (1 + other.cam_from_world.translation.norm()));
+    EXPECT_LT(img.cam_from_world.rotation.angularDistance(other.cam_from_world.rotation), 1e-4);
+    EXPECT_NEAR(ra.cameras.at(img.camera_id).params[0], rb.cameras.at(other.camera_id).params[0],
+                1e-4 * rb.cameras.at(other.camera_id).params[0]);
+  }
 }
 
 }  // namespace

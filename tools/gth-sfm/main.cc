@@ -88,12 +88,16 @@ int Run(int argc, char** argv) {
   app.add_flag("--refine", o.refine, "Refine the model by bundle adjustment (Ceres) on SIFT tracks between related frames");
   app.add_flag("--refine-radial", refine_radial, "With --refine: add and refine radial distortion");
   app.add_flag("--bf16", o.bf16, "bf16 matrix products in the transformer (faster on AVX512-BF16 CPUs; see README for the error)");
+  bool layer_major = false;
+  app.add_option("--batch", o.batch, "Frames per batch when streaming (the anchors first, then the other frames against their cached keys; 0 = all at once)");
+  app.add_flag("--layer-major", layer_major, "Run all frames layer by layer instead of streaming them (more memory; the same result)");
   app.add_option("--threads", threads, "Worker threads (0 = all CPUs)");
   app.add_flag("-q,--quiet", quiet, "Only errors and warnings");
   app.add_flag("-v,--verbose", verbose, "Debug output");
   if (const int rc = gth::tools::ParseCommandLine(app, argc, argv, kProgram); rc >= 0) return rc;
   gth::SetLogLevel(quiet ? gth::LogLevel::kWarning : verbose ? gth::LogLevel::kDebug : gth::LogLevel::kInfo);
   gth::SetNumThreads(threads);
+  o.stream = !layer_major;
   o.mode = mode == "pad" ? gth::image::VggtMode::kPad : gth::image::VggtMode::kCrop;
   o.model.camera_model = camera_model == "PINHOLE" ? gth::sfm::CameraModel::kPinhole : gth::sfm::CameraModel::kSimplePinhole;
   o.model.points = points == "depth" ? gth::sfm::PointSource::kDepth : gth::sfm::PointSource::kPointMap;

@@ -1,0 +1,156 @@
+// The frame-streamed VGGT (anchor pass, then the other frames in batches against the anchor
+// cache) computes what the layer-major RunVggt computes with the same shared-anchor plan: every
+// output within 1e-5 relative, for batches of 1, 3 and all frames, anchors at several positions,
+// on the one-head (vggt_tiny) and multi-head (vggt_mh) fixtures; and the official outputs within
+// the fixture tolerance.
+#include "models/vggt_stream.h"
+
+#include <gtest/gtest.h>
+
+#include <memory>
+
+#include "core/fs.h"
+#include "core/safetensors.h"
+#include "hunt/plan.h"
+#include "test_util.h"
+
+namespace gth::models {
+namespace {
+
+constexpr double kStreamTolerance = 1e-5;
+
+struct Fixture {
+  explicit Fixture(const std::string& name) {
+    const std::string base = testing::DataPath("fixtures/" + name);
+    source = OpenSafetensorsSource(base + ".safetensors");
+    model = std::make_unique<VggtModel>(VggtModel::Load(VggtConfig::FromJsonFile(base + ".json"), *source));
+    expected = std::make_unique<SafetensorsFile>(SafetensorsFile::Open(base + "_expected.safetensors"));
+    Tensor im = expected->GetFloat("inputs/images");
+    images = im.Reshape({im.dim(1), 3, im.dim(3), im.dim(4)});
+    Tensor cov = expected->GetFloat("inputs/covisibility");
+    similarity = Eigen::Map<const Eigen::Matrix<float, -1, -1, Eigen::RowMajor>>(cov.data(), cov.dim(0), cov.dim(1));
+    runs = nlohmann::json::parse(ReadTextFile(base + "_runs.json"));
+  }
+  hunt::TokenGrid Grid() const {
+    hunt::TokenGrid g;
+    g.frames = images.dim(0);
+    g.patch_h = images.dim(2) / model->config().patch_size;
+    g.patch_w = images.dim(3) / model->config().patch_size;
+    g.patch_start = model->config().patch_start();
+    return g;
+  }
+  // Layer-major reference with the planner.
+  VggtOutputs LayerMajor(const hunt::HuntOptions& options) const {
+    const auto& agg = model->config().aggregator;
+    hunt::GlobalAttentionPlanner planner(options, similarity, agg.depth, nn::BlockConfig{agg.num_heads, agg.eps, agg.eps});
+    VggtRunOptions ro;
+    ro.keep_layers = {0, 9, 23};
+    ro.global_attention = [&](int layer, const hunt::TokenGrid& g, const Tensor& x, const nn::BlockWeights& w,
+                              const nn::Rope2d& rope, const int32_t* pos) { return planner.Plan(layer, g, x, w, rope, pos); };
+    return RunVggt(*model, images, ro);
+  }
+  std::unique_ptr<WeightSource> source;
+  std::unique_ptr<VggtModel> model;
+  std::unique_ptr<SafetensorsFile> expected;
+  Tensor images;
+  Eigen::MatrixXf similarity;
+  nlohmann::json runs;
+};
+
+void ExpectSame(const VggtOutputs& a, const VggtOutputs& b, double tol, const std::string& what) {
+  EXPECT_TRUE(testing::TensorNear(a.pose_enc, b.pose_enc, tol)) << what << " pose_enc";
+  EXPECT_TRUE(testing::TensorNear(a.depth, b.depth, tol)) << what << " depth";
+  EXPECT_TRUE(testing::TensorNear(a.depth_conf, b.depth_conf, tol)) << what << " depth_conf";
+  EXPECT_TRUE(testing::TensorNear(a.world_points, b.world_points, tol)) << what << " world_points";
+  EXPECT_TRUE(testing::TensorNear(a.world_points_conf, b.world_points_conf, tol)) << what << " world_points_conf";
+  for (const auto& [layer, t] : b.aggregated)
+    EXPECT_TRUE(testing::TensorNear(a.aggregated.at(layer), t, tol)) << what << " agg " << layer;
+}
+
+class VggtStream : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(VggtStream, EqualsLayerMajorForEveryBatchSize) {
+  const Fixture f(GetParam());
+  const hunt::HuntOptions options = hunt::HuntOptions::FromRunJson(f.runs.at("hunt_k3_s2"), "hunt_k3_s2");
+  const std::optional<hunt::StreamPlan> plan =
+      hunt::MakeStreamPlan(options, f.similarity, f.model->config().aggregator.depth, f.Grid());
+  ASSERT_TRUE(plan.has_value());
+  const VggtOutputs ref = f.LayerMajor(options);
+  for (int batch : {1, 3, 0}) {
+    VggtStreamOptions so;
+    so.batch = batch;
+    so.keep_layers = {0, 9, 23};
+    const VggtOutputs got = RunVggtStreamed(*f.model, f.images, *plan, so);
+    ExpectSame(got, ref, kStreamTolerance, GetParam() + " batch " + std::to_string(batch));
+    EXPECT_EQ(got.anchor_cache_bytes, AnchorCacheBytes(f.model->config(), *plan, f.images.dim(2), f.images.dim(3)));
+    EXPECT_GT(got.anchor_cache_bytes, 0);
+  }
+  // And the official outputs of that run, within the fixture tolerance.
+  VggtStreamOptions so;
+  so.batch = 2;
+  const VggtOutputs got = RunVggtStreamed(*f.model, f.images, *plan, so);
+  EXPECT_TRUE(testing::TensorNear(got.depth, f.expected->GetFloat("hunt_k3_s2/depth").Reshape(got.depth.shape()), 1e-4));
+  EXPECT_TRUE(
+      testing::TensorNear(got.pose_enc, f.expected->GetFloat("hunt_k3_s2/pose_enc").Reshape(got.pose_enc.shape()), 1e-4));
+}
+
+INSTANTIATE_TEST_SUITE_P(Fixtures, VggtStream, ::testing::Values("vggt_tiny", "vggt_mh"));
+
+// Anchors anywhere (not only where FPS puts them), and every layer kind: local, strided, full,
+// strided again late.
+TEST(VggtStreamAnchors, AnyAnchorSetAndLayerKind) {
+  const Fixture f("vggt_tiny");
+  const int layers = f.model->config().aggregator.depth;
+  for (const std::vector<int>& anchors : {std::vector<int>{0, 5}, std::vector<int>{0, 2, 3}, std::vector<int>{0, 1, 2, 3, 4}}) {
+    // The same anchors through the layer-major planner: a similarity whose FPS picks exactly them.
+    hunt::StreamPlan plan;
+    plan.anchors = anchors;
+    hunt::HuntOptions options = hunt::HuntOptions::Paper(static_cast<int>(anchors.size()), 2, 2, 9, 20, layers);
+    plan.kinds = options.LayerKinds(layers);
+    plan.strided_tokens = hunt::StridedTokens(f.Grid(), options.token_downsample, options.ds_keep_register);
+    // Reference: RunVggt with a layout callback that gives every frame these anchors.
+    VggtRunOptions ro;
+    ro.global_attention = [&](int layer, const hunt::TokenGrid& g, const Tensor&, const nn::BlockWeights&,
+                              const nn::Rope2d&, const int32_t*) {
+      const hunt::LayerKind kind = plan.kinds[layer];
+      if (kind == hunt::LayerKind::kLocal) return nn::AttentionLayout::Local(g.num_tokens(), g.tokens_per_frame());
+      nn::AttentionLayout l = hunt::SparseLayout(g, hunt::FrameNeighbors(g.frames, anchors),
+                                                 kind == hunt::LayerKind::kStrided ? plan.strided_tokens
+                                                                                   : std::vector<int64_t>());
+      return l;
+    };
+    const VggtOutputs ref = RunVggt(*f.model, f.images, ro);
+    for (int batch : {1, 4}) {
+      VggtStreamOptions so;
+      so.batch = batch;
+      ExpectSame(RunVggtStreamed(*f.model, f.images, plan, so), ref, kStreamTolerance,
+                 "anchors " + std::to_string(anchors.size()) + " batch " + std::to_string(batch));
+    }
+  }
+}
+
+// Plans without one shared anchor set keep the layer-major path.
+TEST(MakeStreamPlan, OnlyForOneSharedAnchorSetAndAStaticPlan) {
+  const Fixture f("vggt_tiny");
+  const int layers = f.model->config().aggregator.depth;
+  EXPECT_FALSE(hunt::MakeStreamPlan(hunt::HuntOptions::Dense(), f.similarity, layers, f.Grid()));
+  hunt::HuntOptions self = hunt::HuntOptions::Paper(3, 2, 2, 9, -1, layers);
+  self.frames.include_self = true;
+  EXPECT_FALSE(hunt::MakeStreamPlan(self, f.similarity, layers, f.Grid()));
+  hunt::HuntOptions adaptive = hunt::HuntOptions::Paper(3, 2, 2, 9, -1, layers);
+  adaptive.adaptive_ds_threshold = 0.5;
+  EXPECT_FALSE(hunt::MakeStreamPlan(adaptive, f.similarity, layers, f.Grid()));
+  hunt::HuntOptions pooled = hunt::HuntOptions::Paper(3, 2, 2, 9, -1, layers);
+  pooled.meanpool_layers = {5};
+  EXPECT_FALSE(hunt::MakeStreamPlan(pooled, f.similarity, layers, f.Grid()));
+  hunt::HuntOptions topk = hunt::HuntOptions::Paper(3, 2, 2, 9, -1, layers);
+  topk.frames.strategy = hunt::FrameStrategy::kTopK;
+  EXPECT_FALSE(hunt::MakeStreamPlan(topk, f.similarity, layers, f.Grid()));
+  const auto plan = hunt::MakeStreamPlan(hunt::HuntOptions::Paper(3, 2, 2, 9, -1, layers), f.similarity, layers, f.Grid());
+  ASSERT_TRUE(plan);
+  EXPECT_EQ(plan->anchors.front(), 0);
+  EXPECT_EQ(plan->anchors.size(), 3u);
+}
+
+}  // namespace
+}  // namespace gth::models
