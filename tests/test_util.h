@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Core>
+
 #include <cstdint>
 #include <functional>
 #include <string>
@@ -27,6 +29,21 @@ Tensor RandomNormal(const Shape& shape, uint32_t seed, float scale = 1.0f);
 
 // gtest assertion: fn() throws gth::Error whose message is one line containing every needle.
 ::testing::AssertionResult ThrowsWith(const std::function<void()>& fn, const std::vector<std::string>& needles);
+
+// Random vectors drawn in a fixed order, the last coordinate first. Several d(rng) calls in one
+// function call's arguments are evaluated in an unspecified order (GCC right to left, the order
+// these tests' scenes were made with; clang left to right), so the same seed gave each compiler
+// another scene. Each argument is a callable returning one coordinate.
+template <typename X, typename Y, typename Z>
+Eigen::Vector3d Draw3(X x, Y y, Z z) {
+  const double vz = z(), vy = y(), vx = x();
+  return Eigen::Vector3d(vx, vy, vz);
+}
+template <typename X, typename Y>
+Eigen::Vector2d Draw2(X x, Y y) {
+  const double vy = y(), vx = x();
+  return Eigen::Vector2d(vx, vy);
+}
 
 // Factor for the tests' time limits: GTH_TEST_TIME_SCALE, else 1 (the sanitizer builds, several
 // times slower at start-up, set it: tools/sanitize.sh).

@@ -20,17 +20,9 @@ packages=(
   colmap                      # interop tests and the COLMAP baseline
   openmpi-bin libopenmpi-dev  # multi-machine runs (optional at build time)
 )
-missing=()
-for p in "${packages[@]}"; do
-  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
-done
-if [ ${#missing[@]} -gt 0 ]; then
-  sudo=""
-  [ "$(id -u)" -ne 0 ] && sudo="sudo"
-  echo "setup: installing ${missing[*]}"
-  $sudo apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}"
-fi
+# shellcheck source=tools/install-missing.sh
+. tools/install-missing.sh
+install_missing setup "${packages[@]}"
 
 # GTH_CMAKE_ARGS: extra configure flags (CI passes -DGTH_WERROR=ON).
 # shellcheck disable=SC2086

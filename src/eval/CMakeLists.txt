@@ -12,7 +12,7 @@ target_include_directories(gth_flann INTERFACE ${FLANN_INCLUDE_DIR} ${LZ4_INCLUD
 target_link_libraries(gth_flann INTERFACE ${FLANN_CPP_LIBRARY} ${LZ4_LIBRARY})
 
 gth_add_library(NAME gth_eval
-  SRCS geometry.cc pose_metrics.cc point_cloud_metrics.cc depth_metrics.cc model_eval.cc
+  SRCS pose_metrics.cc point_cloud_metrics.cc depth_metrics.cc model_eval.cc
     report_json.cc datasets.cc point_io.cc inputs.cc process.cc compare.cc html_report.cc
   PUBLIC_LIBS gth_core gth_colmap Eigen3::Eigen nlohmann_json::nlohmann_json
   PRIVATE_LIBS gth_flann opencv_core opencv_imgcodecs)

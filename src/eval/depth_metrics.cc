@@ -5,7 +5,7 @@
 #include <limits>
 
 #include "core/check.h"
-#include "eval/geometry.h"
+#include "core/geometry.h"
 
 namespace gth::eval {
 

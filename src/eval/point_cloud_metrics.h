@@ -23,7 +23,7 @@
 #include <memory>
 #include <vector>
 
-#include "eval/geometry.h"
+#include "core/geometry.h"
 
 namespace gth::eval {
 

@@ -33,7 +33,7 @@
 #include <string>
 #include <vector>
 
-#include "eval/geometry.h"
+#include "core/geometry.h"
 
 namespace gth::eval {
 

@@ -201,6 +201,50 @@ std::vector<int32_t> TokenPositions(const TokenGrid& g) {
   return pos;
 }
 
+Tensor AggregatorTokens(const VggtModel& model, const Tensor& patch_tokens, const std::vector<int>& frame_ids) {
+  const VggtConfig& c = model.config();
+  const int64_t b = static_cast<int64_t>(frame_ids.size()), np = patch_tokens.dim(1), dim = c.aggregator.embed_dim;
+  const int64_t nreg = c.aggregator.num_register_tokens, p = 1 + nreg + np;
+  GTH_CHECK(patch_tokens.dim(0) == b && patch_tokens.dim(2) == dim);
+  Tensor x = Tensor::Empty({b * p, dim});
+  for (int64_t i = 0; i < b; ++i) {
+    const int slot = frame_ids[i] == 0 ? 0 : 1;  // frame 0 has its own camera/register tokens
+    float* row = x.data() + i * p * dim;
+    std::memcpy(row, model.camera_token().data() + slot * dim, sizeof(float) * dim);
+    std::memcpy(row + dim, model.register_token().data() + slot * nreg * dim, sizeof(float) * nreg * dim);
+    std::memcpy(row + (1 + nreg) * dim, patch_tokens.data() + i * np * dim, sizeof(float) * np * dim);
+  }
+  return x;
+}
+
+std::set<int> LayersToKeep(const VggtConfig& c, std::set<int> keep, bool camera, bool depth, bool point) {
+  if (camera && c.enable_camera) keep.insert(c.aggregator.depth - 1);
+  if ((depth && c.enable_depth) || (point && c.enable_point)) keep.insert(c.dpt.layers.begin(), c.dpt.layers.end());
+  return keep;
+}
+
+void RunAggregator(const VggtModel& model, const hunt::TokenGrid& g, Tensor* x, const GlobalLayoutFn& global_layout,
+                   const std::set<int>& keep, LayerStore* store, const std::function<void(int layer)>& after_layer) {
+  const VggtConfig& c = model.config();
+  const int64_t dim = c.aggregator.embed_dim;
+  const std::vector<int32_t> pos = TokenPositions(g);
+  const nn::Rope2d rope(static_cast<int>(dim / c.aggregator.num_heads), c.aggregator.rope_freq);
+  nn::BlockConfig bc;
+  bc.heads = c.aggregator.num_heads;
+  bc.norm_eps = c.aggregator.eps;
+  bc.qk_norm_eps = c.aggregator.eps;
+  const nn::AttentionLayout frame_layout = nn::AttentionLayout::Local(g.num_tokens(), g.tokens_per_frame());
+  nn::Workspace workspace;
+  for (int layer = 0; layer < c.aggregator.depth; ++layer) {
+    nn::RunBlock(model.frame_blocks()[layer], bc, frame_layout, &rope, pos.data(), x, &workspace);
+    if (keep.count(layer)) store->Put(layer, 0, *x);
+    const nn::AttentionLayout layout = global_layout(layer, rope, pos.data());
+    nn::RunBlock(model.global_blocks()[layer], bc, layout, &rope, pos.data(), x, &workspace);
+    if (keep.count(layer)) store->Put(layer, 1, *x);
+    if (after_layer) after_layer(layer);
+  }
+}
+
 VggtOutputs RunVggt(const VggtModel& model, const Tensor& images, const VggtRunOptions& options) {
   const VggtConfig& c = model.config();
   GTH_CHECK_EQ(images.ndim(), 4);
@@ -211,7 +255,7 @@ VggtOutputs RunVggt(const VggtModel& model, const Tensor& images, const VggtRunO
   g.patch_h = h / c.patch_size;
   g.patch_w = w / c.patch_size;
   g.patch_start = c.patch_start();
-  const int64_t p = g.tokens_per_frame(), np = g.patch_h * g.patch_w, dim = c.aggregator.embed_dim;
+  const int64_t p = g.tokens_per_frame(), dim = c.aggregator.embed_dim;
   auto stage = [&](const std::string& name, Timer& t, int64_t f0) {
     out.seconds[name] += t.Seconds();
     out.flops[name] += nn::FlopCount() - f0;
@@ -228,42 +272,23 @@ VggtOutputs RunVggt(const VggtModel& model, const Tensor& images, const VggtRunO
   // 2. Aggregator: tokens [S*P, C] = per frame [camera, registers, patches].
   timer.Restart();
   f0 = nn::FlopCount();
-  Tensor x = Tensor::Empty({s * p, dim});
-  const int64_t nreg = c.aggregator.num_register_tokens;
-  for (int64_t f = 0; f < s; ++f) {
-    const int slot = f == 0 ? 0 : 1;  // frame 0 has its own camera/register tokens
-    float* row = x.data() + f * p * dim;
-    std::memcpy(row, model.camera_token().data() + slot * dim, sizeof(float) * dim);
-    std::memcpy(row + dim, model.register_token().data() + slot * nreg * dim, sizeof(float) * nreg * dim);
-    std::memcpy(row + (1 + nreg) * dim, patch_tokens.data() + f * np * dim, sizeof(float) * np * dim);
-  }
+  std::vector<int> frame_ids(s);
+  for (int f = 0; f < s; ++f) frame_ids[f] = f;
+  Tensor x = AggregatorTokens(model, patch_tokens, frame_ids);
   patch_tokens = Tensor();
-  const std::vector<int32_t> pos = TokenPositions(g);
-  const nn::Rope2d rope(static_cast<int>(dim / c.aggregator.num_heads), c.aggregator.rope_freq);
-  nn::BlockConfig bc;
-  bc.heads = c.aggregator.num_heads;
-  bc.norm_eps = c.aggregator.eps;
-  bc.qk_norm_eps = c.aggregator.eps;
-  std::set<int> keep = options.keep_layers;
-  if (options.run_camera && c.enable_camera) keep.insert(c.aggregator.depth - 1);
-  if ((options.run_depth && c.enable_depth) || (options.run_point && c.enable_point))
-    keep.insert(c.dpt.layers.begin(), c.dpt.layers.end());
-  const nn::AttentionLayout frame_layout = nn::AttentionLayout::Local(s * p, p);
+  const std::set<int> keep =
+      LayersToKeep(c, options.keep_layers, options.run_camera, options.run_depth, options.run_point);
   LayerStore store(options.retain, s, p, dim, options.spill_dir);
-  nn::Workspace workspace;
-  for (int layer = 0; layer < c.aggregator.depth; ++layer) {
-    nn::RunBlock(model.frame_blocks()[layer], bc, frame_layout, &rope, pos.data(), &x, &workspace);
-    if (keep.count(layer)) store.Put(layer, 0, x);
-    const nn::BlockWeights& gw = model.global_blocks()[layer];
-    if (options.global_attention) {
-      const nn::AttentionLayout layout = options.global_attention(layer, g, x, gw, rope, pos.data());
-      nn::RunBlock(gw, bc, layout, &rope, pos.data(), &x, &workspace);
-    } else {
-      nn::RunBlock(gw, bc, nn::AttentionLayout::Dense(s * p), &rope, pos.data(), &x, &workspace);
-    }
-    if (keep.count(layer)) store.Put(layer, 1, x);
-    if (options.progress) options.progress("aggregator", layer + 1, c.aggregator.depth);
-  }
+  RunAggregator(
+      model, g, &x,
+      [&](int layer, const nn::Rope2d& rope, const int32_t* pos) {
+        return options.global_attention ? options.global_attention(layer, g, x, model.global_blocks()[layer], rope, pos)
+                                        : nn::AttentionLayout::Dense(s * p);
+      },
+      keep, &store,
+      [&](int layer) {
+        if (options.progress) options.progress("aggregator", layer + 1, c.aggregator.depth);
+      });
   x = Tensor();
   stage("aggregator", timer, f0);
 

@@ -174,6 +174,20 @@ struct DinoRunSpec {
 Tensor RunDinoEncoder(const DinoWeights& d, const DinoRunSpec& spec, const Tensor& images,
                       Tensor* cls_tokens = nullptr);
 
+// The aggregator's input [B*P, C] for frames `frame_ids` (their indices in the whole sequence:
+// frame 0 takes the first camera/register slot, every other frame the second) from their patch
+// tokens [B, h*w, C].
+Tensor AggregatorTokens(const VggtModel& model, const Tensor& patch_tokens, const std::vector<int>& frame_ids);
+// Runs the aggregator's frame and global blocks in place on x [B*P, C] (grid: B frames),
+// `global_layout(layer)` giving each global layer's attention; the outputs of the layers in
+// `keep` go to `store`; `after_layer(layer)` (may be empty) runs after each global block.
+using GlobalLayoutFn = std::function<nn::AttentionLayout(int layer, const nn::Rope2d& rope, const int32_t* positions)>;
+void RunAggregator(const VggtModel& model, const hunt::TokenGrid& grid, Tensor* x, const GlobalLayoutFn& global_layout,
+                   const std::set<int>& keep, LayerStore* store, const std::function<void(int layer)>& after_layer);
+// The aggregator layers a run keeps: `extra`, plus the last (camera head) and the DPT levels
+// (depth and point heads) when those heads run.
+std::set<int> LayersToKeep(const VggtConfig& config, std::set<int> extra, bool camera, bool depth, bool point);
+
 // RoPE positions of every token of an alternating-attention grid (VGGT, Pi3): patch (row + 1,
 // col + 1), special tokens (0, 0), the same in every frame; [num_tokens][2] = (y, x).
 std::vector<int32_t> TokenPositions(const TokenGrid& grid);

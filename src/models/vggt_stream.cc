@@ -42,9 +42,6 @@ class Streamer {
     grid_.patch_start = c_.patch_start();
     p_ = grid_.tokens_per_frame();
     dim_ = c_.aggregator.embed_dim;
-    bc_.heads = c_.aggregator.num_heads;
-    bc_.norm_eps = c_.aggregator.eps;
-    bc_.qk_norm_eps = c_.aggregator.eps;
     cache_.resize(c_.aggregator.depth);
   }
 
@@ -74,34 +71,15 @@ class Streamer {
     Stage("encoder", timer, f0);
     timer.Restart();
     f0 = nn::FlopCount();
-    const int64_t nreg = c_.aggregator.num_register_tokens;
-    Tensor x = Tensor::Empty({b * p_, dim_});
-    for (int64_t i = 0; i < b; ++i) {
-      const int slot = frames[i] == 0 ? 0 : 1;  // frame 0 has its own camera/register tokens
-      float* row = x.data() + i * p_ * dim_;
-      std::memcpy(row, m_.camera_token().data() + slot * dim_, sizeof(float) * dim_);
-      std::memcpy(row + dim_, m_.register_token().data() + slot * nreg * dim_, sizeof(float) * nreg * dim_);
-      std::memcpy(row + (1 + nreg) * dim_, tokens.data() + i * np * dim_, sizeof(float) * np * dim_);
-    }
+    Tensor x = AggregatorTokens(m_, tokens, frames);
     tokens = Tensor();
     // 2. Aggregator.
-    const std::vector<int32_t> pos = TokenPositions(g);
-    const nn::Rope2d rope(static_cast<int>(dim_ / c_.aggregator.num_heads), c_.aggregator.rope_freq);
-    std::set<int> keep = o_.keep_layers;
     const int last = c_.aggregator.depth - 1;
-    if (o_.run_camera && c_.enable_camera) keep.insert(last);
-    if ((o_.run_depth && c_.enable_depth) || (o_.run_point && c_.enable_point))
-      keep.insert(c_.dpt.layers.begin(), c_.dpt.layers.end());
-    const nn::AttentionLayout frame_layout = nn::AttentionLayout::Local(b * p_, p_);
+    const std::set<int> keep = LayersToKeep(c_, o_.keep_layers, o_.run_camera, o_.run_depth, o_.run_point);
     LayerStore store(LayerStore::Backend::kMemory, b, p_, dim_, "");
-    nn::Workspace workspace;
-    for (int layer = 0; layer <= last; ++layer) {
-      nn::RunBlock(m_.frame_blocks()[layer], bc_, frame_layout, &rope, pos.data(), &x, &workspace);
-      if (keep.count(layer)) store.Put(layer, 0, x);
-      nn::RunBlock(m_.global_blocks()[layer], bc_, GlobalLayout(layer, g, capture), &rope, pos.data(), &x,
-                   &workspace);
-      if (keep.count(layer)) store.Put(layer, 1, x);
-    }
+    RunAggregator(
+        m_, g, &x, [&](int layer, const nn::Rope2d&, const int32_t*) { return GlobalLayout(layer, g, capture); }, keep,
+        &store, {});
     x = Tensor();
     Stage("aggregator", timer, f0);
     // 3. This batch's share of the heads: its camera tokens, its depth and point maps.
@@ -170,7 +148,6 @@ class Streamer {
   VggtOutputs* out_;
   hunt::TokenGrid grid_;
   int64_t h_ = 0, w_ = 0, p_ = 0, dim_ = 0;
-  nn::BlockConfig bc_;
   std::vector<Tensor> cache_;  // per global layer: [K * kept, 2C] keys | values, or empty
 };
 

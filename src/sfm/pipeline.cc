@@ -14,7 +14,7 @@
 #include "core/utf8.h"
 #include "image/image.h"
 #include "image/list.h"
-#include "eval/geometry.h"
+#include "core/geometry.h"
 #include "models/megaloc.h"
 #include "nn/linear_bf16.h"
 #include "refine/refine.h"
@@ -323,7 +323,7 @@ nlohmann::json RunSfm(const SfmOptions& o) {
       before.push_back(img.ProjectionCenter());
       after.push_back(refined.images.at(id).ProjectionCenter());
     }
-    if (const std::optional<eval::Sim3d> sim = eval::EstimateSim3Umeyama(before, after))
+    if (const std::optional<Sim3d> sim = EstimateSim3Umeyama(before, after))
       for (auto& [id, pt] : rec.points3D) pt.xyz = *sim * pt.xyz;
     else
       warnings.push_back("points.ply stays in the feed-forward frame (the camera centres do not fix a similarity)");

@@ -73,7 +73,7 @@ Reconstruction MakeSyntheticReconstruction(const SyntheticOptions& options) {
   }
 
   std::vector<Eigen::Vector3d> points(options.num_points);
-  for (auto& p : points) p = 0.8 * Eigen::Vector3d(unit(rng), unit(rng), unit(rng));
+  for (auto& p : points) p = 0.8 * gth::testing::Draw3([&] { return unit(rng); }, [&] { return unit(rng); }, [&] { return unit(rng); });
 
   // point index -> track; filled while projecting.
   std::vector<std::vector<TrackElement>> tracks(points.size());
@@ -111,7 +111,7 @@ Reconstruction MakeSyntheticReconstruction(const SyntheticOptions& options) {
     }
     std::uniform_real_distribution<double> ux(0, 640), uy(0, 480);
     for (int u = 0; u < options.unmatched_points2D; ++u) {
-      obs.push_back({Eigen::Vector2d(ux(rng), uy(rng)), -1});
+      obs.push_back({gth::testing::Draw2([&] { return ux(rng); }, [&] { return uy(rng); }), -1});
     }
     std::shuffle(obs.begin(), obs.end(), rng);
     for (size_t idx = 0; idx < obs.size(); ++idx) {

@@ -1,4 +1,5 @@
-#include "eval/geometry.h"
+#include "core/geometry.h"
+#include "test_util.h"
 
 #include <gtest/gtest.h>
 
@@ -14,7 +15,7 @@ std::vector<Eigen::Vector3d> RandomPoints(int n, unsigned seed) {
   std::mt19937 rng(seed);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   std::vector<Eigen::Vector3d> pts(n);
-  for (auto& p : pts) p = Eigen::Vector3d(u(rng), u(rng), u(rng));
+  for (auto& p : pts) p = gth::testing::Draw3([&] { return u(rng); }, [&] { return u(rng); }, [&] { return u(rng); });
   return pts;
 }
 
@@ -78,7 +79,7 @@ TEST(UmeyamaTest, NoiseGivesResidualAtTheNoiseLevel) {
   std::normal_distribution<double> noise(0.0, sigma);
   std::vector<Eigen::Vector3d> src = RandomPoints(4000, 4), dst;
   for (const auto& p : src)
-    dst.push_back(truth * p + Eigen::Vector3d(noise(rng), noise(rng), noise(rng)));
+    dst.push_back(truth * p + gth::testing::Draw3([&] { return noise(rng); }, [&] { return noise(rng); }, [&] { return noise(rng); }));
   std::optional<Sim3d> est = EstimateSim3Umeyama(src, dst);
   ASSERT_TRUE(est.has_value());
   EXPECT_NEAR(est->scale, 2.5, 1e-3);

@@ -6,6 +6,7 @@
 #include <random>
 
 #include "core/check.h"
+#include "test_util.h"
 
 namespace gth::eval {
 namespace {
@@ -42,8 +43,8 @@ TEST(KdTreeTest, MatchesBruteForce) {
   std::mt19937 rng(3);
   std::uniform_real_distribution<double> u(-1, 1);
   std::vector<Eigen::Vector3d> pts(1500), queries(300);
-  for (auto& p : pts) p = Eigen::Vector3d(u(rng), u(rng), u(rng));
-  for (auto& q : queries) q = Eigen::Vector3d(u(rng), u(rng), u(rng));
+  for (auto& p : pts) p = gth::testing::Draw3([&] { return u(rng); }, [&] { return u(rng); }, [&] { return u(rng); });
+  for (auto& q : queries) q = gth::testing::Draw3([&] { return u(rng); }, [&] { return u(rng); }, [&] { return u(rng); });
   KdTree tree(pts);
   std::vector<int> idx;
   std::vector<double> dist;

@@ -6,6 +6,7 @@
 #include <random>
 
 #include "core/check.h"
+#include "test_util.h"
 
 namespace gth::eval {
 namespace {
@@ -165,7 +166,7 @@ TEST(TrajectoryMetricsTest, NoisyCentresGiveAteNearTheNoise) {
   std::vector<Eigen::Isometry3d> pred;
   for (const auto& p : gt) {
     Eigen::Isometry3d q = pred_from_gt.TransformPose(p);
-    q.translation() += Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
+    q.translation() += gth::testing::Draw3([&] { return noise(rng); }, [&] { return noise(rng); }, [&] { return noise(rng); });
     pred.push_back(q);
   }
   TrajectoryMetrics m = ComputeTrajectoryMetrics(gt, pred);

@@ -13,6 +13,7 @@
 #include "hunt/plan.h"
 #include "models/vggt.h"
 #include "test_util.h"
+#include "vggt_fixture.h"
 
 namespace gth::models {
 namespace {
@@ -37,39 +38,20 @@ class Fixture {
     const std::string key = name + (retain == LayerStore::Backend::kDisk ? "@disk" : "");
     auto it = results_.find(key);
     if (it != results_.end()) return it->second;
-    hunt::HuntOptions options = hunt::HuntOptions::FromRunJson(runs_.at(name), name);
-    const auto& agg = model_->config().aggregator;
-    hunt::GlobalAttentionPlanner planner(options, similarity_, agg.depth, nn::BlockConfig{agg.num_heads, agg.eps, agg.eps});
     VggtRunOptions ro;
     ro.keep_layers = {0, 2, 9, 23};
     ro.keep_dino_tokens = true;
     ro.retain = retain;
-    ro.global_attention = [&](int layer, const hunt::TokenGrid& g, const Tensor& x, const nn::BlockWeights& w,
-                              const nn::Rope2d& rope, const int32_t* pos) { return planner.Plan(layer, g, x, w, rope, pos); };
-    RunResult r{RunVggt(*model_, images_, ro), planner.neighbors()};
+    RunResult r;
+    r.out = f_.LayerMajor(hunt::HuntOptions::FromRunJson(f_.runs.at(name), name), ro, &r.neighbors);
     return results_.emplace(key, std::move(r)).first->second;
   }
-  const SafetensorsFile& expected() const { return *expected_; }
-  Tensor Ref(const std::string& key, const Shape& shape) const { return expected_->GetFloat(key).Reshape(shape); }
+  const SafetensorsFile& expected() const { return *f_.expected; }
+  Tensor Ref(const std::string& key, const Shape& shape) const { return f_.Ref(key, shape); }
 
  private:
-  explicit Fixture(const std::string& model) {
-    const std::string base = testing::DataPath("fixtures/" + model);
-    source_ = OpenSafetensorsSource(base + ".safetensors");
-    model_ = std::make_unique<VggtModel>(VggtModel::Load(VggtConfig::FromJsonFile(base + ".json"), *source_));
-    expected_ = std::make_unique<SafetensorsFile>(SafetensorsFile::Open(base + "_expected.safetensors"));
-    Tensor images = expected_->GetFloat("inputs/images");
-    images_ = images.Reshape({images.dim(1), 3, images.dim(3), images.dim(4)});
-    Tensor cov = expected_->GetFloat("inputs/covisibility");
-    similarity_ = Eigen::Map<const Eigen::Matrix<float, -1, -1, Eigen::RowMajor>>(cov.data(), cov.dim(0), cov.dim(1));
-    runs_ = nlohmann::json::parse(ReadTextFile(base + "_runs.json"));
-  }
-  std::unique_ptr<WeightSource> source_;
-  std::unique_ptr<VggtModel> model_;
-  std::unique_ptr<SafetensorsFile> expected_;
-  Tensor images_;
-  Eigen::MatrixXf similarity_;
-  nlohmann::json runs_;
+  explicit Fixture(const std::string& model) : f_(model) {}
+  VggtFixture f_;
   std::map<std::string, RunResult> results_;
 };
 
@@ -159,9 +141,9 @@ TEST(VggtTinyParityDisk, SameOutputsAsInMemory) {
 // With one frame the official model skips token selection: a GoToHunt plan (local, strided and
 // full layers) must give exactly the dense result, and the planner must report dense layers.
 TEST(VggtOneFrame, TokenSelectionIsOffAsInTheOfficialModel) {
-  auto source = OpenSafetensorsSource(testing::DataPath("fixtures/vggt_tiny.safetensors"));
-  const VggtModel model = VggtModel::Load(VggtConfig::FromJsonFile(testing::DataPath("fixtures/vggt_tiny.json")), *source);
-  const Tensor all = Fixture::Get().Ref("inputs/images", {6, 3, 70, 98});
+  const VggtFixture f("vggt_tiny");
+  const VggtModel& model = *f.model;
+  const Tensor all = f.images;
   Tensor one = Tensor::Empty({1, 3, 70, 98});
   std::copy(all.data(), all.data() + one.numel(), one.data());
   const auto& agg = model.config().aggregator;

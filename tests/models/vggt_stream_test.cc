@@ -13,49 +13,14 @@
 #include "core/safetensors.h"
 #include "hunt/plan.h"
 #include "test_util.h"
+#include "vggt_fixture.h"
 
 namespace gth::models {
 namespace {
 
 constexpr double kStreamTolerance = 1e-5;
 
-struct Fixture {
-  explicit Fixture(const std::string& name) {
-    const std::string base = testing::DataPath("fixtures/" + name);
-    source = OpenSafetensorsSource(base + ".safetensors");
-    model = std::make_unique<VggtModel>(VggtModel::Load(VggtConfig::FromJsonFile(base + ".json"), *source));
-    expected = std::make_unique<SafetensorsFile>(SafetensorsFile::Open(base + "_expected.safetensors"));
-    Tensor im = expected->GetFloat("inputs/images");
-    images = im.Reshape({im.dim(1), 3, im.dim(3), im.dim(4)});
-    Tensor cov = expected->GetFloat("inputs/covisibility");
-    similarity = Eigen::Map<const Eigen::Matrix<float, -1, -1, Eigen::RowMajor>>(cov.data(), cov.dim(0), cov.dim(1));
-    runs = nlohmann::json::parse(ReadTextFile(base + "_runs.json"));
-  }
-  hunt::TokenGrid Grid() const {
-    hunt::TokenGrid g;
-    g.frames = images.dim(0);
-    g.patch_h = images.dim(2) / model->config().patch_size;
-    g.patch_w = images.dim(3) / model->config().patch_size;
-    g.patch_start = model->config().patch_start();
-    return g;
-  }
-  // Layer-major reference with the planner.
-  VggtOutputs LayerMajor(const hunt::HuntOptions& options) const {
-    const auto& agg = model->config().aggregator;
-    hunt::GlobalAttentionPlanner planner(options, similarity, agg.depth, nn::BlockConfig{agg.num_heads, agg.eps, agg.eps});
-    VggtRunOptions ro;
-    ro.keep_layers = {0, 9, 23};
-    ro.global_attention = [&](int layer, const hunt::TokenGrid& g, const Tensor& x, const nn::BlockWeights& w,
-                              const nn::Rope2d& rope, const int32_t* pos) { return planner.Plan(layer, g, x, w, rope, pos); };
-    return RunVggt(*model, images, ro);
-  }
-  std::unique_ptr<WeightSource> source;
-  std::unique_ptr<VggtModel> model;
-  std::unique_ptr<SafetensorsFile> expected;
-  Tensor images;
-  Eigen::MatrixXf similarity;
-  nlohmann::json runs;
-};
+using Fixture = VggtFixture;
 
 void ExpectSame(const VggtOutputs& a, const VggtOutputs& b, double tol, const std::string& what) {
   EXPECT_TRUE(testing::TensorNear(a.pose_enc, b.pose_enc, tol)) << what << " pose_enc";
@@ -75,7 +40,9 @@ TEST_P(VggtStream, EqualsLayerMajorForEveryBatchSize) {
   const std::optional<hunt::StreamPlan> plan =
       hunt::MakeStreamPlan(options, f.similarity, f.model->config().aggregator.depth, f.Grid());
   ASSERT_TRUE(plan.has_value());
-  const VggtOutputs ref = f.LayerMajor(options);
+  VggtRunOptions ro;
+  ro.keep_layers = {0, 9, 23};
+  const VggtOutputs ref = f.LayerMajor(options, ro);
   for (int batch : {1, 3, 0}) {
     VggtStreamOptions so;
     so.batch = batch;

@@ -1,6 +1,6 @@
 # Synthetic scenes (known geometry) shared by the refinement tests.
 add_library(gth_refine_test_util STATIC synthetic_scene.cc)
-target_include_directories(gth_refine_test_util PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_include_directories(gth_refine_test_util PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} PRIVATE ${PROJECT_SOURCE_DIR}/tests)
 target_link_libraries(gth_refine_test_util PUBLIC gth_refine gth_colmap PRIVATE ${OpenCV_LIBS})
 
 gth_add_test(NAME refine/camera_models_test SRCS camera_models_test.cc

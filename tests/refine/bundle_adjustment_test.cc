@@ -12,6 +12,7 @@
 #include "core/check.h"
 #include "refine/camera_models.h"
 #include "synthetic_scene.h"
+#include "test_util.h"
 
 namespace gth::refine {
 namespace {
@@ -25,7 +26,7 @@ using testing::RingOptions;
 void PerturbPoints(double sigma, uint64_t seed, colmap::Reconstruction* rec) {
   std::mt19937_64 rng(seed);
   std::normal_distribution<double> n(0, sigma);
-  for (auto& [id, point] : rec->points3D) point.xyz += Eigen::Vector3d(n(rng), n(rng), n(rng));
+  for (auto& [id, point] : rec->points3D) point.xyz += gth::testing::Draw3([&] { return n(rng); }, [&] { return n(rng); }, [&] { return n(rng); });
 }
 
 // Poses perturbed as in the issue (3 degrees, 10% of the baseline), points by 2 cm; exact

@@ -9,6 +9,7 @@
 
 #include "core/check.h"
 #include "refine/reprojection_error.h"
+#include "test_util.h"
 
 namespace gth::refine {
 namespace {
@@ -66,7 +67,7 @@ TEST(CameraModels, PixelToNormalizedInvertsTheProjection) {
   std::uniform_real_distribution<double> u(-0.55, 0.55);
   for (const colmap::Camera& camera : AllSupported()) {
     for (int i = 0; i < 200; ++i) {
-      const Eigen::Vector2d n(u(rng), u(rng) * 0.75);
+      const Eigen::Vector2d n = gth::testing::Draw2([&] { return u(rng); }, [&] { return u(rng) * 0.75; });
       Eigen::Vector2d px;
       NormalizedToPixel(camera.model_id, camera.params.data(), n.x(), n.y(), &px.x(), &px.y());
       const Eigen::Vector2d back = PixelToNormalized(camera, px);
@@ -90,7 +91,7 @@ TEST(ReprojectionError, AutoDiffJacobiansMatchCentralDifferences) {
   std::normal_distribution<double> n(0, 1);
   for (const colmap::Camera& camera : AllSupported()) {
     Eigen::Quaterniond q(
-        Eigen::AngleAxisd(0.3, Eigen::Vector3d(n(rng), n(rng), n(rng)).normalized()));
+        Eigen::AngleAxisd(0.3, gth::testing::Draw3([&] { return n(rng); }, [&] { return n(rng); }, [&] { return n(rng); }).normalized()));
     Eigen::Vector3d t(0.1, -0.2, 0.3);
     Eigen::Vector3d x(0.3, 0.2, 3.0);
     std::vector<double> params = camera.params;

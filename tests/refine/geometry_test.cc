@@ -11,6 +11,7 @@
 #include "refine/triangulation.h"
 #include "refine/verification.h"
 #include "synthetic_scene.h"
+#include "test_util.h"
 
 namespace gth::refine {
 namespace {
@@ -32,12 +33,12 @@ TwoView MakeTwoView(int n, double noise, double outlier_fraction, uint64_t seed)
       Eigen::AngleAxisd(0.2, Eigen::Vector3d(0.1, 1, 0.2).normalized()).toRotationMatrix();
   tv.translation = Eigen::Vector3d(-1, 0.1, 0.2).normalized();
   for (int i = 0; i < n; ++i) {
-    const Eigen::Vector3d x(3 * u(rng), 2.2 * u(rng), 4 + 1.5 * u(rng));
+    const Eigen::Vector3d x = gth::testing::Draw3([&] { return 3 * u(rng); }, [&] { return 2.2 * u(rng); }, [&] { return 4 + 1.5 * u(rng); });
     const Eigen::Vector3d y = tv.rotation * x + tv.translation;
     Eigen::Vector2d a = x.hnormalized(), b = y.hnormalized();
-    if (u(rng) * 0.5 + 0.5 < outlier_fraction) b = Eigen::Vector2d(0.7 * u(rng), 0.5 * u(rng));
-    tv.x1.push_back(a + Eigen::Vector2d(g(rng), g(rng)));
-    tv.x2.push_back(b + Eigen::Vector2d(g(rng), g(rng)));
+    if (u(rng) * 0.5 + 0.5 < outlier_fraction) b = gth::testing::Draw2([&] { return 0.7 * u(rng); }, [&] { return 0.5 * u(rng); });
+    tv.x1.push_back(a + gth::testing::Draw2([&] { return g(rng); }, [&] { return g(rng); }));
+    tv.x2.push_back(b + gth::testing::Draw2([&] { return g(rng); }, [&] { return g(rng); }));
   }
   return tv;
 }

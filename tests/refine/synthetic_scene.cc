@@ -13,6 +13,7 @@
 #include "core/check.h"
 #include "core/parallel.h"
 #include "refine/camera_models.h"
+#include "test_util.h"
 
 namespace gth::refine::testing {
 
@@ -34,7 +35,7 @@ colmap::Rigid3d LookAt(const Eigen::Vector3d& center, const Eigen::Vector3d& tar
 
 Eigen::Vector3d RandomUnit(std::mt19937_64& rng) {
   std::normal_distribution<double> n(0, 1);
-  Eigen::Vector3d v(n(rng), n(rng), n(rng));
+  Eigen::Vector3d v = gth::testing::Draw3([&] { return n(rng); }, [&] { return n(rng); }, [&] { return n(rng); });
   return v.normalized();
 }
 
@@ -152,7 +153,7 @@ colmap::Reconstruction MakeRing(const RingOptions& options) {
                                  options.height + options.height_jitter * jitter(rng));
     const Eigen::Vector3d target =
         options.target +
-        options.target_jitter * Eigen::Vector3d(jitter(rng), jitter(rng), 0.5 * jitter(rng));
+        options.target_jitter * gth::testing::Draw3([&] { return jitter(rng); }, [&] { return jitter(rng); }, [&] { return 0.5 * jitter(rng); });
     colmap::Image image;
     image.image_id = i + 1;
     image.camera_id = camera_id;
@@ -172,7 +173,7 @@ void AddProjectedPoints(
   std::normal_distribution<double> noise(0, noise_px);
   colmap::point3D_t next_id = rec->points3D.empty() ? 1 : rec->points3D.rbegin()->first + 1;
   for (int p = 0; p < num_points; ++p) {
-    const Eigen::Vector3d x(xy(rng), xy(rng), z(rng));
+    const Eigen::Vector3d x = gth::testing::Draw3([&] { return xy(rng); }, [&] { return xy(rng); }, [&] { return z(rng); });
     colmap::Point3D point;
     point.xyz = x;
     std::vector<std::pair<colmap::image_t, Eigen::Vector2d>> seen;
@@ -181,7 +182,7 @@ void AddProjectedPoints(
       Eigen::Vector2d px;
       if (!ProjectPoint(camera, image.cam_from_world, x, &px)) continue;
       if (px.x() < 0 || px.y() < 0 || px.x() >= camera.width || px.y() >= camera.height) continue;
-      seen.emplace_back(id, px + Eigen::Vector2d(noise(rng), noise(rng)));
+      seen.emplace_back(id, px + gth::testing::Draw2([&] { return noise(rng); }, [&] { return noise(rng); }));
     }
     if (seen.size() < 2) continue;
     for (const auto& [id, px] : seen) {

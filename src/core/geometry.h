@@ -1,5 +1,5 @@
-// Geometry shared by the evaluation code: similarity transforms, the Umeyama least-squares
-// alignment, rotation angles and robust statistics.
+// Geometry shared by the pipeline and the evaluation code: similarity transforms, the Umeyama
+// least-squares alignment, rotation angles and robust statistics.
 //
 // Conventions: poses are Eigen::Isometry3d named target_from_source; a camera pose is
 // world_from_cam (its translation is the camera centre in world coordinates). Angles returned in
@@ -11,7 +11,7 @@
 #include <optional>
 #include <vector>
 
-namespace gth::eval {
+namespace gth {
 
 // Similarity transform b_from_a: x_b = scale * rotation * x_a + translation.
 struct Sim3d {
@@ -55,4 +55,4 @@ double Median(std::vector<double> values);
 double Rmse(const std::vector<double>& values);  // sqrt(mean(v^2))
 double Max(const std::vector<double>& values);
 
-}  // namespace gth::eval
+}  // namespace gth

@@ -1,11 +1,11 @@
-#include "eval/geometry.h"
+#include "core/geometry.h"
 
 #include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
 #include <limits>
 
-namespace gth::eval {
+namespace gth {
 
 namespace {
 constexpr double kRadToDeg = 180.0 / M_PI;
@@ -117,4 +117,4 @@ double Max(const std::vector<double>& values) {
   return *std::max_element(values.begin(), values.end());
 }
 
-}  // namespace gth::eval
+}  // namespace gth
