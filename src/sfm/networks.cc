@@ -74,10 +74,10 @@ class VggtNetwork : public Network {
       models::VggtStreamOptions so;
       so.batch = o.stream_batch;
       so.run_point = o.point_map;
-      if (o.progress) so.progress = [&](const std::string& phase, int done, int total) {
+      if (o.progress) so.progress = [&](const std::string& phase, int done, int) {
+        // Frames done of all frames: the anchors first, then the others.
         const int anchors = static_cast<int>(plan->anchors.size());
         o.progress(phase == "anchors" ? done : anchors + done, static_cast<int>(images.dim(0)));
-        (void)total;
       };
       pred = models::RunVggtStreamed(model_, images, *plan, so);
       planner->RecordStream(*plan, pred.grid);
