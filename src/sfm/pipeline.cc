@@ -46,9 +46,13 @@ void SfmOptions::Check() const {
 
 namespace {
 
+// Sizes in the log: GB, or MB below 0.1 GB (so a small anchor cache does not read "0.0 GB").
 std::string Gb(int64_t bytes) {
   char buf[32];
-  std::snprintf(buf, sizeof(buf), "%.1f GB", bytes / 1e9);
+  if (bytes < 100000000)
+    std::snprintf(buf, sizeof(buf), "%.1f MB", bytes / 1e6);
+  else
+    std::snprintf(buf, sizeof(buf), "%.1f GB", bytes / 1e9);
   return buf;
 }
 
