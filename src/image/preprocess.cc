@@ -35,35 +35,40 @@ struct Placed {
   ImageGeometry geometry;
 };
 
+// Where an image of `width` x `height` lands, before the batch's common padding.
+ImageGeometry PlaceGeometry(int width, int height, const VggtPreprocessOptions& options, const std::string& label) {
+  ImageGeometry g;
+  g.original_width = width;
+  g.original_height = height;
+  VggtResizedSize(width, height, options, label, &g.resized_width, &g.resized_height);
+  const int target = options.target_size;
+  // crop mode: centre crop of the rows beyond the target.
+  const bool crop = options.mode == VggtMode::kCrop && g.resized_height > target;
+  g.crop_top = crop ? (g.resized_height - target) / 2 : 0;
+  g.visible_height = crop ? target : g.resized_height;
+  g.tensor_width = g.resized_width;
+  g.tensor_height = g.visible_height;
+  // pad mode: white border to target x target, the image centred (extra pixel right/bottom).
+  if (options.mode == VggtMode::kPad) {
+    g.pad_left = (target - g.resized_width) / 2;
+    g.pad_top = (target - g.visible_height) / 2;
+    g.tensor_width = g.tensor_height = target;
+  }
+  return g;
+}
+
 Placed ResizeAndCrop(const RgbImage& image,
                      const VggtPreprocessOptions& options,
                      const std::string& label) {
   GTH_USER_CHECK(!image.empty()) << label << ": zero-size image";
   Placed p;
-  ImageGeometry& g = p.geometry;
-  g.original_width = image.width;
-  g.original_height = image.height;
-  VggtResizedSize(image.width, image.height, options, label, &g.resized_width, &g.resized_height);
-  const int target = options.target_size;
-  if (options.mode == VggtMode::kCrop && g.resized_height > target) {
-    // Centre crop of the rows: only the kept rows of the resize are computed.
-    g.crop_top = (g.resized_height - target) / 2;
-    g.visible_height = target;
-    p.pixels = ResizeBicubicPilRows(image, g.resized_width, g.resized_height, g.crop_top,
-                                    g.crop_top + target);
-  } else {
-    g.visible_height = g.resized_height;
-    p.pixels = ResizeBicubicPil(image, g.resized_width, g.resized_height);
-  }
-  // pad mode: white border to target x target, the image centred (extra pixel right/bottom).
-  int width = g.resized_width, height = g.visible_height;
-  if (options.mode == VggtMode::kPad) {
-    g.pad_left = (target - width) / 2;
-    g.pad_top = (target - height) / 2;
-    width = height = target;
-  }
-  g.tensor_width = width;
-  g.tensor_height = height;
+  p.geometry = PlaceGeometry(image.width, image.height, options, label);
+  const ImageGeometry& g = p.geometry;
+  // Only the kept rows of the resize are computed.
+  p.pixels = g.visible_height < g.resized_height
+                 ? ResizeBicubicPilRows(image, g.resized_width, g.resized_height, g.crop_top,
+                                        g.crop_top + g.visible_height)
+                 : ResizeBicubicPil(image, g.resized_width, g.resized_height);
   return p;
 }
 
@@ -127,33 +132,48 @@ Point2 OriginalToNetwork(const ImageGeometry& g, Point2 p) {
 
 namespace {
 
-// Pads the placed images to a common shape and writes the [S, 3, H, W] tensor.
-VggtBatch Assemble(std::vector<Placed>& placed) {
-  // Mixed shapes: pad everything, centred, to the largest height and width.
-  int max_w = 0, max_h = 0;
+// Pads every geometry, centred, to one tensor size: the largest height and width, or the
+// options' pad_to size. Returns whether the shapes were mixed.
+bool PadToCommon(std::vector<ImageGeometry*> geometry, const VggtPreprocessOptions& options) {
+  int max_w = options.pad_to_width, max_h = options.pad_to_height;
   bool mixed = false;
-  for (const Placed& p : placed) {
-    if (max_w && (p.geometry.tensor_width != max_w || p.geometry.tensor_height != max_h)) {
-      mixed = true;
-    }
-    max_w = std::max(max_w, p.geometry.tensor_width);
-    max_h = std::max(max_h, p.geometry.tensor_height);
+  for (const ImageGeometry* g : geometry) {
+    mixed = mixed || g->tensor_width != geometry[0]->tensor_width || g->tensor_height != geometry[0]->tensor_height;
+    max_w = std::max(max_w, g->tensor_width);
+    max_h = std::max(max_h, g->tensor_height);
   }
-  if (mixed) {
-    GTH_LOG(kWarning) << "VGGT preprocessing: images have different shapes; padding all of them"
-                      << " with white to " << max_w << "x" << max_h;
+  GTH_CHECK((options.pad_to_width == 0 || options.pad_to_width == max_w) &&
+            (options.pad_to_height == 0 || options.pad_to_height == max_h))
+      << "VGGT preprocessing: an image is larger than the pad_to size " << options.pad_to_width << "x"
+      << options.pad_to_height;
+  for (ImageGeometry* g : geometry) {
+    g->pad_left += (max_w - g->tensor_width) / 2;
+    g->pad_top += (max_h - g->tensor_height) / 2;
+    g->tensor_width = max_w;
+    g->tensor_height = max_h;
   }
+  return mixed;
+}
 
+// Pads the placed images to a common shape and writes the [S, 3, H, W] tensor.
+VggtBatch Assemble(std::vector<Placed>& placed, const VggtPreprocessOptions& options) {
+  std::vector<ImageGeometry*> geometry;
+  for (Placed& p : placed) geometry.push_back(&p.geometry);
+  // The padding of a batch of a larger set (pad_to) was announced for the set.
+  const int unpadded_w = placed[0].geometry.tensor_width, unpadded_h = placed[0].geometry.tensor_height;
+  if (PadToCommon(geometry, options) && options.pad_to_width == 0) {
+    GTH_LOG(kWarning) << "VGGT preprocessing: images have different shapes; padding all of them"
+                      << " with white to " << placed[0].geometry.tensor_width << "x"
+                      << placed[0].geometry.tensor_height << " (the first is " << unpadded_w << "x" << unpadded_h
+                      << ")";
+  }
+  const int max_w = placed[0].geometry.tensor_width, max_h = placed[0].geometry.tensor_height;
   VggtBatch batch;
   const int64_t plane = int64_t{max_w} * max_h;
   batch.images = Tensor::Full({static_cast<int64_t>(placed.size()), 3, max_h, max_w}, 1.0f);
   const float* unit = UnitTable().v;
   for (size_t i = 0; i < placed.size(); ++i) {
-    ImageGeometry& g = placed[i].geometry;
-    g.pad_left += (max_w - g.tensor_width) / 2;
-    g.pad_top += (max_h - g.tensor_height) / 2;
-    g.tensor_width = max_w;
-    g.tensor_height = max_h;
+    const ImageGeometry& g = placed[i].geometry;
     const RgbImage& px = placed[i].pixels;
     float* base = batch.images.data() + static_cast<int64_t>(i) * 3 * plane;
     for (int y = 0; y < px.height; ++y) {
@@ -171,6 +191,18 @@ VggtBatch Assemble(std::vector<Placed>& placed) {
 
 }  // namespace
 
+std::vector<ImageGeometry> VggtGeometry(const std::vector<std::array<int, 2>>& sizes,
+                                       const VggtPreprocessOptions& options, const std::vector<std::string>& labels) {
+  options.Check();
+  GTH_USER_CHECK(!sizes.empty()) << "VGGT preprocessing: no images";
+  std::vector<ImageGeometry> out;
+  for (size_t i = 0; i < sizes.size(); ++i) out.push_back(PlaceGeometry(sizes[i][0], sizes[i][1], options, LabelOf(labels, i)));
+  std::vector<ImageGeometry*> pointers;
+  for (ImageGeometry& g : out) pointers.push_back(&g);
+  PadToCommon(pointers, options);
+  return out;
+}
+
 VggtBatch PreprocessVggt(const std::vector<RgbImage>& images,
                          const VggtPreprocessOptions& options,
                          const std::vector<std::string>& labels) {
@@ -182,7 +214,7 @@ VggtBatch PreprocessVggt(const std::vector<RgbImage>& images,
       placed[i] = ResizeAndCrop(images[i], options, LabelOf(labels, i));
     }
   });
-  return Assemble(placed);
+  return Assemble(placed, options);
 }
 
 VggtBatch PreprocessVggt(const std::vector<std::string>& paths,
@@ -196,7 +228,7 @@ VggtBatch PreprocessVggt(const std::vector<std::string>& paths,
       placed[i] = ResizeAndCrop(LoadImage(paths[i], options.load).rgb, options, paths[i]);
     }
   });
-  return Assemble(placed);
+  return Assemble(placed, options);
 }
 
 namespace {

@@ -11,6 +11,7 @@
 // and subtract 0.5 after.
 #pragma once
 
+#include <array>
 #include <string>
 #include <vector>
 
@@ -34,6 +35,11 @@ struct VggtPreprocessOptions {
   // Decoding (pixels as stored, EXIF orientation not applied, as COLMAP and VGGT read them;
   // alpha is composited on white as VGGT does).
   LoadOptions load;
+  // The tensor size every image is padded to (0: the largest of the batch): a run that
+  // preprocesses its frames batch by batch pads each batch to the size of the whole set
+  // (VggtGeometry), as one call over every frame would.
+  int pad_to_width = 0;
+  int pad_to_height = 0;
   // Throws gth::Error naming the option.
   void Check() const;
 };
@@ -93,6 +99,12 @@ void VggtResizedSize(int width,
                      const std::string& label,
                      int* new_width,
                      int* new_height);
+
+// The geometry PreprocessVggt gives images of these original sizes ({width, height}), padding
+// included, without decoding them. Throws gth::Error naming labels[i] for a size the rule refuses.
+std::vector<ImageGeometry> VggtGeometry(const std::vector<std::array<int, 2>>& sizes,
+                                       const VggtPreprocessOptions& options,
+                                       const std::vector<std::string>& labels = {});
 
 // Loads and preprocesses image files. Images of different final shapes are padded with white,
 // centred, to the largest height and width (a warning is logged, as upstream prints one).

@@ -56,7 +56,8 @@ int64_t EstimateVggtStreamedMemory(const VggtConfig& c, int64_t s, int64_t ancho
   const int64_t busy = std::max(anchors, in_batch);
   const int64_t p = c.patch_start() + (h / c.patch_size) * (w / c.patch_size);
   const VggtMemoryEstimate e = EstimateVggtMemory(c, busy, h, w, anchors * p, 0, weight_bytes, false);
-  const int64_t per_frame = (3 + 2 + 4) * h * w * kF;  // image; depth, conf; points, conf
+  // The inputs are read batch by batch; every frame's outputs are gathered for the model.
+  const int64_t per_frame = (2 + 4) * h * w * kF;  // depth, conf; points, conf
   return e.total + anchor_cache_bytes + (s - busy) * per_frame;
 }
 

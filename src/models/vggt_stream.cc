@@ -23,143 +23,168 @@ int64_t KeptPerAnchor(const hunt::StreamPlan& plan, hunt::LayerKind kind, int64_
   return kind == hunt::LayerKind::kStrided ? static_cast<int64_t>(plan.strided_tokens.size()) : tokens_per_frame;
 }
 
-// What one batch leaves behind.
-struct BatchOutputs {
-  Tensor camera_tokens;  // [B, 2C] at the last layer
-  Tensor depth, depth_conf, world_points, world_points_conf;
-  std::map<int, Tensor> kept;  // keep_layers: [B, P, 2C]
-};
+// Copies frame i of a batch tensor [B, ...] (empty: nothing) into its own tensor.
+Tensor FrameOf(const Tensor& batch, int64_t i) {
+  if (batch.numel() == 0) return Tensor();
+  Shape shape(batch.shape().begin() + 1, batch.shape().end());
+  Tensor out = Tensor::Empty(shape);
+  std::memcpy(out.data(), batch.data() + i * out.numel(), sizeof(float) * out.numel());
+  return out;
+}
 
-class Streamer {
- public:
-  Streamer(const VggtModel& model, const Tensor& images, const hunt::StreamPlan& plan, const VggtStreamOptions& o,
-           VggtOutputs* out)
-      : m_(model), c_(model.config()), images_(images), plan_(plan), o_(o), out_(out) {
-    h_ = images.dim(2);
-    w_ = images.dim(3);
-    grid_.patch_h = h_ / c_.patch_size;
-    grid_.patch_w = w_ / c_.patch_size;
-    grid_.patch_start = c_.patch_start();
-    p_ = grid_.tokens_per_frame();
-    dim_ = c_.aggregator.embed_dim;
-    cache_.resize(c_.aggregator.depth);
-  }
-
-  // Runs `frames` (ascending) as one batch. capture: the anchor pass (they attend to each other
-  // and fill the cache); otherwise they attend to the cache.
-  BatchOutputs Run(const std::vector<int>& frames, bool capture) {
-    const int64_t b = static_cast<int64_t>(frames.size());
-    hunt::TokenGrid g = grid_;
-    g.frames = b;
-    const int64_t np = g.patch_h * g.patch_w;
-    // 1. Encoder (or the tokens given), then [camera, registers, patches] per frame.
-    Timer timer;
-    int64_t f0 = nn::FlopCount();
-    Tensor tokens;
-    if (o_.patch_tokens) {
-      tokens = Tensor::Empty({b, np, dim_});
-      for (int64_t i = 0; i < b; ++i)
-        std::memcpy(tokens.data() + i * np * dim_, o_.patch_tokens->data() + frames[i] * np * dim_,
-                    sizeof(float) * np * dim_);
-    } else {
-      Tensor batch = Tensor::Empty({b, 3, h_, w_});
-      for (int64_t i = 0; i < b; ++i)
-        std::memcpy(batch.data() + i * 3 * h_ * w_, images_.data() + frames[i] * 3 * h_ * w_,
-                    sizeof(float) * 3 * h_ * w_);
-      tokens = RunDino(m_, batch);
-    }
-    Stage("encoder", timer, f0);
-    timer.Restart();
-    f0 = nn::FlopCount();
-    Tensor x = AggregatorTokens(m_, tokens, frames);
-    tokens = Tensor();
-    // 2. Aggregator.
-    const int last = c_.aggregator.depth - 1;
-    const std::set<int> keep = LayersToKeep(c_, o_.keep_layers, o_.run_camera, o_.run_depth, o_.run_point);
-    LayerStore store(LayerStore::Backend::kMemory, b, p_, dim_, "");
-    RunAggregator(
-        m_, g, &x, [&](int layer, const nn::Rope2d&, const int32_t*) { return GlobalLayout(layer, g, capture); }, keep,
-        &store, {});
-    x = Tensor();
-    Stage("aggregator", timer, f0);
-    // 3. This batch's share of the heads: its camera tokens, its depth and point maps.
-    BatchOutputs r;
-    if (o_.run_camera && c_.enable_camera) r.camera_tokens = store.Token(last, 0);
-    const DptFrameInput input = [&](int level, int64_t frame) { return store.Frame(c_.dpt.layers[level], frame); };
-    if (o_.run_depth && c_.enable_depth) {
-      timer.Restart();
-      f0 = nn::FlopCount();
-      ActivateDpt(RunDptHead(m_.depth_head(), c_, input, g, h_, w_), c_.depth_head, &r.depth, &r.depth_conf);
-      Stage("depth_head", timer, f0);
-    }
-    if (o_.run_point && c_.enable_point) {
-      timer.Restart();
-      f0 = nn::FlopCount();
-      ActivateDpt(RunDptHead(m_.point_head(), c_, input, g, h_, w_), c_.point_head, &r.world_points,
-                  &r.world_points_conf);
-      Stage("point_head", timer, f0);
-    }
-    for (int layer : o_.keep_layers) r.kept[layer] = store.Whole(layer);
-    return r;
-  }
-
-  int64_t CacheBytes() const {
-    int64_t bytes = 0;
-    for (const Tensor& t : cache_) bytes += t.numel() * static_cast<int64_t>(sizeof(float));
-    return bytes;
-  }
-
- private:
-  // Global layer `layer` for a batch: own frame (local), or the anchors' kept tokens, computed
-  // from the batch itself and cached (anchor pass) or read from the cache (frame pass).
-  nn::AttentionLayout GlobalLayout(int layer, const hunt::TokenGrid& g, bool capture) {
-    const hunt::LayerKind kind = plan_.kinds[layer];
-    if (!AttendsToAnchors(kind)) return nn::AttentionLayout::Local(g.num_tokens(), p_);
-    nn::AttentionLayout layout;
-    if (capture) {
-      const hunt::FrameNeighbors all(g.frames, [&] {
-        std::vector<int> row(g.frames);
-        for (int i = 0; i < static_cast<int>(g.frames); ++i) row[i] = i;
-        return row;
-      }());
-      layout = hunt::SparseLayout(g, all, kind == hunt::LayerKind::kStrided ? plan_.strided_tokens
-                                                                            : std::vector<int64_t>());
-      layout.capture_kv = &cache_[layer];
-    } else {
-      const Tensor& kv = cache_[layer];
-      GTH_CHECK(kv.numel() > 0) << "global layer " << layer << ": no anchor keys cached";
-      GTH_CHECK_EQ(kv.dim(0), static_cast<int64_t>(plan_.anchors.size()) * KeptPerAnchor(plan_, kind, p_));
-      layout.external_kv = &kv;
-      layout.groups.push_back({0, g.num_tokens(), {{0, kv.dim(0)}}});
-    }
-    return layout;
-  }
-
-  void Stage(const std::string& name, Timer& t, int64_t f0) {
-    out_->seconds[name] += t.Seconds();
-    out_->flops[name] += nn::FlopCount() - f0;
-  }
-
-  const VggtModel& m_;
-  const VggtConfig& c_;
-  const Tensor& images_;
-  const hunt::StreamPlan& plan_;
-  const VggtStreamOptions& o_;
-  VggtOutputs* out_;
-  hunt::TokenGrid grid_;
-  int64_t h_ = 0, w_ = 0, p_ = 0, dim_ = 0;
-  std::vector<Tensor> cache_;  // per global layer: [K * kept, 2C] keys | values, or empty
-};
-
-// Copies frame i of a batch tensor [B, ...] to frame f of the whole tensor [S, ...].
-void Scatter(const Tensor& part, int64_t i, Tensor* whole, int64_t f, const Shape& whole_shape) {
+// Copies `part` (one frame) to frame f of the whole tensor [S, ...].
+void Scatter(const Tensor& part, Tensor* whole, int64_t f, int64_t frames) {
   if (part.numel() == 0) return;
-  if (whole->numel() == 0) *whole = Tensor::Empty(whole_shape);
-  const int64_t per = part.numel() / part.dim(0);
-  std::memcpy(whole->data() + f * per, part.data() + i * per, sizeof(float) * per);
+  if (whole->numel() == 0) {
+    Shape shape{frames};
+    shape.insert(shape.end(), part.shape().begin(), part.shape().end());
+    *whole = Tensor::Empty(shape);
+  }
+  std::memcpy(whole->data() + f * part.numel(), part.data(), sizeof(float) * part.numel());
+}
+
+// The rows of `frames` of images [S, 3, H, W].
+Tensor Gather(const Tensor& images, const std::vector<int>& frames) {
+  const int64_t per = images.numel() / images.dim(0);
+  Tensor out = Tensor::Empty({static_cast<int64_t>(frames.size()), images.dim(1), images.dim(2), images.dim(3)});
+  for (size_t i = 0; i < frames.size(); ++i)
+    std::memcpy(out.data() + i * per, images.data() + frames[i] * per, sizeof(float) * per);
+  return out;
 }
 
 }  // namespace
+
+VggtStreamer::VggtStreamer(const VggtModel& model, const hunt::StreamPlan& plan, int64_t height, int64_t width,
+                           VggtStreamOptions options)
+    : m_(model), c_(model.config()), plan_(plan), o_(std::move(options)), h_(height), w_(width) {
+  GTH_CHECK_EQ(static_cast<int>(plan_.kinds.size()), c_.aggregator.depth);
+  GTH_CHECK(!plan_.anchors.empty() && plan_.anchors[0] == 0 &&
+            std::is_sorted(plan_.anchors.begin(), plan_.anchors.end()))
+      << "stream plan: the anchors must be ascending and start with frame 0";
+  grid_.patch_h = h_ / c_.patch_size;
+  grid_.patch_w = w_ / c_.patch_size;
+  grid_.patch_start = c_.patch_start();
+  p_ = grid_.tokens_per_frame();
+  dim_ = c_.aggregator.embed_dim;
+  cache_.resize(c_.aggregator.depth);
+}
+
+std::vector<StreamedFrame> VggtStreamer::RunAnchors(const Tensor& images) {
+  return Run(plan_.anchors, images, /*capture=*/true);
+}
+
+std::vector<StreamedFrame> VggtStreamer::RunFrames(const std::vector<int>& frames, const Tensor& images) {
+  for (int f : frames)
+    GTH_CHECK(!std::binary_search(plan_.anchors.begin(), plan_.anchors.end(), f)) << "frame " << f << " is an anchor";
+  return Run(frames, images, /*capture=*/false);
+}
+
+std::vector<Tensor> VggtStreamer::RunCameraHead(const Tensor& camera_tokens) {
+  Timer timer;
+  const int64_t f0 = nn::FlopCount();
+  std::vector<Tensor> out = models::RunCameraHead(m_.camera_head(), c_, camera_tokens);
+  seconds_["camera_head"] += timer.Seconds();
+  flops_["camera_head"] += nn::FlopCount() - f0;
+  return out;
+}
+
+int64_t VggtStreamer::CacheRows(int layer) const {
+  const hunt::LayerKind kind = plan_.kinds[layer];
+  return AttendsToAnchors(kind) ? static_cast<int64_t>(plan_.anchors.size()) * KeptPerAnchor(plan_, kind, p_) : 0;
+}
+
+void VggtStreamer::AllocateAnchorCache() {
+  for (int layer = 0; layer < c_.aggregator.depth; ++layer)
+    cache_[layer] = CacheRows(layer) > 0 ? Tensor::Empty({CacheRows(layer), 2 * dim_}) : Tensor();
+}
+
+int64_t VggtStreamer::anchor_cache_bytes() const {
+  int64_t bytes = 0;
+  for (const Tensor& t : cache_) bytes += t.numel() * static_cast<int64_t>(sizeof(float));
+  return bytes;
+}
+
+std::vector<StreamedFrame> VggtStreamer::Run(const std::vector<int>& frames, const Tensor& images, bool capture) {
+  const int64_t b = static_cast<int64_t>(frames.size());
+  GTH_CHECK(images.ndim() == 4 && images.dim(0) == b && images.dim(2) == h_ && images.dim(3) == w_)
+      << "streamed batch: " << ShapeToString(images.shape()) << " for " << b << " frames of " << w_ << "x" << h_;
+  hunt::TokenGrid g = grid_;
+  g.frames = b;
+  auto stage = [&](const std::string& name, const Timer& t, int64_t f0) {
+    seconds_[name] += t.Seconds();
+    flops_[name] += nn::FlopCount() - f0;
+  };
+  // 1. Encoder, then [camera, registers, patches] per frame.
+  Timer timer;
+  int64_t f0 = nn::FlopCount();
+  Tensor tokens = RunDino(m_, images);
+  stage("encoder", timer, f0);
+  timer.Restart();
+  f0 = nn::FlopCount();
+  Tensor x = AggregatorTokens(m_, tokens, frames);
+  tokens = Tensor();
+  // 2. Aggregator.
+  const int last = c_.aggregator.depth - 1;
+  const std::set<int> keep = LayersToKeep(c_, o_.keep_layers, o_.run_camera, o_.run_depth, o_.run_point);
+  LayerStore store(LayerStore::Backend::kMemory, b, p_, dim_, "");
+  RunAggregator(
+      m_, g, &x, [&](int layer, const nn::Rope2d&, const int32_t*) { return GlobalLayout(layer, g, capture); }, keep,
+      &store, {});
+  x = Tensor();
+  stage("aggregator", timer, f0);
+  // 3. This batch's share of the heads: its camera tokens, its depth and point maps.
+  Tensor camera_tokens, depth, depth_conf, world_points, world_points_conf;
+  if (o_.run_camera && c_.enable_camera) camera_tokens = store.Token(last, 0);
+  const DptFrameInput input = [&](int level, int64_t frame) { return store.Frame(c_.dpt.layers[level], frame); };
+  if (o_.run_depth && c_.enable_depth) {
+    timer.Restart();
+    f0 = nn::FlopCount();
+    ActivateDpt(RunDptHead(m_.depth_head(), c_, input, g, h_, w_), c_.depth_head, &depth, &depth_conf);
+    stage("depth_head", timer, f0);
+  }
+  if (o_.run_point && c_.enable_point) {
+    timer.Restart();
+    f0 = nn::FlopCount();
+    ActivateDpt(RunDptHead(m_.point_head(), c_, input, g, h_, w_), c_.point_head, &world_points, &world_points_conf);
+    stage("point_head", timer, f0);
+  }
+  std::map<int, Tensor> kept;
+  for (int layer : o_.keep_layers) kept[layer] = store.Whole(layer);
+  std::vector<StreamedFrame> out(b);
+  for (int64_t i = 0; i < b; ++i) {
+    StreamedFrame& r = out[i];
+    r.frame = frames[i];
+    r.camera_token = FrameOf(camera_tokens, i);
+    r.depth = FrameOf(depth, i);
+    r.depth_conf = FrameOf(depth_conf, i);
+    r.world_points = FrameOf(world_points, i);
+    r.world_points_conf = FrameOf(world_points_conf, i);
+    for (const auto& [layer, t] : kept) r.kept[layer] = FrameOf(t, i);
+  }
+  return out;
+}
+
+// Global layer `layer` for a batch: own frame (local), or the anchors' kept tokens, computed from
+// the batch itself and cached (anchor pass) or read from the cache (frame pass).
+nn::AttentionLayout VggtStreamer::GlobalLayout(int layer, const hunt::TokenGrid& g, bool capture) {
+  const hunt::LayerKind kind = plan_.kinds[layer];
+  if (!AttendsToAnchors(kind)) return nn::AttentionLayout::Local(g.num_tokens(), p_);
+  nn::AttentionLayout layout;
+  if (capture) {
+    std::vector<int> all(g.frames);
+    for (int i = 0; i < static_cast<int>(g.frames); ++i) all[i] = i;
+    layout = hunt::SparseLayout(g, hunt::FrameNeighbors(g.frames, all),
+                                kind == hunt::LayerKind::kStrided ? plan_.strided_tokens : std::vector<int64_t>());
+    layout.capture_kv = &cache_[layer];
+  } else {
+    const Tensor& kv = cache_[layer];
+    GTH_CHECK(kv.numel() > 0) << "global layer " << layer << ": no anchor keys cached";
+    GTH_CHECK_EQ(kv.dim(0), CacheRows(layer));
+    layout.external_kv = &kv;
+    layout.groups.push_back({0, g.num_tokens(), {{0, kv.dim(0)}}});
+  }
+  return layout;
+}
 
 int64_t AnchorCacheBytes(const VggtConfig& c, const hunt::StreamPlan& plan, int64_t height, int64_t width) {
   const int64_t p = c.patch_start() + (height / c.patch_size) * (width / c.patch_size);
@@ -174,33 +199,28 @@ VggtOutputs RunVggtStreamed(const VggtModel& model, const Tensor& images, const 
   const VggtConfig& c = model.config();
   GTH_CHECK_EQ(images.ndim(), 4);
   const int64_t s = images.dim(0), h = images.dim(2), w = images.dim(3);
-  GTH_CHECK_EQ(static_cast<int>(plan.kinds.size()), c.aggregator.depth);
-  GTH_CHECK(!plan.anchors.empty() && plan.anchors[0] == 0 && std::is_sorted(plan.anchors.begin(), plan.anchors.end()))
-      << "stream plan: the anchors must be ascending and start with frame 0";
   GTH_CHECK(plan.anchors.back() < s);
   VggtOutputs out;
   out.grid.frames = s;
   out.grid.patch_h = h / c.patch_size;
   out.grid.patch_w = w / c.patch_size;
   out.grid.patch_start = c.patch_start();
-  const int64_t p = out.grid.tokens_per_frame(), dim = c.aggregator.embed_dim;
-  Streamer streamer(model, images, plan, o, &out);
+  VggtStreamer streamer(model, plan, h, w, o);
   Tensor camera_tokens;
-  auto collect = [&](const std::vector<int>& frames, const BatchOutputs& r) {
-    for (size_t i = 0; i < frames.size(); ++i) {
-      const int64_t f = frames[i];
-      Scatter(r.camera_tokens, i, &camera_tokens, f, {s, 2 * dim});
-      Scatter(r.depth, i, &out.depth, f, {s, h, w});
-      Scatter(r.depth_conf, i, &out.depth_conf, f, {s, h, w});
-      Scatter(r.world_points, i, &out.world_points, f, {s, h, w, 3});
-      Scatter(r.world_points_conf, i, &out.world_points_conf, f, {s, h, w});
-      for (const auto& [layer, t] : r.kept) Scatter(t, i, &out.aggregated[layer], f, {s, p, 2 * dim});
+  auto collect = [&](const std::vector<StreamedFrame>& frames) {
+    for (const StreamedFrame& r : frames) {
+      Scatter(r.camera_token, &camera_tokens, r.frame, s);
+      Scatter(r.depth, &out.depth, r.frame, s);
+      Scatter(r.depth_conf, &out.depth_conf, r.frame, s);
+      Scatter(r.world_points, &out.world_points, r.frame, s);
+      Scatter(r.world_points_conf, &out.world_points_conf, r.frame, s);
+      for (const auto& [layer, t] : r.kept) Scatter(t, &out.aggregated[layer], r.frame, s);
     }
   };
   // 1. Anchors.
   const int anchors = static_cast<int>(plan.anchors.size());
   if (o.progress) o.progress("anchors", 0, anchors);
-  collect(plan.anchors, streamer.Run(plan.anchors, /*capture=*/true));
+  collect(streamer.RunAnchors(Gather(images, plan.anchors)));
   if (o.progress) o.progress("anchors", anchors, anchors);
   // 2. Every other frame, batch by batch.
   std::vector<int> rest;
@@ -209,19 +229,17 @@ VggtOutputs RunVggtStreamed(const VggtModel& model, const Tensor& images, const 
   const size_t batch = o.batch > 0 ? static_cast<size_t>(o.batch) : std::max<size_t>(1, rest.size());
   for (size_t b0 = 0; b0 < rest.size(); b0 += batch) {
     const std::vector<int> frames(rest.begin() + b0, rest.begin() + std::min(rest.size(), b0 + batch));
-    collect(frames, streamer.Run(frames, /*capture=*/false));
+    collect(streamer.RunFrames(frames, Gather(images, frames)));
     if (o.progress) o.progress("frames", static_cast<int>(std::min(rest.size(), b0 + batch)), static_cast<int>(rest.size()));
   }
   // 3. Camera head over all frames.
   if (o.run_camera && c.enable_camera) {
-    Timer timer;
-    const int64_t f0 = nn::FlopCount();
-    out.pose_enc_iterations = RunCameraHead(model.camera_head(), c, camera_tokens);
+    out.pose_enc_iterations = streamer.RunCameraHead(camera_tokens);
     out.pose_enc = out.pose_enc_iterations.back();
-    out.seconds["camera_head"] += timer.Seconds();
-    out.flops["camera_head"] += nn::FlopCount() - f0;
   }
-  out.anchor_cache_bytes = streamer.CacheBytes();
+  out.seconds = streamer.seconds();
+  out.flops = streamer.flops();
+  out.anchor_cache_bytes = streamer.anchor_cache_bytes();
   return out;
 }
 

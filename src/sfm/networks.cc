@@ -1,6 +1,8 @@
 #include "sfm/networks.h"
 
 #include "core/check.h"
+#include "core/timer.h"
+#include "sfm/checkpoint.h"
 #include "models/pi3.h"
 #include "models/vggt.h"
 #include "models/vggt_memory.h"
@@ -13,24 +15,58 @@ namespace gth::sfm {
 
 const char* NetworkName(NetworkKind kind) { return kind == NetworkKind::kVggt ? "vggt" : "pi3"; }
 
+Tensor FrameSource::All() const {
+  std::vector<int> all(frames);
+  for (int i = 0; i < static_cast<int>(frames); ++i) all[i] = i;
+  return load(all);
+}
+
+FrameSource FrameSource::Of(const Tensor& images) {
+  FrameSource src;
+  src.frames = images.dim(0);
+  src.height = images.dim(2);
+  src.width = images.dim(3);
+  src.load = [&images](const std::vector<int>& frames) {
+    const int64_t per = images.numel() / images.dim(0);
+    Tensor out = Tensor::Empty({static_cast<int64_t>(frames.size()), images.dim(1), images.dim(2), images.dim(3)});
+    for (size_t i = 0; i < frames.size(); ++i)
+      std::copy(images.data() + frames[i] * per, images.data() + (frames[i] + 1) * per, out.data() + i * per);
+    return out;
+  };
+  return src;
+}
+
 namespace {
+
+// Frames [first, first + n).
+std::vector<int> Range(int first, int n) {
+  std::vector<int> r(n);
+  for (int i = 0; i < n; ++i) r[i] = first + i;
+  return r;
+}
 
 // The DINO fallback needs every frame's descriptor before the anchors are known: in a streamed
 // pass the encoder runs over the frames in chunks first, keeping only the pooled descriptors
 // (memory stays flat), and runs again per batch in the frame pass.
-Eigen::MatrixXf ChunkedDinoDescriptors(const models::VggtModel& model, const Tensor& images) {
-  constexpr int64_t kChunk = 8;
-  const int64_t s = images.dim(0), per = images.numel() / s;
+Eigen::MatrixXf ChunkedDinoDescriptors(const models::VggtModel& model, const FrameSource& src) {
+  constexpr int kChunk = 8;
+  const int s = static_cast<int>(src.frames);
   Eigen::MatrixXf out;
-  for (int64_t f0 = 0; f0 < s; f0 += kChunk) {
-    const int64_t n = std::min(kChunk, s - f0);
-    Tensor chunk = Tensor::Empty({n, images.dim(1), images.dim(2), images.dim(3)});
-    std::copy(images.data() + f0 * per, images.data() + (f0 + n) * per, chunk.data());
-    const Eigen::MatrixXf d = PooledDescriptors(models::RunDino(model, chunk));
+  for (int f0 = 0; f0 < s; f0 += kChunk) {
+    const int n = std::min(kChunk, s - f0);
+    const Eigen::MatrixXf d = PooledDescriptors(models::RunDino(model, src.load(Range(f0, n))));
     if (out.size() == 0) out.resize(s, d.cols());
     out.middleRows(f0, n) = d;
   }
   return out;
+}
+
+// Root's ints to every rank.
+void BroadcastInts(const Processes& ps, std::vector<int>* v) {
+  int64_t n = static_cast<int64_t>(v->size());
+  ps.Broadcast(&n, sizeof(n));
+  v->resize(static_cast<size_t>(n));
+  ps.Broadcast(v->data(), n * static_cast<int64_t>(sizeof(int)));
 }
 
 class VggtNetwork : public Network {
@@ -66,43 +102,27 @@ class VggtNetwork : public Network {
                                       parameter_count() * 4 + model_.bf16_bytes(), disk)
         .total;
   }
-  FramePredictions Run(const Tensor& images, hunt::GlobalAttentionPlanner* planner, const NetworkRunOptions& o,
+  FramePredictions Run(const FrameSource& src, hunt::GlobalAttentionPlanner* planner, const NetworkRunOptions& o,
                        NetworkRunStats* stats, std::vector<std::string>* warnings) const override {
-    const std::optional<hunt::StreamPlan> plan = o.stream ? StreamPlanFor(images, planner, o) : std::nullopt;
-    models::VggtOutputs pred;
-    if (plan) {
-      models::VggtStreamOptions so;
-      so.batch = o.stream_batch;
-      so.run_point = o.point_map;
-      if (o.progress) so.progress = [&](const std::string& phase, int done, int) {
-        // Frames done of all frames: the anchors first, then the others.
-        const int anchors = static_cast<int>(plan->anchors.size());
-        o.progress(phase == "anchors" ? done : anchors + done, static_cast<int>(images.dim(0)));
-      };
-      pred = models::RunVggtStreamed(model_, images, *plan, so);
-      planner->RecordStream(*plan, pred.grid);
-      stats->execution = "streamed";
-      stats->batch = o.stream_batch > 0 ? o.stream_batch : static_cast<int>(images.dim(0) - plan->anchors.size());
-      stats->anchor_cache_bytes = pred.anchor_cache_bytes;
-    } else {
-      models::VggtRunOptions run;
-      run.run_point = o.point_map;
-      run.retain = o.retain;
-      run.spill_dir = o.spill_dir;
-      if (o.on_dino_descriptors && planner->similarity().size() == 0)
-        run.on_patch_tokens = [&](const Tensor& tokens) { o.on_dino_descriptors(PooledDescriptors(tokens)); };
-      run.global_attention = [planner](int layer, const hunt::TokenGrid& g, const Tensor& x, const nn::BlockWeights& bw,
-                                       const nn::Rope2d& rope, const int32_t* pos) {
-        return planner->Plan(layer, g, x, bw, rope, pos);
-      };
-      if (o.progress) run.progress = [&](const std::string&, int step, int total) { o.progress(step, total); };
-      pred = models::RunVggt(model_, images, run);
-    }
+    const Processes single;
+    const Processes& ps = o.processes ? *o.processes : single;
+    const std::optional<hunt::StreamPlan> plan = o.stream ? StreamPlanFor(src, planner, o, ps) : std::nullopt;
+    GTH_CHECK(plan || ps.size() == 1) << "a layer-major pass runs in one process";
+    if (plan) return RunStreamed(src, *plan, planner, o, ps, stats, warnings);
+    models::VggtRunOptions run;
+    run.run_point = o.point_map;
+    run.retain = o.retain;
+    run.spill_dir = o.spill_dir;
+    if (o.on_dino_descriptors && planner->similarity().size() == 0)
+      run.on_patch_tokens = [&](const Tensor& tokens) { o.on_dino_descriptors(PooledDescriptors(tokens)); };
+    run.global_attention = [planner](int layer, const hunt::TokenGrid& g, const Tensor& x, const nn::BlockWeights& bw,
+                                     const nn::Rope2d& rope, const int32_t* pos) {
+      return planner->Plan(layer, g, x, bw, rope, pos);
+    };
+    if (o.progress) run.progress = [&](const std::string&, int step, int total) { o.progress(step, total); };
+    const models::VggtOutputs pred = models::RunVggt(model_, src.All(), run);
     stats->seconds = pred.seconds;
-    FramePredictions fp;
-    fp.width = static_cast<int>(images.dim(3));
-    fp.height = static_cast<int>(images.dim(2));
-    fp.cameras = DecodePoseEncoding(pred.pose_enc, fp.width, fp.height, warnings);
+    FramePredictions fp = Predictions(src, pred.pose_enc, warnings);
     fp.depth = pred.depth;
     fp.depth_conf = pred.depth_conf;
     fp.world_points = pred.world_points;
@@ -111,18 +131,134 @@ class VggtNetwork : public Network {
   }
 
  private:
-  // The stream plan when the planner's options allow one (computing the DINO descriptors first
-  // when they are the frames' descriptors); nullopt: layer-major.
-  std::optional<hunt::StreamPlan> StreamPlanFor(const Tensor& images, hunt::GlobalAttentionPlanner* planner,
-                                                const NetworkRunOptions& o) const {
-    const hunt::TokenGrid grid = Grid(images.dim(0), images.dim(2), images.dim(3));
+  FramePredictions Predictions(const FrameSource& src, const Tensor& pose_enc, std::vector<std::string>* warnings) const {
+    FramePredictions fp;
+    fp.width = static_cast<int>(src.width);
+    fp.height = static_cast<int>(src.height);
+    fp.cameras = DecodePoseEncoding(pose_enc, fp.width, fp.height, warnings);
+    return fp;
+  }
+
+  // The three phases of models/vggt_stream.h placed over the ranks: rank 0 runs the anchor pass
+  // and sends the anchor cache to every rank; the frames not yet checkpointed are dealt
+  // round-robin; each rank saves its frames (the checkpoint folder, shared by the ranks); rank 0
+  // reads them all back for the camera head.
+  FramePredictions RunStreamed(const FrameSource& src, const hunt::StreamPlan& plan,
+                               hunt::GlobalAttentionPlanner* planner, const NetworkRunOptions& o, const Processes& ps,
+                               NetworkRunStats* stats, std::vector<std::string>* warnings) const {
+    const int s = static_cast<int>(src.frames), anchors = static_cast<int>(plan.anchors.size());
+    models::VggtStreamOptions so;
+    so.run_point = o.point_map;
+    models::VggtStreamer streamer(model_, plan, src.height, src.width, so);
+    std::map<int, models::StreamedFrame> in_memory;
+    auto keep = [&](std::vector<models::StreamedFrame> frames) {
+      for (models::StreamedFrame& f : frames) {
+        if (o.checkpoint)
+          o.checkpoint->Save(f);
+        else
+          in_memory[f.frame] = std::move(f);
+      }
+    };
+    // 1. Anchor pass (rank 0), and its cache to every rank.
+    Timer t;
+    if (ps.is_root()) {
+      if (o.progress) o.progress(0, s);
+      keep(streamer.RunAnchors(src.load(plan.anchors)));
+    } else {
+      streamer.AllocateAnchorCache();
+    }
+    stats->phase_seconds["anchor_pass"] = t.Seconds();
+    t.Restart();
+    for (Tensor& kv : streamer.anchor_cache()) ps.Broadcast(kv.data(), kv.numel() * static_cast<int64_t>(sizeof(float)));
+    stats->phase_seconds["broadcast"] = t.Seconds();
+    // 2. Frame pass over the frames still to do, dealt round-robin.
+    t.Restart();
+    std::vector<int> todo;
+    if (ps.is_root())
+      for (int f = 0; f < s; ++f)
+        if (!std::binary_search(plan.anchors.begin(), plan.anchors.end(), f) && !(o.checkpoint && o.checkpoint->Has(f)))
+          todo.push_back(f);
+    BroadcastInts(ps, &todo);
+    const int resumed = s - anchors - static_cast<int>(todo.size());
+    std::vector<int> mine;
+    for (size_t i = ps.rank(); i < todo.size(); i += ps.size()) mine.push_back(todo[i]);
+    const size_t batch = o.stream_batch > 0 ? static_cast<size_t>(o.stream_batch) : std::max<size_t>(1, mine.size());
+    for (size_t b0 = 0; b0 < mine.size(); b0 += batch) {
+      const std::vector<int> frames(mine.begin() + b0, mine.begin() + std::min(mine.size(), b0 + batch));
+      keep(streamer.RunFrames(frames, src.load(frames)));
+      // Frames done of the frames to do: every rank's, as the shared checkpoint folder shows them.
+      if (o.progress && ps.is_root()) {
+        const int done = o.checkpoint ? o.checkpoint->CountFrames() - anchors - resumed
+                                      : static_cast<int>(std::min(mine.size(), b0 + batch));
+        o.progress(std::min(done, static_cast<int>(todo.size())), static_cast<int>(todo.size()));
+      }
+    }
+    ps.Barrier();
+    stats->phase_seconds["frame_pass"] = t.Seconds();
+    stats->seconds = streamer.seconds();
+    stats->execution = "streamed";
+    stats->batch = static_cast<int>(o.stream_batch > 0 ? o.stream_batch : s - anchors);
+    stats->anchor_cache_bytes = streamer.anchor_cache_bytes();
+    stats->ranks = ps.size();
+    stats->frames_resumed = resumed;
+    if (!ps.is_root()) return FramePredictions();
+    // 3. Every frame's results in frame order, and the camera head over their tokens.
+    t.Restart();
+    planner->RecordStream(plan, Grid(s, src.height, src.width));
+    Tensor camera_tokens, depth, depth_conf, world_points, points_conf;
+    for (int f = 0; f < s; ++f) {
+      const models::StreamedFrame r = o.checkpoint ? o.checkpoint->Load(f) : std::move(in_memory.at(f));
+      GTH_USER_CHECK(r.depth.numel() == src.height * src.width && r.camera_token.numel() > 0 &&
+                     (!o.point_map || r.world_points.numel() == 3 * src.height * src.width))
+          << (o.checkpoint ? o.checkpoint->dir().string() : std::string("streamed pass")) << ": frame " << f
+          << "'s results do not match this run";
+      Place(r.camera_token, &camera_tokens, f, s);
+      Place(r.depth, &depth, f, s);
+      Place(r.depth_conf, &depth_conf, f, s);
+      Place(r.world_points, &world_points, f, s);
+      Place(r.world_points_conf, &points_conf, f, s);
+    }
+    const std::vector<Tensor> pose_enc = streamer.RunCameraHead(camera_tokens);
+    stats->seconds["camera_head"] = streamer.seconds().at("camera_head");
+    stats->phase_seconds["camera_head"] = t.Seconds();
+    FramePredictions fp = Predictions(src, pose_enc.back(), warnings);
+    fp.depth = std::move(depth);
+    fp.depth_conf = std::move(depth_conf);
+    fp.world_points = std::move(world_points);
+    fp.points_conf = std::move(points_conf);
+    return fp;
+  }
+
+  // Copies one frame's tensor to frame f of the whole tensor [S, ...] (allocated at the first).
+  static void Place(const Tensor& part, Tensor* whole, int64_t f, int64_t frames) {
+    if (part.numel() == 0) return;
+    if (whole->numel() == 0) {
+      Shape shape{frames};
+      shape.insert(shape.end(), part.shape().begin(), part.shape().end());
+      *whole = Tensor::Empty(shape);
+    }
+    std::copy(part.data(), part.data() + part.numel(), whole->data() + f * part.numel());
+  }
+
+  // The stream plan when the planner's options allow one (rank 0 computes the DINO descriptors
+  // first when they are the frames' descriptors, and sends the anchors to the other ranks);
+  // nullopt: layer-major.
+  std::optional<hunt::StreamPlan> StreamPlanFor(const FrameSource& src, hunt::GlobalAttentionPlanner* planner,
+                                                const NetworkRunOptions& o, const Processes& ps) const {
+    const hunt::TokenGrid grid = Grid(src.frames, src.height, src.width);
     const int layers = model_.config().aggregator.depth;
     // Everything but the anchors' being shared is known before the descriptors.
     const Eigen::MatrixXf all_alike = Eigen::MatrixXf::Ones(grid.frames, grid.frames);
-    if (!hunt::MakeStreamPlan(planner->options(), all_alike, layers, grid)) return std::nullopt;
-    if (o.on_dino_descriptors && planner->similarity().size() == 0)
-      o.on_dino_descriptors(ChunkedDinoDescriptors(model_, images));
-    return hunt::MakeStreamPlan(planner->options(), planner->similarity(), layers, grid);
+    std::optional<hunt::StreamPlan> plan = hunt::MakeStreamPlan(planner->options(), all_alike, layers, grid);
+    if (!plan) return std::nullopt;
+    if (ps.is_root()) {
+      if (o.on_dino_descriptors && planner->similarity().size() == 0)
+        o.on_dino_descriptors(ChunkedDinoDescriptors(model_, src));
+      plan = hunt::MakeStreamPlan(planner->options(), planner->similarity(), layers, grid);
+    }
+    BroadcastInts(ps, &plan->anchors);
+    if (o.checkpoint && ps.is_root()) o.checkpoint->MatchAnchors(plan->anchors);
+    return plan;
   }
 
   hunt::TokenGrid Grid(int64_t frames, int64_t h, int64_t w) const {
@@ -164,8 +300,9 @@ class Pi3Network : public Network {
     // parameter count is an upper bound.
     return models::EstimateVggtMemory(models::VggtConfig(), s, h, w, kv_rows, 0, parameter_count() * 4, false).total;
   }
-  FramePredictions Run(const Tensor& images, hunt::GlobalAttentionPlanner* planner, const NetworkRunOptions& o,
+  FramePredictions Run(const FrameSource& src, hunt::GlobalAttentionPlanner* planner, const NetworkRunOptions& o,
                        NetworkRunStats* stats, std::vector<std::string>* warnings) const override {
+    GTH_CHECK(!o.processes || o.processes->size() == 1) << "Pi3 runs in one process";
     models::Pi3RunOptions run;  // layer-major: Pi3 is not streamed yet
     if (o.on_dino_descriptors)
       run.on_patch_tokens = [&](const Tensor& tokens) { o.on_dino_descriptors(PooledDescriptors(tokens)); };
@@ -174,7 +311,7 @@ class Pi3Network : public Network {
       return planner->Plan(layer, g, x, bw, rope, pos);
     };
     if (o.progress) run.progress = [&](const std::string&, int step, int total) { o.progress(step, total); };
-    models::Pi3Outputs pred = models::RunPi3(model_, images, run);
+    models::Pi3Outputs pred = models::RunPi3(model_, src.All(), run);
     stats->seconds = pred.seconds;
     Pi3ConversionOptions conversion;
     conversion.content = o.geometry;

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "core/processes.h"
 #include "core/tensor.h"
 #include "hunt/plan.h"
 #include "image/preprocess.h"
@@ -21,6 +22,17 @@ namespace gth::sfm {
 
 enum class NetworkKind { kVggt, kPi3 };
 const char* NetworkName(NetworkKind kind);
+
+class FrameCheckpoint;
+
+// The network's input frames, preprocessed on demand: a streamed pass holds one batch at a time.
+struct FrameSource {
+  int64_t frames = 0, height = 0, width = 0;
+  std::function<Tensor(const std::vector<int>& frames)> load;  // -> [B, 3, H, W] in [0, 1]
+  Tensor All() const;
+  // Frames of a tensor [S, 3, H, W] held by the caller (it must outlive the source).
+  static FrameSource Of(const Tensor& images);
+};
 
 struct NetworkRunOptions {
   bool point_map = false;  // VGGT: run the point head too
@@ -36,6 +48,12 @@ struct NetworkRunOptions {
   // frames per batch of the frame pass (<= 0: all at once); false keeps the layer-major pass.
   bool stream = true;
   int stream_batch = 1;
+  // Streamed passes: every finished frame is saved here and frames already there are not run
+  // again (resume); the ranks of an MPI job hand their frames to rank 0 through it. Null: in
+  // memory.
+  FrameCheckpoint* checkpoint = nullptr;
+  // The ranks sharing the frame pass (null: this process alone); only rank 0 returns predictions.
+  const Processes* processes = nullptr;
   std::function<void(int step, int total)> progress;
 };
 
@@ -45,6 +63,11 @@ struct NetworkRunStats {
   std::string execution = "layer-major";  // or "streamed"
   int batch = 0;                          // frames per batch (streamed)
   int64_t anchor_cache_bytes = 0;         // streamed
+  int ranks = 1;                          // processes in the frame pass
+  int frames_resumed = 0;                 // read from the checkpoint instead of computed
+  // Streamed: seconds of "anchor_pass", "broadcast" (of the anchor cache), "frame_pass" (on rank
+  // 0, until every rank finished), "camera_head" (with gathering the frames).
+  std::map<std::string, double> phase_seconds;
 };
 
 class Network {
@@ -65,8 +88,8 @@ class Network {
   // this network or plan does not stream.
   virtual std::optional<int64_t> EstimateStreamedPeakBytes(int64_t frames, int64_t height, int64_t width,
                                                            const hunt::HuntOptions& options, int batch) const = 0;
-  // images [S, 3, H, W] in [0, 1]; `planner` chooses each global layer's attention.
-  virtual FramePredictions Run(const Tensor& images, hunt::GlobalAttentionPlanner* planner, const NetworkRunOptions& options,
+  // `planner` chooses each global layer's attention.
+  virtual FramePredictions Run(const FrameSource& frames, hunt::GlobalAttentionPlanner* planner, const NetworkRunOptions& options,
                                NetworkRunStats* stats, std::vector<std::string>* warnings) const = 0;
 };
 

@@ -1,6 +1,7 @@
 #include "sfm/pipeline.h"
 
 #include <algorithm>
+#include <array>
 #include <filesystem>
 #include <optional>
 
@@ -10,6 +11,7 @@
 #include "core/log.h"
 #include "core/memory.h"
 #include "core/parallel.h"
+#include "core/processes.h"
 #include "core/timer.h"
 #include "core/utf8.h"
 #include "image/image.h"
@@ -18,6 +20,7 @@
 #include "models/megaloc.h"
 #include "nn/linear_bf16.h"
 #include "refine/refine.h"
+#include "sfm/checkpoint.h"
 #include "sfm/descriptors.h"
 #include "sfm/report.h"
 
@@ -42,6 +45,15 @@ void SfmOptions::Check() const {
   hunt.Check(network == NetworkKind::kPi3 ? 18 : 24);
   GTH_USER_CHECK(!bf16 || network == NetworkKind::kVggt) << "--bf16 is implemented for VGGT only";
   if (bf16) nn::RequireBf16Matmul("--bf16");
+  if (Processes::World().size() > 1) {
+    hunt::TokenGrid grid;
+    grid.frames = 2;
+    grid.patch_h = grid.patch_w = 2;
+    GTH_USER_CHECK(network == NetworkKind::kVggt && stream &&
+                   hunt::MakeStreamPlan(hunt, Eigen::MatrixXf::Ones(2, 2), 24, grid).has_value())
+        << "an MPI job shares a streamed VGGT pass, whose plan has one anchor set for every frame: "
+           "not --layer-major, --dense, include_self, per-layer or adaptive plans, or Pi3";
+  }
 }
 
 namespace {
@@ -97,8 +109,121 @@ class Stages {
 
 }  // namespace
 
-nlohmann::json RunSfm(const SfmOptions& o) {
-  o.Check();
+namespace {
+
+// The network's input: the geometry from the sizes alone, the frames preprocessed batch by batch
+// on demand (each image decoded here once for the network, once later for the colours).
+struct InputFrames {
+  InputFrames(const std::vector<std::string>& paths, const std::vector<std::array<int, 2>>& sizes,
+              image::VggtPreprocessOptions options)
+      : paths_(paths), geometry(image::VggtGeometry(sizes, options, paths)), options_(std::move(options)) {
+    options_.pad_to_width = geometry[0].tensor_width;
+    options_.pad_to_height = geometry[0].tensor_height;
+    source.frames = static_cast<int64_t>(paths.size());
+    source.width = geometry[0].tensor_width;
+    source.height = geometry[0].tensor_height;
+    source.load = [this](const std::vector<int>& frames) {
+      std::vector<std::string> batch;
+      for (int f : frames) batch.push_back(paths_[f]);
+      return image::PreprocessVggt(batch, options_).images;
+    };
+  }
+  const std::vector<std::string> paths_;
+  const std::vector<image::ImageGeometry> geometry;
+  image::VggtPreprocessOptions options_;
+  FrameSource source;
+};
+
+NetworkRunOptions ForwardOptions(const SfmOptions& o, const std::vector<image::ImageGeometry>& geometry) {
+  NetworkRunOptions run;
+  run.point_map = o.model.points == PointSource::kPointMap;
+  run.spill_dir = o.spill_dir;
+  run.geometry = geometry;
+  run.stream = o.stream;
+  run.stream_batch = o.batch;
+  run.processes = &Processes::World();
+  return run;
+}
+
+image::VggtPreprocessOptions NetworkPreprocessing(const SfmOptions& o) {
+  image::VggtPreprocessOptions pre;
+  pre.mode = o.mode;
+  return pre;
+}
+
+// What the checkpointed frames depend on (sfm/checkpoint.h): not the threads or the batch size,
+// which change the last bits at most.
+nlohmann::json CheckpointManifest(const SfmOptions& o, const std::vector<std::string>& paths) {
+  uint64_t images = Fnv1a(nullptr, 0);
+  for (const std::string& p : paths) {
+    std::error_code ec;
+    const std::string name = fs::path(p).filename().string();
+    const int64_t size = static_cast<int64_t>(fs::file_size(p, ec));
+    const int64_t mtime = fs::last_write_time(p, ec).time_since_epoch().count();
+    images = Fnv1a(name.data(), name.size() + 1, images);
+    images = Fnv1a(&size, sizeof(size), images);
+    images = Fnv1a(&mtime, sizeof(mtime), images);
+  }
+  auto digest = [](const std::string& path) { return path.empty() ? std::string() : FileDigest(path); };
+  return {{"format", 1},
+          {"weights", {{"network", digest(o.weights)}, {"config", digest(o.config)},
+                       {"descriptors", digest(o.descriptor_weights)}, {"descriptor_config", digest(o.descriptor_config)}}},
+          {"options", {{"network", NetworkName(o.network)},
+                       {"mode", o.mode == image::VggtMode::kCrop ? "crop" : "pad"},
+                       {"token_selection", o.hunt.ToJson()},
+                       {"descriptors", static_cast<int>(o.descriptors)},
+                       {"bf16", o.bf16},
+                       {"point_map", o.model.points == PointSource::kPointMap}}},
+          {"images", {{"count", paths.size()}, {"digest", std::to_string(images)}}}};
+}
+
+// What rank 0 sends the other ranks once the images passed its checks: the checkpoint folder and
+// each image's path and size, NUL-separated (paths are bytes, not necessarily UTF-8).
+std::string PackRunDescription(const std::string& checkpoint_dir, const std::vector<std::string>& paths,
+                               const std::vector<std::array<int, 2>>& sizes) {
+  std::string out = checkpoint_dir + '\0';
+  for (size_t i = 0; i < paths.size(); ++i)
+    out += paths[i] + '\0' + std::to_string(sizes[i][0]) + '\0' + std::to_string(sizes[i][1]) + '\0';
+  return out;
+}
+
+std::string UnpackRunDescription(const std::string& text, std::vector<std::string>* paths,
+                                 std::vector<std::array<int, 2>>* sizes) {
+  std::vector<std::string> fields;
+  for (size_t b = 0, e; b < text.size(); b = e + 1) {
+    e = text.find('\0', b);
+    fields.push_back(text.substr(b, e - b));
+  }
+  GTH_CHECK(!fields.empty() && fields.size() % 3 == 1) << "malformed run description from rank 0";
+  for (size_t i = 1; i < fields.size(); i += 3) {
+    paths->push_back(fields[i]);
+    sizes->push_back({std::stoi(fields[i + 1]), std::stoi(fields[i + 2])});
+  }
+  return fields[0];
+}
+
+// The other ranks of an MPI job: their share of the frame pass (rank 0 does everything else and
+// sends what they need: the images that passed its checks and the checkpoint folder).
+void RunSfmRank(const SfmOptions& o, const Processes& ps) {
+  std::string text;
+  ps.Broadcast(&text);
+  std::vector<std::string> paths;
+  std::vector<std::array<int, 2>> sizes;
+  const std::string checkpoint_dir = UnpackRunDescription(text, &paths, &sizes);
+  const std::unique_ptr<Network> net = LoadNetwork(o.network, o.weights, o.config, o.bf16);
+  const InputFrames frames(paths, sizes, NetworkPreprocessing(o));
+  FrameCheckpoint checkpoint(checkpoint_dir, {}, true, /*owner=*/false);
+  hunt::GlobalAttentionPlanner planner(o.hunt, Eigen::MatrixXf(), net->global_layers(), net->block_config());
+  NetworkRunOptions run = ForwardOptions(o, frames.geometry);
+  run.checkpoint = &checkpoint;
+  NetworkRunStats stats;
+  std::vector<std::string> warnings;
+  net->Run(frames.source, &planner, run, &stats, &warnings);
+}
+
+// Rank 0's (or the only process's) run; `checkpoint` is set once the streamed pass's folder is
+// held, so that the caller can say what a failure kept.
+nlohmann::json RunSfmRoot(const SfmOptions& o, const Processes& ps, std::unique_ptr<FrameCheckpoint>& checkpoint) {
   Timer total;
   Stages stages;
   nlohmann::json report;
@@ -140,9 +265,9 @@ nlohmann::json RunSfm(const SfmOptions& o) {
 
   // 1. Decode every image once to validate it (format, corruption, a size VGGT can take) and
   // check what depends on the sizes, before the weights are loaded.
-  image::VggtPreprocessOptions pre;
-  pre.mode = o.mode;
+  image::VggtPreprocessOptions pre = NetworkPreprocessing(o);
   std::vector<std::string> good;
+  std::vector<std::array<int, 2>> sizes;
   nlohmann::json inputs = nlohmann::json::array();
   int64_t largest_original = 0, decoder_warnings = 0;
   std::vector<std::string> rotated;
@@ -165,6 +290,7 @@ nlohmann::json RunSfm(const SfmOptions& o) {
         decoder_warnings += static_cast<int64_t>(im.warnings.size());
         largest_original = std::max<int64_t>(largest_original, int64_t{im.rgb.width} * im.rgb.height);
         good.push_back(paths[i]);
+        sizes.push_back({im.rgb.width, im.rgb.height});
       } catch (const Error& e) {
         if (!o.skip_bad_images) throw Error(std::string(e.what()) + " (pass --skip-bad-images to skip it)");
         GTH_LOG(kWarning) << "skipping " << e.what();
@@ -189,20 +315,32 @@ nlohmann::json RunSfm(const SfmOptions& o) {
   stages.Done("decode", t);
 
   pre.load.log_warnings = false;  // heard once, above
+  GTH_USER_CHECK(ps.size() == 1 || good.size() >= 2)
+      << o.image_dir << ": an MPI job needs at least two images (one is the anchor)";
+  const fs::path checkpoint_dir = CheckpointDirFor(o.output_dir);
+  {
+    std::string description = PackRunDescription(checkpoint_dir.string(), good, sizes);
+    ps.Broadcast(&description);
+  }
 
   // 2. Weights (a wrong or truncated file stops here, before any compute).
   t.Restart();
   const std::unique_ptr<Network> net = LoadNetwork(o.network, o.weights, o.config, o.bf16);
   stages.Done("load_weights", t);
 
-  // 3. Preprocess as VGGT's loader does.
-  t.Restart();
-  image::VggtBatch batch = image::PreprocessVggt(good, pre);
-  const int s = static_cast<int>(batch.images.dim(0));
-  const int h = static_cast<int>(batch.images.dim(2)), w = static_cast<int>(batch.images.dim(3));
+  // 3. The network's input geometry (frames are preprocessed as VGGT's loader does, batch by batch).
+  const InputFrames frames(good, sizes, pre);
+  const std::vector<image::ImageGeometry>& geometry = frames.geometry;
+  const int s = static_cast<int>(frames.source.frames);
+  const int h = static_cast<int>(frames.source.height), w = static_cast<int>(frames.source.width);
+  for (const image::ImageGeometry& g : geometry)
+    if (g.resized_width != geometry[0].resized_width || g.visible_height != geometry[0].visible_height) {
+      GTH_LOG(kWarning) << "VGGT preprocessing: images have different shapes; padding all of them with white to "
+                        << w << "x" << h;
+      break;
+    }
   std::vector<std::string> names;
   for (const auto& p : good) names.push_back(fs::path(p).filename().string());
-  stages.Done("preprocess", t);
 
   // 4. Memory (this process's share: a container's or job's cgroup limit counts) and disk.
   const int64_t available = AvailableMemoryBytes() + CurrentRssBytes();
@@ -231,6 +369,9 @@ nlohmann::json RunSfm(const SfmOptions& o) {
     CheckFreeDisk(spill, net->RetainedBytes(s, h, w), "the retained layers (--retain disk)");
   }
 
+  // Streamed: finished frames are checkpointed beside the output (and read back after a kill).
+  if (streams) checkpoint = std::make_unique<FrameCheckpoint>(checkpoint_dir, CheckpointManifest(o, good), o.resume, true);
+
   // 4. Frame descriptors: MegaLoc when its weights are given, else the network's own DINO tokens
   // (mean-pooled, computed inside the forward pass).
   hunt::GlobalAttentionPlanner planner(o.hunt, Eigen::MatrixXf(), net->global_layers(), net->block_config());
@@ -253,35 +394,36 @@ nlohmann::json RunSfm(const SfmOptions& o) {
 
   // 5. Forward pass; anchors are chosen before the first sparse layer.
   t.Restart();
-  NetworkRunOptions run;
-  run.point_map = o.model.points == PointSource::kPointMap;
+  NetworkRunOptions run = ForwardOptions(o, geometry);
   run.retain = on_disk ? models::LayerStore::Backend::kDisk : models::LayerStore::Backend::kMemory;
-  run.spill_dir = o.spill_dir;
-  run.geometry = batch.geometry;
-  run.stream = o.stream;
-  run.stream_batch = o.batch;
+  run.checkpoint = checkpoint.get();
   if (!megaloc) {
     run.on_dino_descriptors = [&](const Eigen::MatrixXf& descriptors) {
       similarity = CosineSimilarity(descriptors);
       planner.SetSimilarity(similarity);
     };
   }
+  // Layers done (layer-major), or frames done of the frames to compute (streamed).
   Progress progress(NetworkName(o.network), net->global_layers());
   run.progress = [&](int step, int total) { progress.Update(step, total); };
   ResetPeakRss();
   NetworkRunStats run_stats;
   const size_t warnings_before = warnings.size();
-  FramePredictions fp = net->Run(batch.images, &planner, run, &run_stats, &warnings);
+  FramePredictions fp = net->Run(frames.source, &planner, run, &run_stats, &warnings);
   progress.Finish();
   const int64_t forward_peak = PeakRssBytes();
   for (const auto& [stage, sec] : run_stats.seconds) report["model_seconds"][stage] = sec;
   report["execution"] = {{"mode", run_stats.execution},
                          {"batch", run_stats.batch},
-                         {"anchor_cache_bytes", run_stats.anchor_cache_bytes}};
+                         {"ranks", run_stats.ranks},
+                         {"frames_resumed", run_stats.frames_resumed},
+                         {"anchor_cache_bytes", run_stats.anchor_cache_bytes},
+                         {"phase_seconds", run_stats.phase_seconds}};
   GTH_LOG(kInfo) << "forward pass: " << run_stats.execution
                  << (run_stats.execution == "streamed"
                          ? " (batches of " + std::to_string(run_stats.batch) + " frames, anchor cache " +
-                               Gb(run_stats.anchor_cache_bytes) + ")"
+                               Gb(run_stats.anchor_cache_bytes) + ", " + std::to_string(run_stats.ranks) +
+                               " process(es), " + std::to_string(run_stats.frames_resumed) + " frame(s) resumed)"
                          : std::string());
   for (size_t i = warnings_before; i < warnings.size(); ++i) GTH_LOG(kWarning) << warnings[i];
   stages.Done("forward", t);
@@ -299,7 +441,7 @@ nlohmann::json RunSfm(const SfmOptions& o) {
     fp.track_candidates.push_back(others);
   }
   BuildModelStats build_stats;
-  colmap::Reconstruction rec = BuildReconstruction(o.model, fp, batch.geometry, names, &build_stats);
+  colmap::Reconstruction rec = BuildReconstruction(o.model, fp, geometry, names, &build_stats);
   ColourPoints(&rec, [&](int frame) { return image::LoadImage(good[frame], pre.load).rgb; });
   if (o.model.max_track_views > 0) {
     for (const auto& [id, img] : rec.images) {
@@ -424,7 +566,32 @@ nlohmann::json RunSfm(const SfmOptions& o) {
   ReportData rd{report, similarity, anchors, names, build_stats.confidence_sample, build_stats.confidence_cutoff, &model};
   WriteTextFileAtomic((out.path() / "report.html").string(), RenderReportHtml(rd));
   out.Commit();
+  if (checkpoint) checkpoint->Remove();
   return report;
+}
+
+}  // namespace
+
+nlohmann::json RunSfm(const SfmOptions& o) {
+  o.Check();
+  const Processes& ps = Processes::World();
+  if (!ps.is_root()) {
+    RunSfmRank(o, ps);
+    return nlohmann::json();
+  }
+  std::unique_ptr<FrameCheckpoint> checkpoint;
+  try {
+    return RunSfmRoot(o, ps, checkpoint);
+  } catch (const Error& e) {
+    if (!checkpoint) throw;
+    const int kept = checkpoint->CountFrames();
+    if (kept == 0) {
+      checkpoint->Remove();
+      throw;
+    }
+    throw Error(std::string(e.what()) + " (" + std::to_string(kept) + " finished frame(s) kept in " +
+                checkpoint->dir().string() + ": the same command resumes)");
+  }
 }
 
 }  // namespace gth::sfm

@@ -55,13 +55,19 @@ struct SfmOptions {
   // the other frames in batches of `batch` against their cached keys and values.
   bool stream = true;
   int batch = 1;
+  // A streamed pass checkpoints every finished frame beside the output (sfm/checkpoint.h); false:
+  // finished frames of an earlier run of the same output are discarded, not reused.
+  bool resume = true;
   bool refine = false;    // bundle adjustment of the feed-forward model (src/refine)
   refine::RefineOptions refine_options;
   void Check() const;  // throws gth::Error naming the option
 };
 
 // Runs the pipeline; returns the report (also written to <output_dir>/report.json). Throws
-// gth::Error on any failure, leaving no output folder behind.
+// gth::Error on any failure, leaving no output folder behind (a streamed pass's finished frames
+// stay in the checkpoint folder for the next start). In an MPI job (core/processes.h) every rank
+// calls it: rank 0 does all but its share of the frame pass and returns the report; the others
+// run their share and return null.
 nlohmann::json RunSfm(const SfmOptions& options);
 
 // Estimated peak memory (bytes) of the run: the network's estimate, the model being built, and

@@ -4,7 +4,9 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <string>
+#include <tuple>
 #include <vector>
 
 #include "core/check.h"
@@ -358,6 +360,43 @@ TEST(PreprocessVggt, VeryTallImageKeepsOnlyTheCentreRows) {
   EXPECT_EQ(b.images[0], 9 / 255.0f);
   EXPECT_EQ(b.images[b.images.numel() - 1], 199 / 255.0f);
   ExpectPoint(NetworkToOriginal(g, {259, 259}), 10, 2000);
+}
+
+// A run that preprocesses its frames batch by batch (pad_to the set's size, from VggtGeometry)
+// gets, for every frame, the tensor rows and the geometry of one call over the whole set.
+TEST(VggtGeometry, BatchByBatchEqualsTheWholeSet) {
+  std::vector<RgbImage> images;
+  for (int i = 0; i < 4; ++i) images.push_back(Constant(640, 480, 10 * i, 51, 102));
+  images.push_back(Constant(300, 900, 7, 8, 9));    // taller: crop mode crops, pad mode pads
+  images.push_back(Constant(700, 330, 70, 80, 90));  // wider
+  std::vector<std::array<int, 2>> sizes;
+  for (const RgbImage& im : images) sizes.push_back({im.width, im.height});
+  for (VggtMode mode : {VggtMode::kCrop, VggtMode::kPad}) {
+    VggtPreprocessOptions o;
+    o.mode = mode;
+    const VggtBatch whole = PreprocessVggt(images, o);
+    const std::vector<ImageGeometry> geometry = VggtGeometry(sizes, o);
+    VggtPreprocessOptions batched = o;
+    batched.pad_to_width = geometry[0].tensor_width;
+    batched.pad_to_height = geometry[0].tensor_height;
+    const int64_t per = whole.images.numel() / whole.images.dim(0);
+    for (size_t i = 0; i < images.size(); ++i) {
+      const ImageGeometry& a = geometry[i];
+      const ImageGeometry& b = whole.geometry[i];
+      EXPECT_EQ(std::tie(a.original_width, a.original_height, a.resized_width, a.resized_height, a.crop_top,
+                         a.visible_height, a.pad_left, a.pad_top, a.tensor_width, a.tensor_height),
+                std::tie(b.original_width, b.original_height, b.resized_width, b.resized_height, b.crop_top,
+                         b.visible_height, b.pad_left, b.pad_top, b.tensor_width, b.tensor_height))
+          << "image " << i;
+      // Each image alone, padded to the set's size: the same tensor rows.
+      const VggtBatch one = PreprocessVggt(std::vector<RgbImage>{images[i]}, batched);
+      ASSERT_EQ(one.images.numel(), per);
+      EXPECT_EQ(std::memcmp(one.images.data(), whole.images.data() + i * per, sizeof(float) * per), 0) << "image " << i;
+    }
+  }
+  VggtPreprocessOptions small;
+  small.pad_to_width = small.pad_to_height = 14;  // smaller than the images: a programming error
+  EXPECT_THROW(PreprocessVggt(std::vector<RgbImage>{images[0]}, small), Error);
 }
 
 }  // namespace

@@ -548,5 +548,121 @@ TEST_F(GthSfm, StreamedAndLayerMajorRunsGiveTheSameModel) {
   }
 }
 
+// ------------------------------------------------------------------ resume and MPI
+
+int CountFrameFiles(const fs::path& dir) {
+  int n = 0;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(dir, ec))
+    n += e.path().filename().string().rfind("frame_", 0) == 0 && e.path().extension() == ".bin";
+  return n;
+}
+
+// Byte equality of every file of two model folders (sparse/0, points.ply).
+void ExpectSameModelFiles(const fs::path& a, const fs::path& b) {
+  for (const char* f : {"sparse/0/cameras.bin", "sparse/0/images.bin", "sparse/0/points3D.bin", "points.ply"})
+    EXPECT_TRUE(ReadTextFile((a / f).string()) == ReadTextFile((b / f).string())) << f << " differs";
+}
+
+// SIGKILL in the middle of the frame pass leaves the finished frames in the checkpoint folder;
+// the same command then skips them and writes the same model, bit for bit. A changed option
+// never reuses them.
+TEST_F(GthSfm, KilledRunResumesToTheSameModel) {
+  const fs::path images = Images(8);
+  const std::string args = images.string() + TinyModel() + " --k 2 --max-points 20000";
+  const fs::path reference = tmp_.path() / "reference";
+  std::string log;
+  ASSERT_EQ(Sfm(args + " -o " + reference.string(), &log), 0) << log;
+  EXPECT_FALSE(fs::exists(tmp_.path() / ".reference.checkpoint")) << "removed after the model was written";
+
+  const fs::path out = tmp_.path() / "resumed", checkpoint = tmp_.path() / ".resumed.checkpoint";
+  int finished = 0;
+  for (int attempt = 0; attempt < 5 && (finished <= 2 || finished >= 8); ++attempt) {
+    const fs::path rc = tmp_.path() / ("rc" + std::to_string(attempt)), run_log = tmp_.path() / "run.log";
+    const pid_t pid = StartSfm(args + " -o " + out.string(), run_log, rc);
+    // The two anchors and at least one other frame, then stopped and killed mid-pass.
+    for (int i = 0; i < 60000 && CountFrameFiles(checkpoint) < 3 && !fs::exists(rc); ++i)
+      std::this_thread::sleep_for(std::chrono::microseconds(200));
+    ::kill(pid, SIGSTOP);
+    ::kill(pid, SIGKILL);
+    WaitForExit(rc);
+    finished = CountFrameFiles(checkpoint);
+    fs::remove_all(out);
+  }
+  ASSERT_GT(finished, 2);
+  ASSERT_LT(finished, 8) << "every run finished before it could be killed";
+  EXPECT_FALSE(fs::exists(out));
+  ASSERT_EQ(Sfm(args + " -o " + out.string(), &log), 0) << log;
+  const nlohmann::json report = nlohmann::json::parse(ReadTextFile((out / "report.json").string()));
+  // The anchors run again (their keys and values are not kept); every other finished frame is read.
+  EXPECT_EQ(report["execution"]["frames_resumed"].get<int>(), finished - 2) << log;
+  ExpectSameModelFiles(out, reference);
+  EXPECT_FALSE(fs::exists(checkpoint));
+
+  // Killed again, then started with another option: nothing is reused, and it says so.
+  const fs::path rc = tmp_.path() / "rc-other", run_log = tmp_.path() / "other.log", other = tmp_.path() / "other";
+  const pid_t pid = StartSfm(args + " -o " + other.string(), run_log, rc);
+  const fs::path other_checkpoint = tmp_.path() / ".other.checkpoint";
+  for (int i = 0; i < 60000 && CountFrameFiles(other_checkpoint) < 3 && !fs::exists(rc); ++i)
+    std::this_thread::sleep_for(std::chrono::microseconds(200));
+  ::kill(pid, SIGKILL);
+  WaitForExit(rc);
+  fs::remove_all(other);
+  if (CountFrameFiles(other_checkpoint) > 0) {
+    ASSERT_EQ(RunCommand(BinPath("gth-sfm") + " " + args + " --sigma 2 -o " + other.string() + " --threads 2", &log), 0)
+        << log;
+    EXPECT_NE(log.find("not resuming"), std::string::npos) << log;
+    EXPECT_NE(log.find("the options changed"), std::string::npos) << log;
+    const nlohmann::json r = nlohmann::json::parse(ReadTextFile((other / "report.json").string()));
+    EXPECT_EQ(r["execution"]["frames_resumed"].get<int>(), 0);
+  }
+}
+
+// `mpirun -np 2`: rank 0 runs the anchors and sends their cache, both ranks share the frame pass,
+// rank 0 writes the model: the single process's model.
+TEST_F(GthSfm, MpirunWithTwoRanksGivesTheSingleProcessModel) {
+#ifndef GTH_MPIEXEC
+  GTEST_SKIP() << "built without MPI (install libopenmpi-dev and openmpi-bin, then reconfigure)";
+#else
+  const fs::path images = Images(9);
+  const std::string args = images.string() + TinyModel() + " --k 3 --max-points 20000 --quiet";
+  const fs::path single = tmp_.path() / "single", ranks = tmp_.path() / "ranks";
+  std::string log;
+  ASSERT_EQ(Sfm(args + " -o " + single.string(), &log), 0) << log;
+  // As root in a container and on 2 cores: the flags Open MPI needs there.
+  const std::string mpirun = std::string(GTH_MPIEXEC) +
+                             " --allow-run-as-root --oversubscribe --bind-to none --mca btl self,vader -np 2 ";
+  ASSERT_EQ(RunCommand("OMPI_MCA_rmaps_base_oversubscribe=1 " + mpirun + BinPath("gth-sfm") + " " + args + " -o " +
+                           ranks.string() + " --threads 1",
+                       &log),
+            0)
+      << log;
+  const nlohmann::json a = nlohmann::json::parse(ReadTextFile((ranks / "report.json").string()));
+  EXPECT_EQ(a["execution"]["ranks"], 2);
+  EXPECT_EQ(a["execution"]["mode"], "streamed");
+  const colmap::Reconstruction ra = colmap::ReadReconstruction((ranks / "sparse/0").string());
+  const colmap::Reconstruction rb = colmap::ReadReconstruction((single / "sparse/0").string());
+  ASSERT_EQ(ra.images.size(), 9u);
+  ASSERT_EQ(ra.points3D.size(), rb.points3D.size());
+  for (const auto& [id, img] : ra.images) {
+    const colmap::Image& other = rb.images.at(id);
+    EXPECT_LT((img.cam_from_world.translation - other.cam_from_world.translation).norm(),
+              1e-5 * (1 + other.cam_from_world.translation.norm()));
+    EXPECT_LT(img.cam_from_world.rotation.angularDistance(other.cam_from_world.rotation), 1e-5);
+  }
+  EXPECT_FALSE(fs::exists(tmp_.path() / ".ranks.checkpoint"));
+
+  // A rank that fails stops every rank, with its error, and leaves no output folder.
+  const fs::path failed = tmp_.path() / "failed";
+  EXPECT_NE(RunCommand(mpirun + BinPath("gth-sfm") + " " + args + " -o " + failed.string() +
+                           " --threads 1 --layer-major",
+                       &log),
+            0);
+  EXPECT_NE(log.find("gth-sfm: error (rank 0 of 2): an MPI job shares a streamed VGGT pass"), std::string::npos)
+      << log;
+  EXPECT_FALSE(fs::exists(failed));
+#endif
+}
+
 }  // namespace
 }  // namespace gth

@@ -11,6 +11,7 @@
 #include "core/interrupt.h"
 #include "core/log.h"
 #include "core/parallel.h"
+#include "core/processes.h"
 #include "doctor.h"
 #include "refine_command.h"
 #include "sfm/pipeline.h"
@@ -91,6 +92,8 @@ int Run(int argc, char** argv) {
   bool layer_major = false;
   app.add_option("--batch", o.batch, "Frames per batch when streaming (the anchors first, then the other frames against their cached keys; 0 = all at once)");
   app.add_flag("--layer-major", layer_major, "Run all frames layer by layer instead of streaming them (more memory; the same result)");
+  bool no_resume = false;
+  app.add_flag("--no-resume", no_resume, "Compute every frame again instead of resuming the finished frames a killed run of the same output left");
   app.add_option("--threads", threads, "Worker threads (0 = all CPUs)");
   app.add_flag("-q,--quiet", quiet, "Only errors and warnings");
   app.add_flag("-v,--verbose", verbose, "Debug output");
@@ -98,6 +101,7 @@ int Run(int argc, char** argv) {
   gth::SetLogLevel(quiet ? gth::LogLevel::kWarning : verbose ? gth::LogLevel::kDebug : gth::LogLevel::kInfo);
   gth::SetNumThreads(threads);
   o.stream = !layer_major;
+  o.resume = !no_resume;
   o.mode = mode == "pad" ? gth::image::VggtMode::kPad : gth::image::VggtMode::kCrop;
   o.model.camera_model = camera_model == "PINHOLE" ? gth::sfm::CameraModel::kPinhole : gth::sfm::CameraModel::kSimplePinhole;
   o.model.points = points == "depth" ? gth::sfm::PointSource::kDepth : gth::sfm::PointSource::kPointMap;
@@ -127,7 +131,7 @@ int Run(int argc, char** argv) {
           gth::sfm::FindCachedWeights(setup, "megaloc", "megaloc/model.safetensors", "MegaLoc");
   }
   gth::sfm::RunSfm(o);
-  GTH_LOG(kInfo) << "wrote " << o.output_dir;
+  if (gth::Processes::World().is_root()) GTH_LOG(kInfo) << "wrote " << o.output_dir;
   return 0;
 }
 
@@ -142,10 +146,18 @@ int main(int argc, char** argv) {
     args[0] = name.data();
     return gth::refine::RefineCommandMain(static_cast<int>(args.size()), args.data());
   }
+  gth::InitProcesses(&argc, &argv);  // an MPI job's rank when started by mpirun or srun
+  const gth::Processes& ps = gth::Processes::World();
   try {
     return Run(argc, argv);
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "%s: error: %s\n", kProgram, e.what());
-    return 1;
+    if (ps.size() == 1) {
+      std::fprintf(stderr, "%s: error: %s\n", kProgram, e.what());
+      return 1;
+    }
+    // One rank's error stops every rank (rank 0's interrupt handler removes its staging folder).
+    std::fprintf(stderr, "%s: error (rank %d of %d): %s\n", kProgram, ps.rank(), ps.size(), e.what());
+    std::fflush(stderr);
+    ps.Abort(1);
   }
 }

@@ -1,0 +1,245 @@
+#include "sfm/checkpoint.h"
+
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
+
+#include <array>
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+
+#include "core/check.h"
+#include "core/fs.h"
+#include "core/log.h"
+
+namespace fs = std::filesystem;
+
+namespace gth::sfm {
+
+uint64_t Fnv1a(const void* data, size_t size, uint64_t h) {
+  const unsigned char* p = static_cast<const unsigned char*>(data);
+  for (size_t i = 0; i < size; ++i) h = (h ^ p[i]) * 1099511628211ull;
+  return h;
+}
+
+std::string FileDigest(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  GTH_USER_CHECK(in) << path << ": cannot open for reading";
+  in.seekg(0, std::ios::end);
+  const int64_t size = static_cast<int64_t>(in.tellg());
+  uint64_t h = Fnv1a(&size, sizeof(size));
+  std::vector<char> buf;
+  auto hash_at = [&](int64_t offset, int64_t n) {
+    n = std::max<int64_t>(0, std::min(n, size - offset));
+    buf.resize(static_cast<size_t>(n));
+    in.seekg(offset);
+    in.read(buf.data(), n);
+    GTH_USER_CHECK(in) << path << ": read failed";
+    h = Fnv1a(buf.data(), buf.size(), h);
+  };
+  hash_at(0, int64_t{1} << 20);
+  for (int i = 0; i < 16; ++i) hash_at(size / 16 * i + size / 32, 64 << 10);
+  char hex[17];
+  std::snprintf(hex, sizeof(hex), "%016llx", static_cast<unsigned long long>(h));
+  return hex;
+}
+
+fs::path CheckpointDirFor(const std::string& output_dir) {
+  fs::path out(output_dir);
+  if (!out.has_filename()) out = out.parent_path();  // "out/" names out
+  const fs::path parent = out.parent_path().empty() ? fs::path(".") : out.parent_path();
+  return parent / ("." + out.filename().string() + ".checkpoint");
+}
+
+namespace {
+
+constexpr char kMagic[8] = {'G', 'T', 'H', 'F', 'R', 'M', '0', '1'};
+
+// The arrays a frame file holds, in file order (const or not with the frame).
+template <typename Frame>
+auto Arrays(Frame& f) {
+  return std::array{&f.camera_token, &f.depth, &f.depth_conf, &f.world_points, &f.world_points_conf};
+}
+
+template <typename T>
+void Put(std::string* out, const T& v) {
+  out->append(reinterpret_cast<const char*>(&v), sizeof(T));
+}
+
+// Reads from a byte range with bounds checks, naming the file on any overrun.
+class Reader {
+ public:
+  Reader(const std::string& bytes, const std::string& label) : b_(bytes), label_(label) {}
+  template <typename T>
+  T Get() {
+    T v;
+    Bytes(&v, sizeof(T));
+    return v;
+  }
+  void Bytes(void* dst, size_t n) {
+    GTH_USER_CHECK(n <= b_.size() - pos_) << label_ << ": truncated checkpoint file";
+    std::memcpy(dst, b_.data() + pos_, n);
+    pos_ += n;
+  }
+  size_t pos() const { return pos_; }
+
+ private:
+  const std::string& b_;
+  const std::string& label_;
+  size_t pos_ = 0;
+};
+
+}  // namespace
+
+FrameCheckpoint::FrameCheckpoint(fs::path dir, const nlohmann::json& manifest, bool resume, bool owner)
+    : dir_(std::move(dir)), owner_(owner) {
+  std::error_code ec;
+  fs::create_directories(dir_, ec);
+  GTH_USER_CHECK(!ec) << dir_.string() << ": cannot create the checkpoint folder (" << ec.message() << ")";
+  if (!owner_) return;
+  const std::string lock = (dir_ / "lock").string();
+  lock_fd_ = ::open(lock.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  GTH_USER_CHECK(lock_fd_ >= 0) << lock << ": cannot open (" << std::strerror(errno) << ")";
+  GTH_USER_CHECK(::flock(lock_fd_, LOCK_EX | LOCK_NB) == 0)
+      << dir_.string() << ": another gth-sfm run is writing this output now (wait for it, or pick another -o)";
+  RemovePartialWrites();  // a killed run's half-written frames
+  const fs::path path = dir_ / "manifest.json";
+  std::string why;
+  if (fs::exists(path)) {
+    nlohmann::json old;
+    try {
+      old = nlohmann::json::parse(ReadTextFile(path.string()));
+    } catch (const std::exception&) {
+      why = "its manifest is unreadable";
+    }
+    if (why.empty() && !resume) why = "--no-resume";
+    for (const char* key : {"format", "weights", "options", "images"})
+      if (why.empty() && old.value(key, nlohmann::json()) != manifest.value(key, nlohmann::json()))
+        why = std::string("the ") + key + " changed";
+  }
+  const int kept = CountFrames();
+  if (!why.empty() && kept > 0) {
+    GTH_LOG(kWarning) << dir_.string() << ": not resuming " << kept << " finished frame(s): " << why
+                      << "; computing every frame again";
+    ClearFrames();
+  } else if (kept > 0) {
+    GTH_LOG(kInfo) << dir_.string() << ": resuming, " << kept << " frame(s) already finished";
+  }
+  nlohmann::json m = manifest;
+  if (why.empty() && fs::exists(path)) m["anchors"] = nlohmann::json::parse(ReadTextFile(path.string())).value("anchors", nlohmann::json());
+  WriteTextFileAtomic(path.string(), m.dump(1) + "\n");
+}
+
+FrameCheckpoint::~FrameCheckpoint() {
+  if (lock_fd_ >= 0) ::close(lock_fd_);
+}
+
+bool FrameCheckpoint::MatchAnchors(const std::vector<int>& anchors) {
+  const fs::path path = dir_ / "manifest.json";
+  nlohmann::json m = nlohmann::json::parse(ReadTextFile(path.string()));
+  const bool same = m.value("anchors", nlohmann::json()) == nlohmann::json(anchors);
+  if (!same && !m.value("anchors", nlohmann::json()).is_null() && CountFrames() > 0) {
+    GTH_LOG(kWarning) << dir_.string() << ": not resuming " << CountFrames()
+                      << " finished frame(s): the anchors changed; computing every frame again";
+    ClearFrames();
+  }
+  m["anchors"] = anchors;
+  WriteTextFileAtomic(path.string(), m.dump(1) + "\n");
+  return same;
+}
+
+fs::path FrameCheckpoint::FramePath(int frame) const {
+  char name[32];
+  std::snprintf(name, sizeof(name), "frame_%06d.bin", frame);
+  return dir_ / name;
+}
+
+bool FrameCheckpoint::Has(int frame) const { return fs::exists(FramePath(frame)); }
+
+int FrameCheckpoint::CountFrames() const {
+  int n = 0;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(dir_, ec)) {
+    const std::string name = e.path().filename().string();
+    n += name.rfind("frame_", 0) == 0 && e.path().extension() == ".bin";
+  }
+  return n;
+}
+
+void FrameCheckpoint::ClearFrames() const {
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(dir_, ec))
+    if (e.path().filename().string().rfind("frame_", 0) == 0) fs::remove(e.path(), ec);
+}
+
+void FrameCheckpoint::RemovePartialWrites() const {
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(dir_, ec))
+    if (e.path().filename().string().find(".tmp-") != std::string::npos) fs::remove(e.path(), ec);
+}
+
+void FrameCheckpoint::Save(const models::StreamedFrame& frame) const {
+  std::string bytes(kMagic, sizeof(kMagic));
+  Put(&bytes, static_cast<int32_t>(frame.frame));
+  for (const Tensor* t : Arrays(frame)) {
+    Put(&bytes, static_cast<int32_t>(t->numel() ? t->ndim() : 0));
+    for (int d = 0; t->numel() && d < t->ndim(); ++d) Put(&bytes, static_cast<int64_t>(t->dim(d)));
+  }
+  for (const Tensor* t : Arrays(frame)) bytes.append(reinterpret_cast<const char*>(t->data()), sizeof(float) * t->numel());
+  Put(&bytes, Fnv1a(bytes.data(), bytes.size()));
+  try {
+    WriteFileAtomic(FramePath(frame.frame).string(), bytes.data(), bytes.size());
+  } catch (const Error& e) {
+    GTH_FAIL() << "cannot save frame " << frame.frame << "'s checkpoint in " << dir_.string() << ": " << e.what()
+               << " (free some disk; the same command resumes)";
+  }
+}
+
+models::StreamedFrame FrameCheckpoint::Load(int frame) const {
+  const std::string label = FramePath(frame).string();
+  const std::string bytes = ReadTextFile(label);
+  GTH_USER_CHECK(bytes.size() >= sizeof(kMagic) + 4 + 8 && std::memcmp(bytes.data(), kMagic, sizeof(kMagic)) == 0)
+      << label << ": not a gth-sfm frame checkpoint";
+  uint64_t stored = 0;
+  std::memcpy(&stored, bytes.data() + bytes.size() - 8, 8);
+  GTH_USER_CHECK(stored == Fnv1a(bytes.data(), bytes.size() - 8)) << label << ": checksum mismatch (a damaged file)";
+  const std::string body = bytes.substr(0, bytes.size() - 8);
+  Reader r(body, label);
+  char magic[sizeof(kMagic)];
+  r.Bytes(magic, sizeof(magic));
+  models::StreamedFrame out;
+  out.frame = r.Get<int32_t>();
+  GTH_USER_CHECK(out.frame == frame) << label << ": holds frame " << out.frame;
+  const auto arrays = Arrays(out);
+  std::vector<Shape> shapes(arrays.size());
+  for (size_t i = 0; i < arrays.size(); ++i) {
+    const int32_t ndim = r.Get<int32_t>();
+    GTH_USER_CHECK(ndim >= 0 && ndim <= 4) << label << ": bad array rank " << ndim;
+    int64_t numel = 1;
+    for (int d = 0; d < ndim; ++d) {
+      const int64_t n = r.Get<int64_t>();
+      GTH_USER_CHECK(n > 0 && n <= (int64_t{1} << 31) && numel <= (int64_t{1} << 40) / n) << label << ": bad array size";
+      numel *= n;
+      shapes[i].push_back(n);
+    }
+  }
+  for (size_t i = 0; i < arrays.size(); ++i) {
+    if (shapes[i].empty()) continue;
+    *arrays[i] = Tensor::Empty(shapes[i]);
+    r.Bytes(arrays[i]->data(), sizeof(float) * arrays[i]->numel());
+  }
+  GTH_USER_CHECK(r.pos() == body.size()) << label << ": trailing bytes";
+  return out;
+}
+
+void FrameCheckpoint::Remove() {
+  if (lock_fd_ >= 0) ::close(lock_fd_);
+  lock_fd_ = -1;
+  std::error_code ec;
+  fs::remove_all(dir_, ec);
+  if (ec) GTH_LOG(kWarning) << dir_.string() << ": cannot remove the checkpoint folder (" << ec.message() << ")";
+}
+
+}  // namespace gth::sfm
