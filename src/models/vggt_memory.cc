@@ -56,9 +56,9 @@ int64_t EstimateVggtStreamedMemory(const VggtConfig& c, int64_t s, int64_t ancho
   const int64_t busy = std::max(anchors, in_batch);
   const int64_t p = c.patch_start() + (h / c.patch_size) * (w / c.patch_size);
   const VggtMemoryEstimate e = EstimateVggtMemory(c, busy, h, w, anchors * p, 0, weight_bytes, false);
-  // The inputs are read batch by batch; every frame's outputs are gathered for the model.
-  const int64_t per_frame = (2 + 4) * h * w * kF;  // depth, conf; points, conf
-  return e.total + anchor_cache_bytes + (s - busy) * per_frame;
+  // Inputs are made batch by batch, outputs leave with their batch: nothing grows with s but the
+  // camera tokens.
+  return e.total + anchor_cache_bytes + s * 2 * c.aggregator.embed_dim * kF;
 }
 
 }  // namespace gth::models

@@ -30,8 +30,8 @@ VggtMemoryEstimate EstimateVggtMemory(const VggtConfig& config, int64_t frames, 
 
 // Peak of a frame-streamed pass (vggt_stream.h): the weights, the anchor cache, the frames in
 // flight at once (the anchor pass's `anchors`, or a batch of the frame pass, whichever is more),
-// and, for every other frame, its outputs (depth and confidence, point map and confidence),
-// gathered for the model; the input images are read batch by batch.
+// and every frame's camera token: the input images are made batch by batch and each batch's
+// outputs leave with it (gth-sfm writes them to its checkpoint folder).
 int64_t EstimateVggtStreamedMemory(const VggtConfig& config, int64_t frames, int64_t anchors, int64_t batch,
                                    int64_t height, int64_t width, int64_t anchor_cache_bytes, int64_t weight_bytes);
 

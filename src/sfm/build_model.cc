@@ -3,6 +3,9 @@
 #include <algorithm>
 #include <filesystem>
 #include <cmath>
+#include <cstring>
+#include <limits>
+#include <list>
 #include <map>
 #include <numeric>
 #include <random>
@@ -75,7 +78,110 @@ std::vector<Candidate> VoxelSubsample(std::vector<Candidate> c, int64_t budget) 
   return out;
 }
 
+// Frame maps on demand with the most recent `capacity` kept: the tracks of one frame's points
+// look into that frame's most related frames, so consecutive points reuse them.
+class MapCache {
+ public:
+  MapCache(const FramePredictions& pred, size_t capacity) : pred_(pred), capacity_(capacity) {}
+  const FrameMaps& Get(int frame) {
+    auto it = index_.find(frame);
+    if (it != index_.end()) {
+      lru_.splice(lru_.begin(), lru_, it->second);
+      return it->second->second;
+    }
+    if (lru_.size() >= capacity_) {
+      index_.erase(lru_.back().first);
+      lru_.pop_back();
+    }
+    lru_.emplace_front(frame, pred_.Maps(frame));
+    index_[frame] = lru_.begin();
+    return lru_.front().second;
+  }
+
+ private:
+  const FramePredictions& pred_;
+  size_t capacity_;
+  std::list<std::pair<int, FrameMaps>> lru_;
+  std::unordered_map<int, std::list<std::pair<int, FrameMaps>>::iterator> index_;
+};
+
+// Calls fn(u, v, index in the frame, confidence) for every finite confidence on image content.
+template <typename Fn>
+void ForEachContentConfidence(const image::ImageGeometry& g, int h, int w, const Tensor& conf, Fn fn) {
+  GTH_CHECK(conf.numel() == int64_t{h} * w) << "confidence map " << ShapeToString(conf.shape()) << ", expected " << h << "x" << w;
+  for (int v = 0; v < h; ++v)
+    for (int u = 0; u < w; ++u) {
+      if (!g.Contains(u + 0.5, v + 0.5)) continue;
+      const int64_t i = int64_t{v} * w + u;
+      const float c = conf[i];
+      if (std::isfinite(c)) fn(u, v, i, c);
+    }
+}
+
+// Float <-> unsigned key with the same order (finite values).
+uint32_t OrderKey(float x) {
+  uint32_t b;
+  std::memcpy(&b, &x, sizeof(b));
+  return (b & 0x80000000u) ? ~b : (b | 0x80000000u);
+}
+float FromOrderKey(uint32_t k) {
+  const uint32_t b = (k & 0x80000000u) ? (k & 0x7fffffffu) : ~k;
+  float x;
+  std::memcpy(&x, &b, sizeof(x));
+  return x;
+}
+
+// The order statistics `ranks` (0-based, ascending) of every frame's content confidences, exactly,
+// in two passes over the frames: a histogram of the keys' high 16 bits, then of the low 16 bits
+// within the bins that hold the ranks. Memory: the histograms, whatever the number of frames.
+std::vector<float> ConfidenceOrderStatistics(const std::function<void(const std::function<void(float)>&)>& for_all,
+                                             const std::vector<int64_t>& ranks) {
+  std::vector<int64_t> hi(65536, 0);
+  for_all([&](float c) { ++hi[OrderKey(c) >> 16]; });
+  std::vector<uint32_t> bin(ranks.size());
+  std::vector<int64_t> before(ranks.size());  // values in lower bins
+  for (size_t r = 0; r < ranks.size(); ++r) {
+    int64_t seen = 0;
+    uint32_t b = 0;
+    while (seen + hi[b] <= ranks[r]) seen += hi[b++];
+    bin[r] = b;
+    before[r] = seen;
+  }
+  std::map<uint32_t, std::vector<int64_t>> lo;
+  for (uint32_t b : bin) lo[b].assign(65536, 0);
+  for_all([&](float c) {
+    const uint32_t k = OrderKey(c);
+    auto it = lo.find(k >> 16);
+    if (it != lo.end()) ++it->second[k & 0xffffu];
+  });
+  std::vector<float> out;
+  for (size_t r = 0; r < ranks.size(); ++r) {
+    const std::vector<int64_t>& h = lo.at(bin[r]);
+    int64_t seen = before[r];
+    uint32_t b = 0;
+    while (seen + h[b] <= ranks[r]) seen += h[b++];
+    out.push_back(FromOrderKey((bin[r] << 16) | b));
+  }
+  return out;
+}
+
 }  // namespace
+
+FrameMaps FramePredictions::Maps(int frame) const {
+  const bool held = depth.numel() > 0 || world_points.numel() > 0;
+  if (!held) {
+    GTH_CHECK(load_maps) << "frame predictions hold no maps and no way to read them";
+    return load_maps(frame);
+  }
+  const int64_t hw = int64_t{height} * width;
+  auto slice = [&](const Tensor& t, int64_t per, Shape shape) {
+    if (t.numel() == 0) return Tensor();
+    GTH_CHECK(t.numel() == static_cast<int64_t>(cameras.size()) * per) << ShapeToString(t.shape());
+    return Tensor::View(const_cast<float*>(t.data()) + frame * per, std::move(shape), nullptr);
+  };
+  return {slice(depth, hw, {height, width}), slice(depth_conf, hw, {height, width}),
+          slice(world_points, 3 * hw, {height, width, 3}), slice(points_conf, hw, {height, width})};
+}
 
 colmap::Reconstruction BuildReconstruction(const BuildModelOptions& o, const FramePredictions& pred,
                                            const std::vector<image::ImageGeometry>& geometry,
@@ -84,8 +190,6 @@ colmap::Reconstruction BuildReconstruction(const BuildModelOptions& o, const Fra
   const int s = static_cast<int>(pred.cameras.size());
   GTH_CHECK(static_cast<int>(geometry.size()) == s && static_cast<int>(names.size()) == s);
   const int h = pred.height, w = pred.width;
-  const Tensor& conf = o.points == PointSource::kDepth ? pred.depth_conf : pred.points_conf;
-  GTH_CHECK(conf.shape() == (Shape{s, h, w})) << ShapeToString(conf.shape());
   BuildModelStats local;
   BuildModelStats& st = stats ? *stats : local;
   st = BuildModelStats();
@@ -131,54 +235,69 @@ colmap::Reconstruction BuildReconstruction(const BuildModelOptions& o, const Fra
     img.cam_from_world = pred.cameras[f].cam_from_world;
   }
 
-  // Candidate pixels: on image content, finite, confident enough.
-  std::vector<float> confidences;
-  for (int f = 0; f < s; ++f)
-    for (int v = 0; v < h; ++v)
-      for (int u = 0; u < w; ++u) {
-        if (!geometry[f].Contains(u + 0.5, v + 0.5)) continue;
-        const float c = conf[(static_cast<int64_t>(f) * h + v) * w + u];
-        if (std::isfinite(c)) confidences.push_back(c);
-      }
-  st.candidate_pixels = static_cast<int64_t>(confidences.size());
+  // Candidate pixels: on image content, finite, confident enough. The maps are read frame by
+  // frame: the confidences' statistics, then the candidates.
+  MapCache maps(pred, 32);
+  const bool use_points = o.points == PointSource::kPointMap;
+  auto conf_of = [&](const FrameMaps& m) -> const Tensor& { return use_points ? m.points_conf : m.depth_conf; };
+  auto for_all = [&](const std::function<void(float)>& fn) {
+    for (int f = 0; f < s; ++f)
+      ForEachContentConfidence(geometry[f], h, w, conf_of(maps.Get(f)), [&](int, int, int64_t, float c) { fn(c); });
+  };
+  int64_t n = 0;
+  for_all([&](float) { ++n; });
+  st.candidate_pixels = n;
   double cutoff = o.conf_threshold;
-  if (o.conf_percentile > 0 && !confidences.empty()) {
-    std::vector<float> sorted = confidences;
-    const double rank = o.conf_percentile / 100.0 * (sorted.size() - 1);
-    const size_t lo = static_cast<size_t>(rank);
-    std::nth_element(sorted.begin(), sorted.begin() + lo, sorted.end());
-    double value = sorted[lo];
-    if (lo + 1 < sorted.size()) {
-      const float next = *std::min_element(sorted.begin() + lo + 1, sorted.end());
-      value += (rank - lo) * (next - value);
-    }
+  if (o.conf_percentile > 0 && n > 0) {
+    // Linear interpolation between the order statistics around the percentile's rank.
+    const double rank = o.conf_percentile / 100.0 * (n - 1);
+    const int64_t lo = static_cast<int64_t>(rank);
+    const std::vector<float> v =
+        ConfidenceOrderStatistics(for_all, lo + 1 < n ? std::vector<int64_t>{lo, lo + 1} : std::vector<int64_t>{lo});
+    double value = v[0];
+    if (v.size() > 1) value += (rank - lo) * (v[1] - value);
     cutoff = std::max(cutoff, value);
   }
   st.confidence_cutoff = cutoff;
-  for (size_t i = 0; i < confidences.size(); i += std::max<size_t>(1, confidences.size() / 10000))
-    st.confidence_sample.push_back(confidences[i]);
 
+  const int64_t sample_step = std::max<int64_t>(1, n / 10000);
+  const int64_t cap = o.max_points > 0 ? kMaxCandidatesPerPoint * o.max_points : std::numeric_limits<int64_t>::max();
   std::vector<Candidate> cand;
-  for (int f = 0; f < s; ++f)
-    for (int v = 0; v < h; ++v)
-      for (int u = 0; u < w; ++u) {
-        if (!geometry[f].Contains(u + 0.5, v + 0.5)) continue;
-        const int64_t px = (static_cast<int64_t>(f) * h + v) * w + u;
-        const float c = conf[px];
-        if (!std::isfinite(c) || c < cutoff) continue;
-        Eigen::Vector3d xyz;
-        if (o.points == PointSource::kDepth) {
-          const float d = pred.depth[px];
-          if (!(d > 0) || !std::isfinite(d)) continue;
-          xyz = UnprojectPixel(pred.cameras[f], u, v, d);
-        } else {
-          const float* p = pred.world_points.data() + px * 3;
-          xyz = Eigen::Vector3d(p[0], p[1], p[2]);
-        }
-        if (!xyz.allFinite()) continue;
-        cand.push_back({f, u, v, c, xyz});
+  std::vector<int64_t> order;  // each candidate's index among all confident pixels
+  int64_t seen = 0, confident = 0, stride = 1;
+  for (int f = 0; f < s; ++f) {
+    const FrameMaps& m = maps.Get(f);
+    ForEachContentConfidence(geometry[f], h, w, conf_of(m), [&](int u, int v, int64_t i, float c) {
+      if (seen++ % sample_step == 0) st.confidence_sample.push_back(c);
+      if (c < cutoff) return;
+      Eigen::Vector3d xyz;
+      if (!use_points) {
+        const float d = m.depth[i];
+        if (!(d > 0) || !std::isfinite(d)) return;
+        xyz = UnprojectPixel(pred.cameras[f], u, v, d);
+      } else {
+        const float* p = m.world_points.data() + i * 3;
+        xyz = Eigen::Vector3d(p[0], p[1], p[2]);
       }
-  st.after_confidence = static_cast<int64_t>(cand.size());
+      if (!xyz.allFinite()) return;
+      const int64_t index = confident++;
+      if (index % stride != 0) return;
+      cand.push_back({f, u, v, c, xyz});
+      order.push_back(index);
+      if (static_cast<int64_t>(cand.size()) > cap) {  // thin evenly: every other kept one
+        stride *= 2;
+        size_t k = 0;
+        for (size_t j = 0; j < cand.size(); ++j)
+          if (order[j] % stride == 0) {
+            cand[k] = cand[j];
+            order[k++] = order[j];
+          }
+        cand.resize(k);
+        order.resize(k);
+      }
+    });
+  }
+  st.after_confidence = confident;
   if (o.max_points > 0 && static_cast<int64_t>(cand.size()) > o.max_points) {
     if (o.subsample == Subsample::kVoxel) cand = VoxelSubsample(std::move(cand), o.max_points);
     if (static_cast<int64_t>(cand.size()) > o.max_points) {
@@ -215,7 +334,7 @@ colmap::Reconstruction BuildReconstruction(const BuildModelOptions& o, const Fra
   st.observations = st.points;
 
   // Extra observations where the point is visible in related frames (depth-consistent).
-  if (o.max_track_views > 0 && pred.depth.numel() && !pred.track_candidates.empty()) {
+  if (o.max_track_views > 0 && s > 0 && maps.Get(0).depth.numel() && !pred.track_candidates.empty()) {
     GTH_CHECK_EQ(static_cast<int>(pred.track_candidates.size()), s);
     for (auto& [id, pt] : rec.points3D) {
       const int f = static_cast<int>(pt.track[0].image_id) - 1;
@@ -229,9 +348,10 @@ colmap::Reconstruction BuildReconstruction(const BuildModelOptions& o, const Fra
         const double u = cj.fx * xc.x() / xc.z() + cj.cx, v = cj.fy * xc.y() / xc.z() + cj.cy;
         const int ui = static_cast<int>(std::lround(u)), vi = static_cast<int>(std::lround(v));
         if (ui < 0 || vi < 0 || ui >= w || vi >= h || !geometry[j].Contains(u + 0.5, v + 0.5)) continue;
-        const int64_t px = (static_cast<int64_t>(j) * h + vi) * w + ui;
-        const float d = pred.depth[px];
-        if (!(conf[px] >= cutoff) || !(std::fabs(d - xc.z()) <= o.track_depth_tolerance * d)) continue;
+        const FrameMaps& mj = maps.Get(j);
+        const int64_t px = static_cast<int64_t>(vi) * w + ui;
+        const float d = mj.depth[px];
+        if (!(conf_of(mj)[px] >= cutoff) || !(std::fabs(d - xc.z()) <= o.track_depth_tolerance * d)) continue;
         // The observation is where the point projects through image j's COLMAP camera.
         colmap::Image& img = rec.images.at(j + 1);
         const colmap::Camera& cam = rec.cameras.at(img.camera_id);

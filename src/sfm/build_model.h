@@ -42,10 +42,21 @@ struct BuildModelOptions {
   void Check() const;                   // throws gth::Error naming the option
 };
 
+// One frame's maps in network pixels.
+struct FrameMaps {
+  Tensor depth, depth_conf;          // [H, W]
+  Tensor world_points, points_conf;  // [H, W, 3], [H, W] (the point head)
+};
+
 struct FramePredictions {
   std::vector<NetworkCamera> cameras;  // per frame, network pixel convention
+  // Every frame's maps, held here ...
   Tensor depth, depth_conf;            // [S, H, W] (kDepth)
   Tensor world_points, points_conf;    // [S, H, W, 3], [S, H, W] (kPointMap)
+  // ... or, when these are empty, read one frame at a time (a streamed run's checkpoint), so
+  // that building the model needs memory for a few frames only.
+  std::function<FrameMaps(int frame)> load_maps;
+  FrameMaps Maps(int frame) const;
   int width = 0, height = 0;           // network input size
   // For each frame, the other frames (most related first) its points may also be observed in.
   std::vector<std::vector<int>> track_candidates;
@@ -61,7 +72,11 @@ struct BuildModelStats {
 };
 
 // `names` are the image file names stored in the model (image i + 1 is frame i). Points are gray
-// until ColourPoints.
+// until ColourPoints. Memory does not grow with the frames: the maps are read frame by frame (a
+// few passes, and a small cache for the tracks), and above kMaxCandidatesPerPoint times the point
+// budget the confident pixels are thinned evenly (every 2nd, 4th, ... in frame order) before
+// the subsampling.
+constexpr int64_t kMaxCandidatesPerPoint = 50;
 colmap::Reconstruction BuildReconstruction(const BuildModelOptions& options, const FramePredictions& predictions,
                                            const std::vector<image::ImageGeometry>& geometry,
                                            const std::vector<std::string>& names, BuildModelStats* stats);

@@ -150,14 +150,10 @@ class VggtNetwork : public Network {
     models::VggtStreamOptions so;
     so.run_point = o.point_map;
     models::VggtStreamer streamer(model_, plan, src.height, src.width, so);
-    std::map<int, models::StreamedFrame> in_memory;
-    auto keep = [&](std::vector<models::StreamedFrame> frames) {
-      for (models::StreamedFrame& f : frames) {
-        if (o.checkpoint)
-          o.checkpoint->Save(f);
-        else
-          in_memory[f.frame] = std::move(f);
-      }
+    GTH_CHECK(o.checkpoint) << "a streamed pass keeps its frames in a checkpoint folder";
+    FrameCheckpoint& checkpoint = *o.checkpoint;
+    auto keep = [&](const std::vector<models::StreamedFrame>& frames) {
+      for (const models::StreamedFrame& f : frames) checkpoint.Save(f);
     };
     // 1. Anchor pass (rank 0), and its cache to every rank.
     Timer t;
@@ -176,7 +172,7 @@ class VggtNetwork : public Network {
     std::vector<int> todo;
     if (ps.is_root())
       for (int f = 0; f < s; ++f)
-        if (!std::binary_search(plan.anchors.begin(), plan.anchors.end(), f) && !(o.checkpoint && o.checkpoint->Has(f)))
+        if (!std::binary_search(plan.anchors.begin(), plan.anchors.end(), f) && !checkpoint.Has(f))
           todo.push_back(f);
     BroadcastInts(ps, &todo);
     const int resumed = s - anchors - static_cast<int>(todo.size());
@@ -188,8 +184,7 @@ class VggtNetwork : public Network {
       keep(streamer.RunFrames(frames, src.load(frames)));
       // Frames done of the frames to do: every rank's, as the shared checkpoint folder shows them.
       if (o.progress && ps.is_root()) {
-        const int done = o.checkpoint ? o.checkpoint->CountFrames() - anchors - resumed
-                                      : static_cast<int>(std::min(mine.size(), b0 + batch));
+        const int done = checkpoint.CountFrames() - anchors - resumed;
         o.progress(std::min(done, static_cast<int>(todo.size())), static_cast<int>(todo.size()));
       }
     }
@@ -202,30 +197,30 @@ class VggtNetwork : public Network {
     stats->ranks = ps.size();
     stats->frames_resumed = resumed;
     if (!ps.is_root()) return FramePredictions();
-    // 3. Every frame's results in frame order, and the camera head over their tokens.
+    // 3. The camera head over every frame's token, read back in frame order; the maps stay in the
+    // checkpoint, read one frame at a time while the model is built.
     t.Restart();
     planner->RecordStream(plan, Grid(s, src.height, src.width));
-    Tensor camera_tokens, depth, depth_conf, world_points, points_conf;
-    for (int f = 0; f < s; ++f) {
-      const models::StreamedFrame r = o.checkpoint ? o.checkpoint->Load(f) : std::move(in_memory.at(f));
-      GTH_USER_CHECK(r.depth.numel() == src.height * src.width && r.camera_token.numel() > 0 &&
-                     (!o.point_map || r.world_points.numel() == 3 * src.height * src.width))
-          << (o.checkpoint ? o.checkpoint->dir().string() : std::string("streamed pass")) << ": frame " << f
-          << "'s results do not match this run";
-      Place(r.camera_token, &camera_tokens, f, s);
-      Place(r.depth, &depth, f, s);
-      Place(r.depth_conf, &depth_conf, f, s);
-      Place(r.world_points, &world_points, f, s);
-      Place(r.world_points_conf, &points_conf, f, s);
-    }
+    const bool point_map = o.point_map;
+    const int64_t hw = src.height * src.width;
+    auto load = [&checkpoint, point_map, hw](int f) {
+      models::StreamedFrame r = checkpoint.Load(f);
+      GTH_USER_CHECK(r.depth.numel() == hw && r.depth_conf.numel() == hw && r.camera_token.numel() > 0 &&
+                     (!point_map || r.world_points.numel() == 3 * hw))
+          << checkpoint.dir().string() << ": frame " << f << "'s results do not match this run";
+      return r;
+    };
+    Tensor camera_tokens;
+    for (int f = 0; f < s; ++f) Place(load(f).camera_token, &camera_tokens, f, s);
     const std::vector<Tensor> pose_enc = streamer.RunCameraHead(camera_tokens);
     stats->seconds["camera_head"] = streamer.seconds().at("camera_head");
     stats->phase_seconds["camera_head"] = t.Seconds();
     FramePredictions fp = Predictions(src, pose_enc.back(), warnings);
-    fp.depth = std::move(depth);
-    fp.depth_conf = std::move(depth_conf);
-    fp.world_points = std::move(world_points);
-    fp.points_conf = std::move(points_conf);
+    fp.load_maps = [load](int f) {
+      models::StreamedFrame r = load(f);
+      return FrameMaps{std::move(r.depth), std::move(r.depth_conf), std::move(r.world_points),
+                       std::move(r.world_points_conf)};
+    };
     return fp;
   }
 

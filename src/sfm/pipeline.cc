@@ -74,9 +74,15 @@ int64_t EstimateSfmPeakBytes(const SfmOptions& o, const Network& net, int frames
                              int64_t largest_original_pixels, bool retained_on_disk) {
   const int64_t p = 5 + static_cast<int64_t>(height / 14) * (width / 14);
   const int64_t anchors = o.hunt.enabled ? std::min<int64_t>(o.hunt.frames.top_k, frames) : frames;
-  // Reconstruction: the point budget. Colours: one original decoded at a time (RGB, OpenCV's
-  // decode and its orientation copy, 3 bytes a pixel each).
-  const int64_t model_bytes = std::max<int64_t>(o.model.max_points, 100000) * 200;
+  // Model building: the model (about 200 bytes a point of the budget), the candidate pixels (at
+  // most kMaxCandidatesPerPoint per point of the budget, 48 bytes each with their order), 32
+  // frames' maps cached for the tracks, the similarity and the track candidates (8 bytes a frame
+  // pair). Colours: one original decoded at a time (RGB, OpenCV's decode and its orientation
+  // copy, 3 bytes a pixel each).
+  const int64_t budget = o.model.max_points > 0 ? o.model.max_points : int64_t{frames} * height * width;
+  const int64_t candidates = std::min(kMaxCandidatesPerPoint * budget, int64_t{frames} * height * width);
+  const int64_t model_bytes = std::max<int64_t>(budget, 100000) * 200 + candidates * 48 +
+                              std::min(32, frames) * int64_t{6} * height * width * 4 + int64_t{8} * frames * frames;
   const int64_t original_bytes = 9 * largest_original_pixels;
   const std::optional<int64_t> streamed =
       o.stream ? net.EstimateStreamedPeakBytes(frames, height, width, o.hunt, o.batch) : std::nullopt;

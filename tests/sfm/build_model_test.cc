@@ -2,6 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
+
 #include "colmap_plugin/database.h"
 #include "colmap_plugin/reconstruction_io.h"
 #include "core/check.h"
@@ -218,6 +221,97 @@ TEST(WriteModelFiles, ColmapTriangulatesFromOurDatabaseAndModel) {
   EXPECT_GT(tri.points3D.size(), 100u);
   // COLMAP's triangulation of our tracks lands on the plane z = 4.
   for (const auto& [id, pt] : tri.points3D) EXPECT_NEAR(pt.xyz.z(), 4.0, 1e-3);
+}
+
+// A streamed run's maps come one frame at a time (from its checkpoint): the same model, bit for
+// bit, as with every map held, over more frames than the track cache keeps; the percentile
+// cutoff is the exact interpolated order statistic (ties, NaN and padding included).
+TEST(BuildReconstruction, FrameByFrameMapsGiveTheSameModel) {
+  constexpr int kFrames = 40, kW = 70;
+  image::VggtPreprocessOptions pre;
+  pre.target_size = kW;
+  pre.mode = image::VggtMode::kPad;  // padding rows are not content
+  const image::VggtBatch b = image::PreprocessVggt(std::vector<image::RgbImage>(kFrames, image::RgbImage(80, 50, 9)), pre);
+  const int h = static_cast<int>(b.images.dim(2)), w = static_cast<int>(b.images.dim(3));
+  FramePredictions held;
+  held.width = w;
+  held.height = h;
+  held.depth = Tensor({kFrames, h, w});
+  held.depth_conf = Tensor({kFrames, h, w});
+  uint64_t state = 7;
+  auto next = [&] { return (state = state * 6364136223846793005ull + 1442695040888963407ull) >> 33; };
+  for (int f = 0; f < kFrames; ++f) {
+    NetworkCamera c{{}, 60, 60, w / 2.0, h / 2.0};
+    c.cam_from_world.rotation = Eigen::Quaterniond(Eigen::AngleAxisd(0.02 * f, Eigen::Vector3d::UnitY()));
+    c.cam_from_world.translation = Eigen::Vector3d(-0.05 * f, 0, 0);
+    held.cameras.push_back(c);
+    std::vector<int> others;
+    for (int j = 0; j < kFrames; ++j)
+      if (j != f) others.push_back(j);
+    std::stable_sort(others.begin(), others.end(), [&](int a, int bb) { return std::abs(a - f) < std::abs(bb - f); });
+    held.track_candidates.push_back(others);
+  }
+  for (int64_t i = 0; i < held.depth.numel(); ++i) {
+    held.depth[i] = 3.0f + (next() % 100) / 1000.0f;
+    held.depth_conf[i] = next() % 50 == 0 ? NAN : 1.0f + (next() % 64) / 8.0f;  // many ties
+  }
+  FramePredictions streamed = held;
+  streamed.depth = streamed.depth_conf = Tensor();
+  int loads = 0;
+  streamed.load_maps = [&](int f) {
+    ++loads;
+    FrameMaps m;
+    m.depth = Tensor({h, w});
+    m.depth_conf = Tensor({h, w});
+    std::copy(held.depth.data() + int64_t{f} * h * w, held.depth.data() + int64_t{f + 1} * h * w, m.depth.data());
+    std::copy(held.depth_conf.data() + int64_t{f} * h * w, held.depth_conf.data() + int64_t{f + 1} * h * w,
+              m.depth_conf.data());
+    return m;
+  };
+  std::vector<std::string> names;
+  for (int f = 0; f < kFrames; ++f) names.push_back("f" + std::to_string(f) + ".png");
+  for (int64_t max_points : {int64_t{0}, int64_t{2000}, int64_t{30}}) {  // 30: candidates thinned first
+    BuildModelOptions o;
+    o.conf_percentile = 37;
+    o.max_points = max_points;
+    o.track_depth_tolerance = 0.05;
+    BuildModelStats sa, sb;
+    const colmap::Reconstruction a = BuildReconstruction(o, held, b.geometry, names, &sa);
+    const colmap::Reconstruction r = BuildReconstruction(o, streamed, b.geometry, names, &sb);
+    // The cutoff against a plain sort of every content confidence.
+    std::vector<float> all;
+    for (int f = 0; f < kFrames; ++f)
+      for (int v = 0; v < h; ++v)
+        for (int u = 0; u < w; ++u) {
+          const float c = held.depth_conf[(int64_t{f} * h + v) * w + u];
+          if (b.geometry[f].Contains(u + 0.5, v + 0.5) && std::isfinite(c)) all.push_back(c);
+        }
+    std::sort(all.begin(), all.end());
+    const double rank = 0.37 * (all.size() - 1);
+    const size_t lo = static_cast<size_t>(rank);
+    const double want = all[lo] + (rank - lo) * (all[lo + 1] - static_cast<double>(all[lo]));
+    EXPECT_EQ(sa.confidence_cutoff, want);
+    EXPECT_EQ(sb.confidence_cutoff, want);
+    EXPECT_EQ(sa.candidate_pixels, static_cast<int64_t>(all.size()));
+    EXPECT_EQ(sa.after_confidence, sb.after_confidence);
+    EXPECT_EQ(sa.observations, sb.observations);
+    EXPECT_EQ(sa.confidence_sample, sb.confidence_sample);
+    ASSERT_EQ(a.points3D.size(), r.points3D.size());
+    if (max_points > 0) {
+      EXPECT_LE(static_cast<int64_t>(a.points3D.size()), max_points);
+    }
+    EXPECT_GT(sa.observations, sa.points) << "tracks exercised";
+    for (const auto& [id, pt] : a.points3D) {
+      const colmap::Point3D& q = r.points3D.at(id);
+      EXPECT_EQ(pt.xyz, q.xyz);
+      ASSERT_EQ(pt.track.size(), q.track.size());
+      for (size_t k = 0; k < pt.track.size(); ++k) {
+        EXPECT_EQ(pt.track[k].image_id, q.track[k].image_id);
+        EXPECT_EQ(pt.track[k].point2D_idx, q.track[k].point2D_idx);
+      }
+    }
+  }
+  EXPECT_GT(loads, 3 * kFrames);  // several passes, and evictions from the 32-frame cache
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <map>
+#include <optional>
 #include <memory>
 #include <string>
 
@@ -14,6 +15,7 @@
 #include "hunt/plan.h"
 #include "models/vggt.h"
 #include "models/vggt_memory.h"
+#include "models/vggt_stream.h"
 #include "models/weights.h"
 #include "nn/attention.h"
 #include "nn/gemm.h"
@@ -34,7 +36,47 @@ struct VggtBenchOptions {
   int k = 25, sigma = 3;
   bool retain_disk = false;
   bool estimate_only = false;  // print the memory estimate per S, run nothing
+  bool layer_major = false;    // --hunt: layer by layer instead of frame-streamed
+  int batch = 1;               // frames per batch of the streamed frame pass
 };
+
+// Synthetic input frames (a fixed pattern; the cost does not depend on the pixels).
+Tensor SyntheticImages(int64_t n, int64_t h, int64_t w) {
+  Tensor images = Tensor::Full({n, 3, h, w}, 0.5f);
+  for (int64_t i = 0; i < images.numel(); i += 11) images[i] = 0.2f;
+  return images;
+}
+
+// The streamed executor as gth-sfm runs it, inputs made batch by batch and every frame's outputs
+// dropped once made (gth-sfm writes them to its checkpoint folder): only the camera tokens stay.
+gth::models::VggtOutputs RunStreamedBench(const gth::models::VggtModel& model, const gth::hunt::StreamPlan& plan, int s,
+                                          const VggtBenchOptions& o) {
+  gth::models::VggtStreamOptions so;
+  so.run_camera = so.run_depth = so.run_point = o.heads;
+  gth::models::VggtStreamer streamer(model, plan, o.height, o.width, so);
+  const int64_t token = 2 * model.config().aggregator.embed_dim;
+  Tensor camera_tokens = o.heads ? Tensor::Empty({s, token}) : Tensor();
+  auto keep = [&](const std::vector<gth::models::StreamedFrame>& frames) {
+    for (const auto& f : frames)
+      if (o.heads) std::copy(f.camera_token.data(), f.camera_token.data() + token, camera_tokens.data() + f.frame * token);
+  };
+  const int anchors = static_cast<int>(plan.anchors.size());
+  keep(streamer.RunAnchors(SyntheticImages(anchors, o.height, o.width)));
+  std::vector<int> rest;
+  for (int f = 0; f < s; ++f)
+    if (!std::binary_search(plan.anchors.begin(), plan.anchors.end(), f)) rest.push_back(f);
+  const size_t batch = o.batch > 0 ? static_cast<size_t>(o.batch) : std::max<size_t>(1, rest.size());
+  for (size_t b0 = 0; b0 < rest.size(); b0 += batch) {
+    const std::vector<int> frames(rest.begin() + b0, rest.begin() + std::min(rest.size(), b0 + batch));
+    keep(streamer.RunFrames(frames, SyntheticImages(static_cast<int64_t>(frames.size()), o.height, o.width)));
+  }
+  gth::models::VggtOutputs out;
+  if (o.heads) out.pose_enc = streamer.RunCameraHead(camera_tokens).back();
+  out.seconds = streamer.seconds();
+  out.flops = streamer.flops();
+  out.anchor_cache_bytes = streamer.anchor_cache_bytes();
+  return out;
+}
 
 int BenchVggt(const VggtBenchOptions& o) {
   gth::models::VggtConfig config =
@@ -47,20 +89,21 @@ int BenchVggt(const VggtBenchOptions& o) {
               "(synthetic weights generated in %.1f s)\n",
               config.dino.depth, config.dino.embed_dim, config.aggregator.depth, config.aggregator.embed_dim,
               config.camera_head.dim_in, config.dpt.features, load.Seconds());
-  std::printf("global attention: %s; retained layers in %s\n",
+  std::printf("global attention: %s; %s\n",
               o.hunt ? ("token selection, paper plan K=" + std::to_string(o.k) + ", sigma=" +
                         std::to_string(o.sigma) + ", l_local=2, l_sample=9")
                            .c_str()
                      : "dense",
-              o.retain_disk ? "a temporary file" : "memory");
+              o.hunt && !o.layer_major
+                  ? ("frame-streamed, batches of " + std::to_string(o.batch) + " frame(s), outputs dropped per batch").c_str()
+                  : o.retain_disk ? "layer-major, retained layers in a temporary file"
+                                  : "layer-major, retained layers in memory");
   const double peak = MeasureGemmPeak(2048, 3);
   std::printf("measured GEMM peak (2048^3 sgemm, best of 3): %.1f GFLOP/s\n\n", peak);
   std::printf("%-6s %-12s %10s %10s %10s %8s\n", "S", "stage", "seconds", "GFLOP", "GFLOP/s", "of peak");
   const gth::nn::BlockConfig bc{config.aggregator.num_heads, config.aggregator.eps, config.aggregator.eps};
   const int64_t tokens = 5 + static_cast<int64_t>(o.height / 14) * (o.width / 14);
   for (int s : o.frames) {
-    Tensor images = Tensor::Full({s, 3, o.height, o.width}, 0.5f);
-    for (int64_t i = 0; i < images.numel(); i += 11) images[i] = 0.2f;
     gth::models::VggtRunOptions options;
     options.run_camera = options.run_depth = options.run_point = o.heads;
     if (o.retain_disk) {
@@ -75,17 +118,27 @@ int BenchVggt(const VggtBenchOptions& o) {
                                      const int32_t* pos) { return planner->Plan(layer, g, x, w, rope, pos); };
     }
     const int64_t kv_rows = (o.hunt ? std::min(o.k, s) : s) * tokens;
-    const double estimate = gth::models::EstimateVggtMemory(config, s, o.height, o.width, kv_rows, 0,
-                                                            model.parameter_count() * 4 + model.bf16_bytes(), o.retain_disk)
-                                .total /
-                            1e9;
+    const int64_t weight_bytes = model.parameter_count() * 4 + model.bf16_bytes();
+    std::optional<gth::hunt::StreamPlan> plan;
+    if (o.hunt && !o.layer_major) {
+      const gth::hunt::TokenGrid grid{s, o.height / 14, o.width / 14, config.patch_start()};
+      plan = gth::hunt::MakeStreamPlan(planner->options(), planner->similarity(), config.aggregator.depth, grid);
+    }
+    const double estimate =
+        (plan ? gth::models::EstimateVggtStreamedMemory(
+                    config, s, static_cast<int64_t>(plan->anchors.size()), o.batch, o.height, o.width,
+                    gth::models::AnchorCacheBytes(config, *plan, o.height, o.width), weight_bytes)
+              : gth::models::EstimateVggtMemory(config, s, o.height, o.width, kv_rows, 0, weight_bytes, o.retain_disk)
+                    .total) /
+        1e9;
     if (o.estimate_only) {
       std::printf("%-6d estimated peak %.2f GB\n", s, estimate);
       continue;
     }
     gth::ResetPeakRss();
     gth::Timer total;
-    gth::models::VggtOutputs out = gth::models::RunVggt(model, images, options);
+    gth::models::VggtOutputs out = plan ? RunStreamedBench(model, *plan, s, o)
+                                        : gth::models::RunVggt(model, SyntheticImages(s, o.height, o.width), options);
     const double seconds = total.Seconds();
     for (const char* stage : {"encoder", "aggregator", "camera_head", "depth_head", "point_head"}) {
       if (!out.seconds.count(stage)) continue;
@@ -93,8 +146,10 @@ int BenchVggt(const VggtBenchOptions& o) {
       std::printf("%-6d %-12s %10.2f %10.1f %10.1f %7.0f%%\n", s, stage, sec, gf, gf / sec, 100 * gf / sec / peak);
     }
     const double rss = gth::PeakRssBytes() / 1e9;
-    std::printf("%-6d %-12s %10.2f   %.2f s/frame   peak RSS %.2f GB, estimate %.2f GB (%+.0f%%)\n\n", s,
-                "total", seconds, seconds / s, rss, estimate, 100 * (estimate - rss) / rss);
+    std::printf("%-6d %-12s %10.2f   %.2f s/frame   peak RSS %.2f GB, estimate %.2f GB (%+.0f%%)", s, "total",
+                seconds, seconds / s, rss, estimate, 100 * (estimate - rss) / rss);
+    if (plan) std::printf(", anchor cache %.3f GB", out.anchor_cache_bytes / 1e9);
+    std::printf("\n\n");
     std::fflush(stdout);
   }
   return 0;
@@ -253,6 +308,8 @@ void RegisterVggtBenches(CLI::App& app, std::vector<Bench>* benches) {
   vggt->add_option("--k", vo.k, "Anchor frames K (--hunt)")->check(kPositive);
   vggt->add_option("--sigma", vo.sigma, "Stride of strided layers (--hunt)")->check(kPositive);
   vggt->add_flag("--retain-disk", vo.retain_disk, "Keep the heads' layers in a temporary file (long sequences)");
+  vggt->add_flag("--layer-major", vo.layer_major, "With --hunt: layer by layer over all frames instead of streamed");
+  vggt->add_option("--batch", vo.batch, "With --hunt: frames per batch of the streamed frame pass (0 = all)")->check(kNonNegative);
   vggt->add_flag("--estimate-only", vo.estimate_only, "Print the memory estimate for each S and run nothing");
   benches->push_back({vggt, [] {
                         vo.heads = !o.no_heads;
