@@ -31,6 +31,7 @@ int Main(int argc, char** argv) {
       ->check(CLI::ExistingFile);
   app.add_option("--diagnostics", args.diagnostics_dir, "Write per-layer plans and attention diagnostics (CSV, JSON, SVG) here");
   app.add_option("--layers", args.layers, "Extra layers to write (VGGT: <run>/agg_LL, Pi3: <run>/dec_LL)")->delimiter(',');
+  app.add_flag("--layer-major", args.layer_major, "VGGT: run layer by layer even when the plan has one shared anchor set (default: frame-streamed)");
   app.add_option("--threads", threads, "Worker threads (0 = all CPUs)");
   app.add_flag("-v,--verbose", verbose, "Debug logging");
   if (const int rc = gth::tools::ParseCommandLine(app, argc, argv, "gth-run"); rc >= 0) return rc;

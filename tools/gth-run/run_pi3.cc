@@ -42,7 +42,7 @@ void RunPi3(const RunArgs& args, SafetensorsWriter* writer) {
   // The paper's layer indices count global layers: 18 for Pi3.
   PerformRuns(args, {{"dense", nullptr}}, ReadCovisibility(inputs, args.inputs_path, images.dim(0)),
               c.num_global_layers(), nn::BlockConfig{c.decoder.num_heads, c.decoder.eps, c.decoder.qk_norm_eps},
-              [&](const std::string& name, const models::GlobalAttentionFn& global_attention) {
+              [&](const std::string& name, hunt::GlobalAttentionPlanner&, const models::GlobalAttentionFn& global_attention) {
                 options.global_attention = global_attention;
                 const models::Pi3Outputs out = models::RunPi3(model, images, options);
                 WritePi3Run(name, out, writer);

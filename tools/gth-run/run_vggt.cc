@@ -1,9 +1,12 @@
 // gth-run for VGGT: dense and token-selection runs, outputs under the VGGT fixture keys.
 #include <cstdio>
+#include <optional>
 
 #include "core/check.h"
 #include "core/fs.h"
+#include "core/log.h"
 #include "models/vggt.h"
+#include "models/vggt_stream.h"
 #include "runners.h"
 
 namespace gth::tools {
@@ -47,9 +50,30 @@ void RunVggt(const RunArgs& args, SafetensorsWriter* writer) {
   const auto& agg = model.config().aggregator;
   PerformRuns(args, {{"dense", {{"selector", nullptr}}}}, ReadCovisibility(inputs, args.inputs_path, images.dim(0)),
               agg.depth, gth::nn::BlockConfig{agg.num_heads, agg.eps, agg.eps},
-              [&](const std::string& name, const gth::models::GlobalAttentionFn& global_attention) {
-                options.global_attention = global_attention;
-                gth::models::VggtOutputs out = gth::models::RunVggt(model, images, options);
+              [&](const std::string& name, gth::hunt::GlobalAttentionPlanner& planner,
+                  const gth::models::GlobalAttentionFn& global_attention) {
+                // One shared anchor set: frame-streamed, as gth-sfm runs it (the attention
+                // diagnostics need the layer-major pass).
+                gth::hunt::TokenGrid grid;
+                grid.frames = images.dim(0);
+                grid.patch_h = images.dim(2) / model.config().patch_size;
+                grid.patch_w = images.dim(3) / model.config().patch_size;
+                grid.patch_start = model.config().patch_start();
+                const std::optional<gth::hunt::StreamPlan> plan =
+                    args.layer_major || !args.diagnostics_dir.empty()
+                        ? std::nullopt
+                        : gth::hunt::MakeStreamPlan(planner.options(), planner.similarity(), agg.depth, grid);
+                gth::models::VggtOutputs out;
+                if (plan) {
+                  gth::models::VggtStreamOptions so;
+                  so.keep_layers = options.keep_layers;
+                  out = gth::models::RunVggtStreamed(model, images, *plan, so);
+                  planner.RecordStream(*plan, out.grid);
+                  GTH_LOG(kInfo) << "  frame-streamed, " << plan->anchors.size() << " anchors";
+                } else {
+                  options.global_attention = global_attention;
+                  out = gth::models::RunVggt(model, images, options);
+                }
                 WriteVggtRun(name, out, writer);
                 return out.seconds;
               },

@@ -62,7 +62,7 @@ void PerformRuns(const RunArgs& args, const nlohmann::json& fallback, const Eige
     if (!args.diagnostics_dir.empty()) planner.EnableDiagnostics(hunt::DiagnosticsOptions{});
     GTH_LOG(kInfo) << "run " << name;
     const std::map<std::string, double> seconds =
-        run_model(name, [&](int layer, const hunt::TokenGrid& grid, const Tensor& x, const nn::BlockWeights& w,
+        run_model(name, planner, [&](int layer, const hunt::TokenGrid& grid, const Tensor& x, const nn::BlockWeights& w,
                             const nn::Rope2d& rope, const int32_t* pos) {
           return planner.Plan(layer, grid, x, w, rope, pos);
         });

@@ -10,6 +10,7 @@
 
 #include "core/safetensors.h"
 #include "core/tensor.h"
+#include "hunt/plan.h"
 #include "models/vggt.h"
 #include "nn/transformer.h"
 #include <nlohmann/json.hpp>
@@ -19,6 +20,7 @@ namespace gth::tools {
 struct RunArgs {
   std::string config_path, weights_path, inputs_path, runs_path, diagnostics_dir;
   std::vector<int> layers;  // extra layers to write (VGGT: aggregator outputs)
+  bool layer_major = false;  // VGGT: never frame-streamed (models/vggt_stream.h)
 };
 
 // Prepends a batch dimension of 1 (the fixtures' layout).
@@ -34,11 +36,12 @@ Tensor ReadFrames(const SafetensorsFile& inputs, const std::string& inputs_path)
 Eigen::MatrixXf ReadCovisibility(const SafetensorsFile& inputs, const std::string& inputs_path, int64_t frames);
 
 // Runs the model once per run of the runs JSON (or `fallback`) with that run's token selection
-// over `num_global_layers` global layers: `run_model(name, global_attention)` runs and writes its
-// outputs and returns its per-stage seconds; the run's frame neighbours and (with
+// over `num_global_layers` global layers: `run_model(name, planner, global_attention)` runs and
+// writes its outputs and returns its per-stage seconds (the planner: a runner that streams
+// frames asks it for the stream plan and records it); the run's frame neighbours and (with
 // args.diagnostics_dir) its attention diagnostics are written here.
-using RunModelFn = std::function<std::map<std::string, double>(const std::string& name,
-                                                               const models::GlobalAttentionFn& global_attention)>;
+using RunModelFn = std::function<std::map<std::string, double>(
+    const std::string& name, hunt::GlobalAttentionPlanner& planner, const models::GlobalAttentionFn& global_attention)>;
 void PerformRuns(const RunArgs& args, const nlohmann::json& fallback, const Eigen::MatrixXf& similarity,
                  int num_global_layers, const nn::BlockConfig& block, const RunModelFn& run_model,
                  SafetensorsWriter* writer);
