@@ -220,6 +220,42 @@ nn::AttentionLayout SparseLayout(const TokenGrid& grid, const FrameNeighbors& ne
   return layout;
 }
 
+namespace {
+
+bool AttendsToAnchors(LayerKind kind) {
+  GTH_CHECK(kind == LayerKind::kLocal || kind == LayerKind::kStrided || kind == LayerKind::kFull)
+      << "a stream plan has local, strided and full layers only, not " << LayerKindName(kind);
+  return kind != LayerKind::kLocal;
+}
+
+}  // namespace
+
+int64_t AnchorCacheRows(const StreamPlan& plan, int layer, int64_t tokens_per_frame) {
+  const LayerKind kind = plan.kinds.at(layer);
+  if (!AttendsToAnchors(kind)) return 0;
+  const int64_t kept = kind == LayerKind::kStrided ? static_cast<int64_t>(plan.strided_tokens.size()) : tokens_per_frame;
+  return static_cast<int64_t>(plan.anchors.size()) * kept;
+}
+
+nn::AttentionLayout StreamLayout(const StreamPlan& plan, int layer, const TokenGrid& g, bool capture, Tensor* cache) {
+  const LayerKind kind = plan.kinds.at(layer);
+  if (!AttendsToAnchors(kind)) return nn::AttentionLayout::Local(g.num_tokens(), g.tokens_per_frame());
+  nn::AttentionLayout layout;
+  if (capture) {
+    std::vector<int> all(g.frames);
+    for (int i = 0; i < static_cast<int>(g.frames); ++i) all[i] = i;
+    layout = SparseLayout(g, FrameNeighbors(g.frames, all),
+                          kind == LayerKind::kStrided ? plan.strided_tokens : std::vector<int64_t>());
+    layout.capture_kv = cache;
+  } else {
+    GTH_CHECK(cache->numel() > 0) << "global layer " << layer << ": no anchor keys cached";
+    GTH_CHECK_EQ(cache->dim(0), AnchorCacheRows(plan, layer, g.tokens_per_frame()));
+    layout.external_kv = cache;
+    layout.groups.push_back({0, g.num_tokens(), {{0, cache->dim(0)}}});
+  }
+  return layout;
+}
+
 std::optional<StreamPlan> MakeStreamPlan(const HuntOptions& o, const Eigen::MatrixXf& similarity, int num_layers,
                                          const TokenGrid& grid) {
   if (!o.enabled || grid.frames < 2 || o.frames.include_self || IsPerLayer(o.frames.strategy) ||

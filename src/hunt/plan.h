@@ -93,6 +93,13 @@ struct StreamPlan {
 std::optional<StreamPlan> MakeStreamPlan(const HuntOptions& options, const Eigen::MatrixXf& similarity,
                                          int num_layers, const TokenGrid& grid);
 
+// Rows of global layer `layer`'s anchor cache: the anchors' kept tokens (0 for a local layer).
+int64_t AnchorCacheRows(const StreamPlan& plan, int layer, int64_t tokens_per_frame);
+// Global layer `layer` of a streamed batch on `grid`: its own frame (local layers), or the
+// anchors' kept tokens, computed from the batch itself and captured into `*cache` (capture: the
+// batch is the anchors) or read from it (the frame pass).
+nn::AttentionLayout StreamLayout(const StreamPlan& plan, int layer, const TokenGrid& grid, bool capture, Tensor* cache);
+
 // The appendix's entropy-threshold partition as a one-way state machine over global layers:
 // FRAME (local) while entropy >= tau1 (skipped without tau1), then DS (strided) while entropy >=
 // tau2, then FULL for every remaining layer. The layer that leaves a state is evaluated in the next.

@@ -309,46 +309,51 @@ void StoreChannels(const Tensor& x, int64_t offset, Tensor* out) {
 
 }  // namespace
 
-Pi3Outputs RunPi3(const Pi3Model& model, const Tensor& images, const Pi3RunOptions& options) {
-  const Pi3Config& c = model.config();
-  GTH_CHECK_EQ(images.ndim(), 4);
-  Pi3Outputs out;
-  const int64_t s = images.dim(0), h = images.dim(2), w = images.dim(3);
-  GTH_USER_CHECK(s >= 1) << "Pi3 needs at least one image";
-  for (int l : options.keep_layers)
-    GTH_USER_CHECK(l >= 0 && l < c.decoder.depth)
-        << "no decoder layer " << l << " (Pi3 has " << c.decoder.depth << ")";
-  TokenGrid& g = out.grid;
-  g.frames = s;
-  g.patch_h = h / c.patch_size;
-  g.patch_w = w / c.patch_size;
+namespace {
+
+// Seconds and FLOPs per stage, accumulated into `out`.
+class StageClock {
+ public:
+  explicit StageClock(Pi3Outputs* out) : out_(out), f0_(nn::FlopCount()) {}
+  void Done(const std::string& name) {
+    out_->seconds[name] += timer_.Seconds();
+    out_->flops[name] += nn::FlopCount() - f0_;
+    Restart();
+  }
+  void Restart() {
+    timer_.Restart();
+    f0_ = nn::FlopCount();
+  }
+
+ private:
+  Pi3Outputs* out_;
+  Timer timer_;
+  int64_t f0_;
+};
+
+}  // namespace
+
+TokenGrid Pi3Grid(const Pi3Config& c, int64_t frames, int64_t height, int64_t width) {
+  TokenGrid g;
+  g.frames = frames;
+  g.patch_h = height / c.patch_size;
+  g.patch_w = width / c.patch_size;
   g.patch_start = c.patch_start();
-  const int64_t p = g.tokens_per_frame(), np = g.patch_h * g.patch_w, dim = c.decoder.embed_dim;
+  return g;
+}
+
+Tensor RunPi3Decoder(const Pi3Model& model, const TokenGrid& g, const Tensor& patch_tokens, const Pi3DecoderHooks& hooks,
+                     std::map<int, Tensor>* kept) {
+  const Pi3Config& c = model.config();
+  const int64_t s = g.frames, p = g.tokens_per_frame(), np = g.patch_h * g.patch_w, dim = c.decoder.embed_dim;
   const int64_t nreg = c.decoder.num_register_tokens;
-  Timer timer;
-  int64_t f0 = nn::FlopCount();
-  auto stage = [&](const std::string& name) {
-    out.seconds[name] += timer.Seconds();
-    out.flops[name] += nn::FlopCount() - f0;
-    timer.Restart();
-    f0 = nn::FlopCount();
-  };
-
-  // 1. Encoder: normalised patch tokens [S, h*w, C] (checks the image size).
-  Tensor patch_tokens = RunDinoEncoder(model.encoder(), model.encoder_spec(), images);
-  stage("encoder");
-  if (options.on_patch_tokens) options.on_patch_tokens(patch_tokens);
-  timer.Restart();
-  f0 = nn::FlopCount();
-
-  // 2. Decoder: tokens [S*P, C], per frame [5 shared registers, patches]; no reference frame.
+  // Tokens [S*P, C], per frame [5 shared registers, patches]; no reference frame.
   Tensor x = Tensor::Empty({s * p, dim});
   for (int64_t f = 0; f < s; ++f) {
     float* row = x.data() + f * p * dim;
     std::memcpy(row, model.register_token().data(), sizeof(float) * nreg * dim);
     std::memcpy(row + nreg * dim, patch_tokens.data() + f * np * dim, sizeof(float) * np * dim);
   }
-  patch_tokens = Tensor();
   const std::vector<int32_t> pos = TokenPositions(g);
   const nn::Rope2d rope(static_cast<int>(dim / c.decoder.num_heads), c.decoder.rope_freq);
   nn::BlockConfig bc;
@@ -362,47 +367,79 @@ Pi3Outputs RunPi3(const Pi3Model& model, const Tensor& images, const Pi3RunOptio
     const nn::BlockWeights& bw = model.decoder()[layer];
     if (layer % 2 == 0) {
       nn::RunBlock(bw, bc, frame_layout, &rope, pos.data(), &x);
-    } else if (options.global_attention) {
-      const nn::AttentionLayout layout =
-          options.global_attention(layer / 2, g, x, bw, rope, pos.data());
-      nn::RunBlock(bw, bc, layout, &rope, pos.data(), &x);
     } else {
-      nn::RunBlock(bw, bc, nn::AttentionLayout::Dense(s * p), &rope, pos.data(), &x);
+      nn::RunBlock(bw, bc, hooks.global_layout(layer / 2, x, bw, rope, pos.data()), &rope, pos.data(), &x);
     }
     if (layer == c.decoder.depth - 2) StoreChannels(x, 0, &features);
     if (layer == c.decoder.depth - 1) StoreChannels(x, dim, &features);
-    if (options.keep_layers.count(layer))
-      out.decoder_layers[layer] = x.Clone().Reshape({s, p, dim});
-    if (options.progress) options.progress("decoder", layer + 1, c.decoder.depth);
+    if (hooks.keep_layers.count(layer)) (*kept)[layer] = x.Clone().Reshape({s, p, dim});
+    if (hooks.progress) hooks.progress(layer + 1, c.decoder.depth);
   }
-  x = Tensor();
-  stage("decoder");
+  return features;
+}
 
-  // 3. Heads (float32 throughout, like the reference's autocast-free head stage).
+void RunPi3Heads(const Pi3Model& model, const TokenGrid& g, const Tensor& features, bool run_points, bool run_conf,
+                 bool run_camera, Pi3Outputs* out) {
+  const Pi3Config& c = model.config();
   const int patch = c.patch_size;
-  if (options.run_points) {
-    Tensor tokens = RunPi3HeadDecoder(model.point_decoder(), c.point_decoder, features, g,
-                                      c.decoder.rope_freq, pos.data());
-    out.local_points =
-        RunPixelShuffleHead(tokens, model.point_head_w(), model.point_head_b(), g, patch, 3);
-    ActivateLocalPoints(&out.local_points);
-    stage("point_head");
+  const std::vector<int32_t> pos = TokenPositions(g);
+  StageClock clock(out);
+  // Float32 throughout, like the reference's autocast-free head stage; every head is per frame.
+  if (run_points) {
+    Tensor tokens = RunPi3HeadDecoder(model.point_decoder(), c.point_decoder, features, g, c.decoder.rope_freq, pos.data());
+    out->local_points = RunPixelShuffleHead(tokens, model.point_head_w(), model.point_head_b(), g, patch, 3);
+    ActivateLocalPoints(&out->local_points);
+    clock.Done("point_head");
   }
-  if (options.run_conf) {
-    Tensor tokens = RunPi3HeadDecoder(model.conf_decoder(), c.conf_decoder, features, g,
-                                      c.decoder.rope_freq, pos.data());
-    Tensor conf =
-        RunPixelShuffleHead(tokens, model.conf_head_w(), model.conf_head_b(), g, patch, 1);
-    out.conf = conf.Reshape({s, h, w});
-    stage("conf_head");
+  if (run_conf) {
+    Tensor tokens = RunPi3HeadDecoder(model.conf_decoder(), c.conf_decoder, features, g, c.decoder.rope_freq, pos.data());
+    Tensor conf = RunPixelShuffleHead(tokens, model.conf_head_w(), model.conf_head_b(), g, patch, 1);
+    out->conf = conf.Reshape({g.frames, g.patch_h * patch, g.patch_w * patch});
+    clock.Done("conf_head");
   }
-  if (options.run_camera) {
-    Tensor tokens = RunPi3HeadDecoder(model.camera_decoder(), c.camera_decoder, features, g,
-                                      c.decoder.rope_freq, pos.data());
-    out.camera_poses = RunPi3CameraHead(model.camera_head(), tokens);
-    if (out.local_points.numel()) out.points = LocalToWorld(out.local_points, out.camera_poses);
-    stage("camera_head");
+  if (run_camera) {
+    Tensor tokens =
+        RunPi3HeadDecoder(model.camera_decoder(), c.camera_decoder, features, g, c.decoder.rope_freq, pos.data());
+    out->camera_poses = RunPi3CameraHead(model.camera_head(), tokens);
+    if (out->local_points.numel()) out->points = LocalToWorld(out->local_points, out->camera_poses);
+    clock.Done("camera_head");
   }
+}
+
+Pi3Outputs RunPi3(const Pi3Model& model, const Tensor& images, const Pi3RunOptions& options) {
+  const Pi3Config& c = model.config();
+  GTH_CHECK_EQ(images.ndim(), 4);
+  Pi3Outputs out;
+  const int64_t s = images.dim(0);
+  GTH_USER_CHECK(s >= 1) << "Pi3 needs at least one image";
+  for (int l : options.keep_layers)
+    GTH_USER_CHECK(l >= 0 && l < c.decoder.depth)
+        << "no decoder layer " << l << " (Pi3 has " << c.decoder.depth << ")";
+  out.grid = Pi3Grid(c, s, images.dim(2), images.dim(3));
+  const TokenGrid& g = out.grid;
+  StageClock clock(&out);
+
+  // 1. Encoder: normalised patch tokens [S, h*w, C] (checks the image size).
+  Tensor patch_tokens = RunDinoEncoder(model.encoder(), model.encoder_spec(), images);
+  clock.Done("encoder");
+  if (options.on_patch_tokens) options.on_patch_tokens(patch_tokens);
+  clock.Restart();
+
+  // 2. Decoder: the planner's layout in the global blocks (dense without one).
+  Pi3DecoderHooks hooks;
+  hooks.keep_layers = options.keep_layers;
+  hooks.global_layout = [&](int global, const Tensor& x, const nn::BlockWeights& bw, const nn::Rope2d& rope,
+                            const int32_t* pos) {
+    return options.global_attention ? options.global_attention(global, g, x, bw, rope, pos)
+                                    : nn::AttentionLayout::Dense(g.num_tokens());
+  };
+  if (options.progress) hooks.progress = [&](int step, int total) { options.progress("decoder", step, total); };
+  const Tensor features = RunPi3Decoder(model, g, patch_tokens, hooks, &out.decoder_layers);
+  patch_tokens = Tensor();
+  clock.Done("decoder");
+
+  // 3. Heads.
+  RunPi3Heads(model, g, features, options.run_points, options.run_conf, options.run_camera, &out);
   return out;
 }
 

@@ -179,4 +179,21 @@ struct Pi3Outputs {
 // permutes the outputs (no reference frame); the world frame is the model's own.
 Pi3Outputs RunPi3(const Pi3Model& model, const Tensor& images, const Pi3RunOptions& options);
 
+// The phases of RunPi3, for the frame-streamed pass (pi3_stream.h).
+TokenGrid Pi3Grid(const Pi3Config& config, int64_t frames, int64_t height, int64_t width);
+struct Pi3DecoderHooks {
+  // The layout of global block 2g+1 given the hidden state entering it ([S*P, C]).
+  std::function<nn::AttentionLayout(int global, const Tensor& x, const nn::BlockWeights& w, const nn::Rope2d& rope,
+                                    const int32_t* pos)>
+      global_layout;
+  std::set<int> keep_layers;  // decoder block outputs returned in *kept, [S, P, C]
+  std::function<void(int step, int total)> progress;
+};
+// Encoder patch tokens [S, h*w, C] -> the heads' input [S*P, 2C].
+Tensor RunPi3Decoder(const Pi3Model& model, const TokenGrid& grid, const Tensor& patch_tokens,
+                     const Pi3DecoderHooks& hooks, std::map<int, Tensor>* kept);
+// The per-frame heads on the decoder's features: local_points, points, conf, camera_poses of *out.
+void RunPi3Heads(const Pi3Model& model, const TokenGrid& grid, const Tensor& features, bool run_points, bool run_conf,
+                 bool run_camera, Pi3Outputs* out);
+
 }  // namespace gth::models

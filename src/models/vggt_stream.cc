@@ -4,6 +4,7 @@
 #include <cstring>
 
 #include "core/check.h"
+#include "models/frame_rows.h"
 #include "core/timer.h"
 #include "models/layer_store.h"
 #include "models/vggt_heads.h"
@@ -11,48 +12,6 @@
 
 namespace gth::models {
 
-namespace {
-
-bool AttendsToAnchors(hunt::LayerKind kind) {
-  GTH_CHECK(kind == hunt::LayerKind::kLocal || kind == hunt::LayerKind::kStrided || kind == hunt::LayerKind::kFull)
-      << "a stream plan has local, strided and full layers only, not " << hunt::LayerKindName(kind);
-  return kind != hunt::LayerKind::kLocal;
-}
-
-int64_t KeptPerAnchor(const hunt::StreamPlan& plan, hunt::LayerKind kind, int64_t tokens_per_frame) {
-  return kind == hunt::LayerKind::kStrided ? static_cast<int64_t>(plan.strided_tokens.size()) : tokens_per_frame;
-}
-
-// Copies frame i of a batch tensor [B, ...] (empty: nothing) into its own tensor.
-Tensor FrameOf(const Tensor& batch, int64_t i) {
-  if (batch.numel() == 0) return Tensor();
-  Shape shape(batch.shape().begin() + 1, batch.shape().end());
-  Tensor out = Tensor::Empty(shape);
-  std::memcpy(out.data(), batch.data() + i * out.numel(), sizeof(float) * out.numel());
-  return out;
-}
-
-// Copies `part` (one frame) to frame f of the whole tensor [S, ...].
-void Scatter(const Tensor& part, Tensor* whole, int64_t f, int64_t frames) {
-  if (part.numel() == 0) return;
-  if (whole->numel() == 0) {
-    Shape shape{frames};
-    shape.insert(shape.end(), part.shape().begin(), part.shape().end());
-    *whole = Tensor::Empty(shape);
-  }
-  std::memcpy(whole->data() + f * part.numel(), part.data(), sizeof(float) * part.numel());
-}
-
-// The rows of `frames` of images [S, 3, H, W].
-Tensor Gather(const Tensor& images, const std::vector<int>& frames) {
-  const int64_t per = images.numel() / images.dim(0);
-  Tensor out = Tensor::Empty({static_cast<int64_t>(frames.size()), images.dim(1), images.dim(2), images.dim(3)});
-  for (size_t i = 0; i < frames.size(); ++i)
-    std::memcpy(out.data() + i * per, images.data() + frames[i] * per, sizeof(float) * per);
-  return out;
-}
-
-}  // namespace
 
 VggtStreamer::VggtStreamer(const VggtModel& model, const hunt::StreamPlan& plan, int64_t height, int64_t width,
                            VggtStreamOptions options)
@@ -88,10 +47,7 @@ std::vector<Tensor> VggtStreamer::RunCameraHead(const Tensor& camera_tokens) {
   return out;
 }
 
-int64_t VggtStreamer::CacheRows(int layer) const {
-  const hunt::LayerKind kind = plan_.kinds[layer];
-  return AttendsToAnchors(kind) ? static_cast<int64_t>(plan_.anchors.size()) * KeptPerAnchor(plan_, kind, p_) : 0;
-}
+int64_t VggtStreamer::CacheRows(int layer) const { return hunt::AnchorCacheRows(plan_, layer, p_); }
 
 void VggtStreamer::AllocateAnchorCache() {
   for (int layer = 0; layer < c_.aggregator.depth; ++layer)
@@ -164,33 +120,14 @@ std::vector<StreamedFrame> VggtStreamer::Run(const std::vector<int>& frames, con
   return out;
 }
 
-// Global layer `layer` for a batch: own frame (local), or the anchors' kept tokens, computed from
-// the batch itself and cached (anchor pass) or read from the cache (frame pass).
 nn::AttentionLayout VggtStreamer::GlobalLayout(int layer, const hunt::TokenGrid& g, bool capture) {
-  const hunt::LayerKind kind = plan_.kinds[layer];
-  if (!AttendsToAnchors(kind)) return nn::AttentionLayout::Local(g.num_tokens(), p_);
-  nn::AttentionLayout layout;
-  if (capture) {
-    std::vector<int> all(g.frames);
-    for (int i = 0; i < static_cast<int>(g.frames); ++i) all[i] = i;
-    layout = hunt::SparseLayout(g, hunt::FrameNeighbors(g.frames, all),
-                                kind == hunt::LayerKind::kStrided ? plan_.strided_tokens : std::vector<int64_t>());
-    layout.capture_kv = &cache_[layer];
-  } else {
-    const Tensor& kv = cache_[layer];
-    GTH_CHECK(kv.numel() > 0) << "global layer " << layer << ": no anchor keys cached";
-    GTH_CHECK_EQ(kv.dim(0), CacheRows(layer));
-    layout.external_kv = &kv;
-    layout.groups.push_back({0, g.num_tokens(), {{0, kv.dim(0)}}});
-  }
-  return layout;
+  return hunt::StreamLayout(plan_, layer, g, capture, &cache_[layer]);
 }
 
 int64_t AnchorCacheBytes(const VggtConfig& c, const hunt::StreamPlan& plan, int64_t height, int64_t width) {
   const int64_t p = c.patch_start() + (height / c.patch_size) * (width / c.patch_size);
   int64_t rows = 0;
-  for (hunt::LayerKind kind : plan.kinds)
-    if (AttendsToAnchors(kind)) rows += static_cast<int64_t>(plan.anchors.size()) * KeptPerAnchor(plan, kind, p);
+  for (int layer = 0; layer < static_cast<int>(plan.kinds.size()); ++layer) rows += hunt::AnchorCacheRows(plan, layer, p);
   return rows * 2 * c.aggregator.embed_dim * static_cast<int64_t>(sizeof(float));
 }
 
@@ -209,18 +146,18 @@ VggtOutputs RunVggtStreamed(const VggtModel& model, const Tensor& images, const 
   Tensor camera_tokens;
   auto collect = [&](const std::vector<StreamedFrame>& frames) {
     for (const StreamedFrame& r : frames) {
-      Scatter(r.camera_token, &camera_tokens, r.frame, s);
-      Scatter(r.depth, &out.depth, r.frame, s);
-      Scatter(r.depth_conf, &out.depth_conf, r.frame, s);
-      Scatter(r.world_points, &out.world_points, r.frame, s);
-      Scatter(r.world_points_conf, &out.world_points_conf, r.frame, s);
-      for (const auto& [layer, t] : r.kept) Scatter(t, &out.aggregated[layer], r.frame, s);
+      ScatterFrame(r.camera_token, &camera_tokens, r.frame, s);
+      ScatterFrame(r.depth, &out.depth, r.frame, s);
+      ScatterFrame(r.depth_conf, &out.depth_conf, r.frame, s);
+      ScatterFrame(r.world_points, &out.world_points, r.frame, s);
+      ScatterFrame(r.world_points_conf, &out.world_points_conf, r.frame, s);
+      for (const auto& [layer, t] : r.kept) ScatterFrame(t, &out.aggregated[layer], r.frame, s);
     }
   };
   // 1. Anchors.
   const int anchors = static_cast<int>(plan.anchors.size());
   if (o.progress) o.progress("anchors", 0, anchors);
-  collect(streamer.RunAnchors(Gather(images, plan.anchors)));
+  collect(streamer.RunAnchors(GatherFrames(images, plan.anchors)));
   if (o.progress) o.progress("anchors", anchors, anchors);
   // 2. Every other frame, batch by batch.
   std::vector<int> rest;
@@ -229,7 +166,7 @@ VggtOutputs RunVggtStreamed(const VggtModel& model, const Tensor& images, const 
   const size_t batch = o.batch > 0 ? static_cast<size_t>(o.batch) : std::max<size_t>(1, rest.size());
   for (size_t b0 = 0; b0 < rest.size(); b0 += batch) {
     const std::vector<int> frames(rest.begin() + b0, rest.begin() + std::min(rest.size(), b0 + batch));
-    collect(streamer.RunFrames(frames, Gather(images, frames)));
+    collect(streamer.RunFrames(frames, GatherFrames(images, frames)));
     if (o.progress) o.progress("frames", static_cast<int>(std::min(rest.size(), b0 + batch)), static_cast<int>(rest.size()));
   }
   // 3. Camera head over all frames.

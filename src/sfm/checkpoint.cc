@@ -4,7 +4,6 @@
 #include <sys/file.h>
 #include <unistd.h>
 
-#include <array>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -55,13 +54,7 @@ fs::path CheckpointDirFor(const std::string& output_dir) {
 
 namespace {
 
-constexpr char kMagic[8] = {'G', 'T', 'H', 'F', 'R', 'M', '0', '1'};
-
-// The arrays a frame file holds, in file order (const or not with the frame).
-template <typename Frame>
-auto Arrays(Frame& f) {
-  return std::array{&f.camera_token, &f.depth, &f.depth_conf, &f.world_points, &f.world_points_conf};
-}
+constexpr char kMagic[8] = {'G', 'T', 'H', 'F', 'R', 'M', '0', '2'};
 
 template <typename T>
 void Put(std::string* out, const T& v) {
@@ -180,14 +173,24 @@ void FrameCheckpoint::RemovePartialWrites() const {
     if (e.path().filename().string().find(".tmp-") != std::string::npos) fs::remove(e.path(), ec);
 }
 
-void FrameCheckpoint::Save(const models::StreamedFrame& frame) const {
+// File: magic, frame (int32), array count (int32), per array its name (uint16 length, bytes),
+// rank (int32) and dimensions (int64 each); then the arrays' floats in that order; then the
+// FNV-1a of everything before.
+void FrameCheckpoint::Save(const FrameRecord& frame) const {
   std::string bytes(kMagic, sizeof(kMagic));
   Put(&bytes, static_cast<int32_t>(frame.frame));
-  for (const Tensor* t : Arrays(frame)) {
-    Put(&bytes, static_cast<int32_t>(t->numel() ? t->ndim() : 0));
-    for (int d = 0; t->numel() && d < t->ndim(); ++d) Put(&bytes, static_cast<int64_t>(t->dim(d)));
+  int32_t count = 0;
+  for (const auto& [name, t] : frame.arrays) count += t.numel() > 0;
+  Put(&bytes, count);
+  for (const auto& [name, t] : frame.arrays) {
+    if (t.numel() == 0) continue;
+    Put(&bytes, static_cast<uint16_t>(name.size()));
+    bytes += name;
+    Put(&bytes, static_cast<int32_t>(t.ndim()));
+    for (int d = 0; d < t.ndim(); ++d) Put(&bytes, static_cast<int64_t>(t.dim(d)));
   }
-  for (const Tensor* t : Arrays(frame)) bytes.append(reinterpret_cast<const char*>(t->data()), sizeof(float) * t->numel());
+  for (const auto& [name, t] : frame.arrays)
+    bytes.append(reinterpret_cast<const char*>(t.data()), sizeof(float) * t.numel());
   Put(&bytes, Fnv1a(bytes.data(), bytes.size()));
   try {
     WriteFileAtomic(FramePath(frame.frame).string(), bytes.data(), bytes.size());
@@ -197,10 +200,10 @@ void FrameCheckpoint::Save(const models::StreamedFrame& frame) const {
   }
 }
 
-models::StreamedFrame FrameCheckpoint::Load(int frame) const {
+FrameRecord FrameCheckpoint::Load(int frame) const {
   const std::string label = FramePath(frame).string();
   const std::string bytes = ReadTextFile(label);
-  GTH_USER_CHECK(bytes.size() >= sizeof(kMagic) + 4 + 8 && std::memcmp(bytes.data(), kMagic, sizeof(kMagic)) == 0)
+  GTH_USER_CHECK(bytes.size() >= sizeof(kMagic) + 8 + 8 && std::memcmp(bytes.data(), kMagic, sizeof(kMagic)) == 0)
       << label << ": not a gth-sfm frame checkpoint";
   uint64_t stored = 0;
   std::memcpy(&stored, bytes.data() + bytes.size() - 8, 8);
@@ -209,26 +212,31 @@ models::StreamedFrame FrameCheckpoint::Load(int frame) const {
   Reader r(body, label);
   char magic[sizeof(kMagic)];
   r.Bytes(magic, sizeof(magic));
-  models::StreamedFrame out;
+  FrameRecord out;
   out.frame = r.Get<int32_t>();
   GTH_USER_CHECK(out.frame == frame) << label << ": holds frame " << out.frame;
-  const auto arrays = Arrays(out);
-  std::vector<Shape> shapes(arrays.size());
-  for (size_t i = 0; i < arrays.size(); ++i) {
+  const int32_t count = r.Get<int32_t>();
+  GTH_USER_CHECK(count >= 0 && count <= 64) << label << ": bad array count " << count;
+  std::vector<std::pair<std::string, Shape>> shapes;
+  for (int32_t i = 0; i < count; ++i) {
+    std::string name(r.Get<uint16_t>(), '\0');
+    r.Bytes(name.data(), name.size());
     const int32_t ndim = r.Get<int32_t>();
-    GTH_USER_CHECK(ndim >= 0 && ndim <= 4) << label << ": bad array rank " << ndim;
+    GTH_USER_CHECK(ndim >= 1 && ndim <= 4) << label << ": bad array rank " << ndim;
+    Shape shape;
     int64_t numel = 1;
     for (int d = 0; d < ndim; ++d) {
       const int64_t n = r.Get<int64_t>();
       GTH_USER_CHECK(n > 0 && n <= (int64_t{1} << 31) && numel <= (int64_t{1} << 40) / n) << label << ": bad array size";
       numel *= n;
-      shapes[i].push_back(n);
+      shape.push_back(n);
     }
+    shapes.emplace_back(std::move(name), std::move(shape));
   }
-  for (size_t i = 0; i < arrays.size(); ++i) {
-    if (shapes[i].empty()) continue;
-    *arrays[i] = Tensor::Empty(shapes[i]);
-    r.Bytes(arrays[i]->data(), sizeof(float) * arrays[i]->numel());
+  for (auto& [name, shape] : shapes) {
+    Tensor t = Tensor::Empty(shape);
+    r.Bytes(t.data(), sizeof(float) * t.numel());
+    GTH_USER_CHECK(out.arrays.emplace(name, std::move(t)).second) << label << ": array " << name << " twice";
   }
   GTH_USER_CHECK(r.pos() == body.size()) << label << ": trailing bytes";
   return out;

@@ -11,10 +11,11 @@
 
 #include <nlohmann/json.hpp>
 #include <filesystem>
+#include <map>
 #include <string>
 #include <vector>
 
-#include "models/vggt_stream.h"
+#include "core/tensor.h"
 
 namespace gth::sfm {
 
@@ -27,6 +28,12 @@ std::string FileDigest(const std::string& path);
 
 // The folder beside `output_dir` that holds its checkpoints.
 std::filesystem::path CheckpointDirFor(const std::string& output_dir);
+
+// One frame's results: named float arrays (empty ones are not stored).
+struct FrameRecord {
+  int frame = -1;
+  std::map<std::string, Tensor> arrays;
+};
 
 class FrameCheckpoint {
  public:
@@ -47,9 +54,9 @@ class FrameCheckpoint {
   bool Has(int frame) const;
   int CountFrames() const;
   // Atomic write; a full disk is one line naming the folder.
-  void Save(const models::StreamedFrame& frame) const;
+  void Save(const FrameRecord& frame) const;
   // Reads and checks (size, header, checksum) frame f's results; throws gth::Error naming the file.
-  models::StreamedFrame Load(int frame) const;
+  FrameRecord Load(int frame) const;
   // Removes the folder (after the output was committed).
   void Remove();
 

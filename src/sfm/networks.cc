@@ -3,7 +3,9 @@
 #include "core/check.h"
 #include "core/timer.h"
 #include "sfm/checkpoint.h"
+#include "models/frame_rows.h"
 #include "models/pi3.h"
+#include "models/pi3_stream.h"
 #include "models/vggt.h"
 #include "models/vggt_memory.h"
 #include "models/vggt_stream.h"
@@ -26,13 +28,7 @@ FrameSource FrameSource::Of(const Tensor& images) {
   src.frames = images.dim(0);
   src.height = images.dim(2);
   src.width = images.dim(3);
-  src.load = [&images](const std::vector<int>& frames) {
-    const int64_t per = images.numel() / images.dim(0);
-    Tensor out = Tensor::Empty({static_cast<int64_t>(frames.size()), images.dim(1), images.dim(2), images.dim(3)});
-    for (size_t i = 0; i < frames.size(); ++i)
-      std::copy(images.data() + frames[i] * per, images.data() + (frames[i] + 1) * per, out.data() + i * per);
-    return out;
-  };
+  src.load = [&images](const std::vector<int>& frames) { return models::GatherFrames(images, frames); };
   return src;
 }
 
@@ -48,13 +44,14 @@ std::vector<int> Range(int first, int n) {
 // The DINO fallback needs every frame's descriptor before the anchors are known: in a streamed
 // pass the encoder runs over the frames in chunks first, keeping only the pooled descriptors
 // (memory stays flat), and runs again per batch in the frame pass.
-Eigen::MatrixXf ChunkedDinoDescriptors(const models::VggtModel& model, const FrameSource& src) {
+Eigen::MatrixXf ChunkedDinoDescriptors(const std::function<Tensor(const Tensor& images)>& encoder,
+                                       const FrameSource& src) {
   constexpr int kChunk = 8;
   const int s = static_cast<int>(src.frames);
   Eigen::MatrixXf out;
   for (int f0 = 0; f0 < s; f0 += kChunk) {
     const int n = std::min(kChunk, s - f0);
-    const Eigen::MatrixXf d = PooledDescriptors(models::RunDino(model, src.load(Range(f0, n))));
+    const Eigen::MatrixXf d = PooledDescriptors(encoder(src.load(Range(f0, n))));
     if (out.size() == 0) out.resize(s, d.cols());
     out.middleRows(f0, n) = d;
   }
@@ -67,6 +64,102 @@ void BroadcastInts(const Processes& ps, std::vector<int>* v) {
   ps.Broadcast(&n, sizeof(n));
   v->resize(static_cast<size_t>(n));
   ps.Broadcast(v->data(), n * static_cast<int64_t>(sizeof(int)));
+}
+
+// The stream plan when the planner's options allow one, or nullopt (layer-major). Rank 0 first
+// computes the DINO descriptors when they are the frames' descriptors (`encoder`: the network's
+// patch tokens of a chunk of frames), and sends the anchors to the other ranks.
+std::optional<hunt::StreamPlan> StreamPlanFor(const FrameSource& src, const hunt::TokenGrid& grid, int layers,
+                                              const std::function<Tensor(const Tensor&)>& encoder,
+                                              hunt::GlobalAttentionPlanner* planner, const NetworkRunOptions& o,
+                                              const Processes& ps) {
+  // Everything but the anchors' being shared is known before the descriptors.
+  const Eigen::MatrixXf all_alike = Eigen::MatrixXf::Ones(grid.frames, grid.frames);
+  std::optional<hunt::StreamPlan> plan = hunt::MakeStreamPlan(planner->options(), all_alike, layers, grid);
+  if (!plan) return std::nullopt;
+  if (ps.is_root()) {
+    if (o.on_dino_descriptors && planner->similarity().size() == 0)
+      o.on_dino_descriptors(ChunkedDinoDescriptors(encoder, src));
+    plan = hunt::MakeStreamPlan(planner->options(), planner->similarity(), layers, grid);
+  }
+  BroadcastInts(ps, &plan->anchors);
+  if (o.checkpoint && ps.is_root()) o.checkpoint->MatchAnchors(plan->anchors);
+  return plan;
+}
+
+// What a network's streamer offers the shared frame pass (RunFramePass).
+struct StreamPhases {
+  std::function<std::vector<FrameRecord>(const Tensor& images)> run_anchors;
+  std::function<std::vector<FrameRecord>(const std::vector<int>& frames, const Tensor& images)> run_frames;
+  std::function<std::vector<Tensor>&()> anchor_cache;
+  std::function<void()> allocate_anchor_cache;
+};
+
+// The anchor and frame passes placed over the ranks: rank 0 runs the anchor pass and sends the
+// anchor cache to every rank; the frames not yet checkpointed are dealt round-robin; each rank
+// saves its frames in the checkpoint folder (shared by the ranks), where rank 0 reads them back.
+void RunFramePass(const FrameSource& src, const hunt::StreamPlan& plan, const StreamPhases& phases,
+                  const NetworkRunOptions& o, const Processes& ps, NetworkRunStats* stats) {
+  GTH_CHECK(o.checkpoint) << "a streamed pass keeps its frames in a checkpoint folder";
+  FrameCheckpoint& checkpoint = *o.checkpoint;
+  const int s = static_cast<int>(src.frames), anchors = static_cast<int>(plan.anchors.size());
+  auto keep = [&](const std::vector<FrameRecord>& frames) {
+    for (const FrameRecord& f : frames) checkpoint.Save(f);
+  };
+  // 1. Anchor pass (rank 0), and its cache to every rank.
+  Timer t;
+  if (ps.is_root()) {
+    if (o.progress) o.progress(0, s);
+    keep(phases.run_anchors(src.load(plan.anchors)));
+  } else {
+    phases.allocate_anchor_cache();
+  }
+  stats->phase_seconds["anchor_pass"] = t.Seconds();
+  t.Restart();
+  int64_t cache_bytes = 0;
+  for (Tensor& kv : phases.anchor_cache()) {
+    ps.Broadcast(kv.data(), kv.numel() * static_cast<int64_t>(sizeof(float)));
+    cache_bytes += kv.numel() * static_cast<int64_t>(sizeof(float));
+  }
+  stats->phase_seconds["broadcast"] = t.Seconds();
+  // 2. Frame pass over the frames still to do, dealt round-robin.
+  t.Restart();
+  std::vector<int> todo;
+  if (ps.is_root())
+    for (int f = 0; f < s; ++f)
+      if (!std::binary_search(plan.anchors.begin(), plan.anchors.end(), f) && !checkpoint.Has(f)) todo.push_back(f);
+  BroadcastInts(ps, &todo);
+  const int resumed = s - anchors - static_cast<int>(todo.size());
+  std::vector<int> mine;
+  for (size_t i = ps.rank(); i < todo.size(); i += ps.size()) mine.push_back(todo[i]);
+  const size_t batch = o.stream_batch > 0 ? static_cast<size_t>(o.stream_batch) : std::max<size_t>(1, mine.size());
+  for (size_t b0 = 0; b0 < mine.size(); b0 += batch) {
+    const std::vector<int> frames(mine.begin() + b0, mine.begin() + std::min(mine.size(), b0 + batch));
+    keep(phases.run_frames(frames, src.load(frames)));
+    // Frames done of the frames to do: every rank's, as the shared checkpoint folder shows them.
+    if (o.progress && ps.is_root()) {
+      const int done = checkpoint.CountFrames() - anchors - resumed;
+      o.progress(std::min(done, static_cast<int>(todo.size())), static_cast<int>(todo.size()));
+    }
+  }
+  ps.Barrier();
+  stats->phase_seconds["frame_pass"] = t.Seconds();
+  stats->execution = "streamed";
+  stats->batch = static_cast<int>(o.stream_batch > 0 ? o.stream_batch : s - anchors);
+  stats->anchor_cache_bytes = cache_bytes;
+  stats->ranks = ps.size();
+  stats->frames_resumed = resumed;
+}
+
+// Frame f's record from the checkpoint, checked to hold `arrays` with these element counts.
+FrameRecord LoadChecked(const FrameCheckpoint& checkpoint, int f, const std::map<std::string, int64_t>& arrays) {
+  FrameRecord r = checkpoint.Load(f);
+  for (const auto& [name, numel] : arrays) {
+    auto it = r.arrays.find(name);
+    GTH_USER_CHECK(it != r.arrays.end() && it->second.numel() == numel)
+        << checkpoint.dir().string() << ": frame " << f << "'s results do not match this run (" << name << ")";
+  }
+  return r;
 }
 
 class VggtNetwork : public Network {
@@ -106,7 +199,11 @@ class VggtNetwork : public Network {
                        NetworkRunStats* stats, std::vector<std::string>* warnings) const override {
     const Processes single;
     const Processes& ps = o.processes ? *o.processes : single;
-    const std::optional<hunt::StreamPlan> plan = o.stream ? StreamPlanFor(src, planner, o, ps) : std::nullopt;
+    const std::optional<hunt::StreamPlan> plan =
+        o.stream ? StreamPlanFor(
+                       src, Grid(src.frames, src.height, src.width), model_.config().aggregator.depth,
+                       [&](const Tensor& images) { return models::RunDino(model_, images); }, planner, o, ps)
+                 : std::nullopt;
     GTH_CHECK(plan || ps.size() == 1) << "a layer-major pass runs in one process";
     if (plan) return RunStreamed(src, *plan, planner, o, ps, stats, warnings);
     models::VggtRunOptions run;
@@ -139,121 +236,58 @@ class VggtNetwork : public Network {
     return fp;
   }
 
-  // The three phases of models/vggt_stream.h placed over the ranks: rank 0 runs the anchor pass
-  // and sends the anchor cache to every rank; the frames not yet checkpointed are dealt
-  // round-robin; each rank saves its frames (the checkpoint folder, shared by the ranks); rank 0
-  // reads them all back for the camera head.
+  // The anchor and frame passes (RunFramePass), then, on rank 0, the camera head over every
+  // frame's token, read back in frame order; the maps stay in the checkpoint, read one frame at
+  // a time while the model is built.
   FramePredictions RunStreamed(const FrameSource& src, const hunt::StreamPlan& plan,
                                hunt::GlobalAttentionPlanner* planner, const NetworkRunOptions& o, const Processes& ps,
                                NetworkRunStats* stats, std::vector<std::string>* warnings) const {
-    const int s = static_cast<int>(src.frames), anchors = static_cast<int>(plan.anchors.size());
+    const int s = static_cast<int>(src.frames);
     models::VggtStreamOptions so;
     so.run_point = o.point_map;
     models::VggtStreamer streamer(model_, plan, src.height, src.width, so);
-    GTH_CHECK(o.checkpoint) << "a streamed pass keeps its frames in a checkpoint folder";
-    FrameCheckpoint& checkpoint = *o.checkpoint;
-    auto keep = [&](const std::vector<models::StreamedFrame>& frames) {
-      for (const models::StreamedFrame& f : frames) checkpoint.Save(f);
+    auto records = [](std::vector<models::StreamedFrame> frames) {
+      std::vector<FrameRecord> out;
+      for (models::StreamedFrame& f : frames)
+        out.push_back({f.frame,
+                       {{"camera_token", std::move(f.camera_token)},
+                        {"depth", std::move(f.depth)},
+                        {"depth_conf", std::move(f.depth_conf)},
+                        {"world_points", std::move(f.world_points)},
+                        {"world_points_conf", std::move(f.world_points_conf)}}});
+      return out;
     };
-    // 1. Anchor pass (rank 0), and its cache to every rank.
-    Timer t;
-    if (ps.is_root()) {
-      if (o.progress) o.progress(0, s);
-      keep(streamer.RunAnchors(src.load(plan.anchors)));
-    } else {
-      streamer.AllocateAnchorCache();
-    }
-    stats->phase_seconds["anchor_pass"] = t.Seconds();
-    t.Restart();
-    for (Tensor& kv : streamer.anchor_cache()) ps.Broadcast(kv.data(), kv.numel() * static_cast<int64_t>(sizeof(float)));
-    stats->phase_seconds["broadcast"] = t.Seconds();
-    // 2. Frame pass over the frames still to do, dealt round-robin.
-    t.Restart();
-    std::vector<int> todo;
-    if (ps.is_root())
-      for (int f = 0; f < s; ++f)
-        if (!std::binary_search(plan.anchors.begin(), plan.anchors.end(), f) && !checkpoint.Has(f))
-          todo.push_back(f);
-    BroadcastInts(ps, &todo);
-    const int resumed = s - anchors - static_cast<int>(todo.size());
-    std::vector<int> mine;
-    for (size_t i = ps.rank(); i < todo.size(); i += ps.size()) mine.push_back(todo[i]);
-    const size_t batch = o.stream_batch > 0 ? static_cast<size_t>(o.stream_batch) : std::max<size_t>(1, mine.size());
-    for (size_t b0 = 0; b0 < mine.size(); b0 += batch) {
-      const std::vector<int> frames(mine.begin() + b0, mine.begin() + std::min(mine.size(), b0 + batch));
-      keep(streamer.RunFrames(frames, src.load(frames)));
-      // Frames done of the frames to do: every rank's, as the shared checkpoint folder shows them.
-      if (o.progress && ps.is_root()) {
-        const int done = checkpoint.CountFrames() - anchors - resumed;
-        o.progress(std::min(done, static_cast<int>(todo.size())), static_cast<int>(todo.size()));
-      }
-    }
-    ps.Barrier();
-    stats->phase_seconds["frame_pass"] = t.Seconds();
+    StreamPhases phases;
+    phases.run_anchors = [&](const Tensor& images) { return records(streamer.RunAnchors(images)); };
+    phases.run_frames = [&](const std::vector<int>& frames, const Tensor& images) {
+      return records(streamer.RunFrames(frames, images));
+    };
+    phases.anchor_cache = [&]() -> std::vector<Tensor>& { return streamer.anchor_cache(); };
+    phases.allocate_anchor_cache = [&] { streamer.AllocateAnchorCache(); };
+    RunFramePass(src, plan, phases, o, ps, stats);
     stats->seconds = streamer.seconds();
-    stats->execution = "streamed";
-    stats->batch = static_cast<int>(o.stream_batch > 0 ? o.stream_batch : s - anchors);
-    stats->anchor_cache_bytes = streamer.anchor_cache_bytes();
-    stats->ranks = ps.size();
-    stats->frames_resumed = resumed;
     if (!ps.is_root()) return FramePredictions();
-    // 3. The camera head over every frame's token, read back in frame order; the maps stay in the
-    // checkpoint, read one frame at a time while the model is built.
-    t.Restart();
+    Timer t;
     planner->RecordStream(plan, Grid(s, src.height, src.width));
-    const bool point_map = o.point_map;
     const int64_t hw = src.height * src.width;
-    auto load = [&checkpoint, point_map, hw](int f) {
-      models::StreamedFrame r = checkpoint.Load(f);
-      GTH_USER_CHECK(r.depth.numel() == hw && r.depth_conf.numel() == hw && r.camera_token.numel() > 0 &&
-                     (!point_map || r.world_points.numel() == 3 * hw))
-          << checkpoint.dir().string() << ": frame " << f << "'s results do not match this run";
-      return r;
-    };
+    std::map<std::string, int64_t> arrays{{"camera_token", 2 * model_.config().aggregator.embed_dim},
+                                          {"depth", hw},
+                                          {"depth_conf", hw}};
+    if (o.point_map) arrays["world_points"] = 3 * hw;
+    const FrameCheckpoint& checkpoint = *o.checkpoint;
     Tensor camera_tokens;
-    for (int f = 0; f < s; ++f) Place(load(f).camera_token, &camera_tokens, f, s);
+    for (int f = 0; f < s; ++f)
+      models::ScatterFrame(LoadChecked(checkpoint, f, arrays).arrays.at("camera_token"), &camera_tokens, f, s);
     const std::vector<Tensor> pose_enc = streamer.RunCameraHead(camera_tokens);
     stats->seconds["camera_head"] = streamer.seconds().at("camera_head");
     stats->phase_seconds["camera_head"] = t.Seconds();
     FramePredictions fp = Predictions(src, pose_enc.back(), warnings);
-    fp.load_maps = [load](int f) {
-      models::StreamedFrame r = load(f);
-      return FrameMaps{std::move(r.depth), std::move(r.depth_conf), std::move(r.world_points),
-                       std::move(r.world_points_conf)};
+    fp.load_maps = [&checkpoint, arrays](int f) {
+      FrameRecord r = LoadChecked(checkpoint, f, arrays);
+      return FrameMaps{std::move(r.arrays["depth"]), std::move(r.arrays["depth_conf"]),
+                       std::move(r.arrays["world_points"]), std::move(r.arrays["world_points_conf"])};
     };
     return fp;
-  }
-
-  // Copies one frame's tensor to frame f of the whole tensor [S, ...] (allocated at the first).
-  static void Place(const Tensor& part, Tensor* whole, int64_t f, int64_t frames) {
-    if (part.numel() == 0) return;
-    if (whole->numel() == 0) {
-      Shape shape{frames};
-      shape.insert(shape.end(), part.shape().begin(), part.shape().end());
-      *whole = Tensor::Empty(shape);
-    }
-    std::copy(part.data(), part.data() + part.numel(), whole->data() + f * part.numel());
-  }
-
-  // The stream plan when the planner's options allow one (rank 0 computes the DINO descriptors
-  // first when they are the frames' descriptors, and sends the anchors to the other ranks);
-  // nullopt: layer-major.
-  std::optional<hunt::StreamPlan> StreamPlanFor(const FrameSource& src, hunt::GlobalAttentionPlanner* planner,
-                                                const NetworkRunOptions& o, const Processes& ps) const {
-    const hunt::TokenGrid grid = Grid(src.frames, src.height, src.width);
-    const int layers = model_.config().aggregator.depth;
-    // Everything but the anchors' being shared is known before the descriptors.
-    const Eigen::MatrixXf all_alike = Eigen::MatrixXf::Ones(grid.frames, grid.frames);
-    std::optional<hunt::StreamPlan> plan = hunt::MakeStreamPlan(planner->options(), all_alike, layers, grid);
-    if (!plan) return std::nullopt;
-    if (ps.is_root()) {
-      if (o.on_dino_descriptors && planner->similarity().size() == 0)
-        o.on_dino_descriptors(ChunkedDinoDescriptors(model_, src));
-      plan = hunt::MakeStreamPlan(planner->options(), planner->similarity(), layers, grid);
-    }
-    BroadcastInts(ps, &plan->anchors);
-    if (o.checkpoint && ps.is_root()) o.checkpoint->MatchAnchors(plan->anchors);
-    return plan;
   }
 
   hunt::TokenGrid Grid(int64_t frames, int64_t h, int64_t w) const {
@@ -285,9 +319,15 @@ class Pi3Network : public Network {
   }
   int64_t parameter_count() const override { return model_.parameter_count(); }
   bool can_retain_on_disk() const override { return false; }
-  std::optional<int64_t> EstimateStreamedPeakBytes(int64_t, int64_t, int64_t, const hunt::HuntOptions&,
-                                                   int) const override {
-    return std::nullopt;  // Pi3 runs layer-major
+  std::optional<int64_t> EstimateStreamedPeakBytes(int64_t s, int64_t h, int64_t w, const hunt::HuntOptions& options,
+                                                   int batch) const override {
+    const std::optional<hunt::StreamPlan> plan = hunt::MakeStreamPlan(
+        options, Eigen::MatrixXf::Ones(s, s), model_.config().num_global_layers(), Grid(s, h, w));
+    if (!plan) return std::nullopt;
+    // As for the layer-major estimate: VGGT's at Pi3's parameter count bounds Pi3's.
+    return models::EstimateVggtStreamedMemory(models::VggtConfig(), s, static_cast<int64_t>(plan->anchors.size()), batch,
+                                              h, w, models::Pi3AnchorCacheBytes(model_.config(), *plan, h, w),
+                                              parameter_count() * 4);
   }
   int64_t RetainedBytes(int64_t, int64_t, int64_t) const override { return 0; }
   int64_t EstimatePeakBytes(int64_t s, int64_t h, int64_t w, int64_t kv_rows, bool disk) const override {
@@ -297,8 +337,19 @@ class Pi3Network : public Network {
   }
   FramePredictions Run(const FrameSource& src, hunt::GlobalAttentionPlanner* planner, const NetworkRunOptions& o,
                        NetworkRunStats* stats, std::vector<std::string>* warnings) const override {
-    GTH_CHECK(!o.processes || o.processes->size() == 1) << "Pi3 runs in one process";
-    models::Pi3RunOptions run;  // layer-major: Pi3 is not streamed yet
+    const Processes single;
+    const Processes& ps = o.processes ? *o.processes : single;
+    const std::optional<hunt::StreamPlan> plan =
+        o.stream ? StreamPlanFor(
+                       src, Grid(src.frames, src.height, src.width), model_.config().num_global_layers(),
+                       [&](const Tensor& images) {
+                         return models::RunDinoEncoder(model_.encoder(), model_.encoder_spec(), images);
+                       },
+                       planner, o, ps)
+                 : std::nullopt;
+    GTH_CHECK(plan || ps.size() == 1) << "a layer-major pass runs in one process";
+    if (plan) return RunStreamed(src, *plan, planner, o, ps, stats, warnings);
+    models::Pi3RunOptions run;
     if (o.on_dino_descriptors)
       run.on_patch_tokens = [&](const Tensor& tokens) { o.on_dino_descriptors(PooledDescriptors(tokens)); };
     run.global_attention = [planner](int layer, const hunt::TokenGrid& g, const Tensor& x, const nn::BlockWeights& bw,
@@ -314,6 +365,62 @@ class Pi3Network : public Network {
   }
 
  private:
+  hunt::TokenGrid Grid(int64_t frames, int64_t h, int64_t w) const { return models::Pi3Grid(model_.config(), frames, h, w); }
+
+  // The anchor and frame passes (RunFramePass); Pi3's heads are per frame, so rank 0 only
+  // converts each frame's outputs (its intrinsics fit) as the model builder reads them.
+  FramePredictions RunStreamed(const FrameSource& src, const hunt::StreamPlan& plan,
+                               hunt::GlobalAttentionPlanner* planner, const NetworkRunOptions& o, const Processes& ps,
+                               NetworkRunStats* stats, std::vector<std::string>* warnings) const {
+    const int s = static_cast<int>(src.frames);
+    models::Pi3Streamer streamer(model_, plan, src.height, src.width, {});
+    auto records = [](std::vector<models::Pi3StreamedFrame> frames) {
+      std::vector<FrameRecord> out;
+      for (models::Pi3StreamedFrame& f : frames)
+        out.push_back({f.frame,
+                       {{"local_points", std::move(f.local_points)},
+                        {"points", std::move(f.points)},
+                        {"conf", std::move(f.conf)},
+                        {"camera_pose", std::move(f.camera_pose)}}});
+      return out;
+    };
+    StreamPhases phases;
+    phases.run_anchors = [&](const Tensor& images) { return records(streamer.RunAnchors(images)); };
+    phases.run_frames = [&](const std::vector<int>& frames, const Tensor& images) {
+      return records(streamer.RunFrames(frames, images));
+    };
+    phases.anchor_cache = [&]() -> std::vector<Tensor>& { return streamer.anchor_cache(); };
+    phases.allocate_anchor_cache = [&] { streamer.AllocateAnchorCache(); };
+    RunFramePass(src, plan, phases, o, ps, stats);
+    stats->seconds = streamer.seconds();
+    if (!ps.is_root()) return FramePredictions();
+    planner->RecordStream(plan, Grid(s, src.height, src.width));
+    const int64_t h = src.height, w = src.width;
+    const FrameCheckpoint& checkpoint = *o.checkpoint;
+    const std::vector<image::ImageGeometry> geometry = o.geometry;
+    // Frame f alone through the conversion (sfm/pi3_predictions.h).
+    auto convert = [&checkpoint, geometry, h, w](int f, std::vector<std::string>* messages) {
+      FrameRecord r = LoadChecked(checkpoint, f, {{"local_points", 3 * h * w}, {"points", 3 * h * w},
+                                                  {"conf", h * w}, {"camera_pose", 16}});
+      Pi3ConversionOptions conversion;
+      if (!geometry.empty()) conversion.content = {geometry[f]};
+      conversion.first_frame = f;
+      return Pi3ToFramePredictions(r.arrays["local_points"].Reshape({1, h, w, 3}), r.arrays["points"].Reshape({1, h, w, 3}),
+                                   r.arrays["conf"].Reshape({1, h, w}), r.arrays["camera_pose"].Reshape({1, 4, 4}),
+                                   conversion, messages);
+    };
+    FramePredictions fp;
+    fp.width = static_cast<int>(w);
+    fp.height = static_cast<int>(h);
+    for (int f = 0; f < s; ++f) fp.cameras.push_back(convert(f, warnings).cameras[0]);
+    fp.load_maps = [convert, h, w](int f) {
+      FramePredictions one = convert(f, nullptr);
+      return FrameMaps{one.depth.Reshape({h, w}), one.depth_conf.Reshape({h, w}), one.world_points.Reshape({h, w, 3}),
+                       one.points_conf.Reshape({h, w})};
+    };
+    return fp;
+  }
+
   std::unique_ptr<models::WeightSource> source_;
   models::Pi3Model model_;
 };

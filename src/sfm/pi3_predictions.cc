@@ -175,7 +175,7 @@ FramePredictions Pi3ToFramePredictions(const Tensor& local_points,
     NetworkCamera cam = FitPi3Intrinsics(lp, fp.width, fp.height, options.intrinsics,
                                          mask.empty() ? nullptr : &mask, &fit);
     if (fit.clamped && warnings)
-      warnings->push_back("frame " + std::to_string(f) +
+      warnings->push_back("frame " + std::to_string(options.first_frame + f) +
                           ": the focal length fitted to Pi3's local points lies outside "
                           "a [1, 179] degree field of view; clamped to fx " +
                           std::to_string(cam.fx) + ", fy " + std::to_string(cam.fy));

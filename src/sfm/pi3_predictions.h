@@ -41,6 +41,7 @@ struct Pi3ConversionOptions {
   // Per frame, where the image sits in the network input: only pixels on image content enter the
   // fit, not the white padding of pad mode or of a batch of mixed sizes (empty: every pixel).
   std::vector<image::ImageGeometry> content;
+  int first_frame = 0;  // the index of the first frame, in messages (a run converting one at a time)
   void Check() const;  // throws gth::Error naming the option
 };
 

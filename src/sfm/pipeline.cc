@@ -49,10 +49,11 @@ void SfmOptions::Check() const {
     hunt::TokenGrid grid;
     grid.frames = 2;
     grid.patch_h = grid.patch_w = 2;
-    GTH_USER_CHECK(network == NetworkKind::kVggt && stream &&
-                   hunt::MakeStreamPlan(hunt, Eigen::MatrixXf::Ones(2, 2), 24, grid).has_value())
-        << "an MPI job shares a streamed VGGT pass, whose plan has one anchor set for every frame: "
-           "not --layer-major, --dense, include_self, per-layer or adaptive plans, or Pi3";
+    GTH_USER_CHECK(stream && hunt::MakeStreamPlan(hunt, Eigen::MatrixXf::Ones(2, 2),
+                                                  network == NetworkKind::kPi3 ? 18 : 24, grid)
+                                 .has_value())
+        << "an MPI job shares a streamed pass, whose plan has one anchor set for every frame: "
+           "not --layer-major, --dense, include_self, per-layer or adaptive plans";
   }
 }
 
@@ -356,7 +357,7 @@ nlohmann::json RunSfmRoot(const SfmOptions& o, const Processes& ps, std::unique_
   // A streamed pass keeps each batch's layers in memory: --retain concerns the layer-major pass.
   const bool streams = o.stream && net->EstimateStreamedPeakBytes(s, h, w, o.hunt, o.batch).has_value();
   bool on_disk = o.retain == SfmOptions::Retain::kDisk && net->can_retain_on_disk() && !streams;
-  if (o.retain == SfmOptions::Retain::kDisk && streams)
+  if (o.retain == SfmOptions::Retain::kDisk && streams && net->can_retain_on_disk())
     warn("--retain disk has no effect on a streamed pass (each batch's layers stay in memory); --layer-major uses it");
   int64_t estimate = EstimateSfmPeakBytes(o, *net, s, w, h, largest_original, on_disk);
   if (o.retain == SfmOptions::Retain::kAuto && net->can_retain_on_disk() && !streams && available > 0 &&

@@ -5,3 +5,4 @@ gth_add_test(NAME models/pi3_parity_test SRCS pi3_parity_test.cc LIBS gth_models
 gth_add_test(NAME models/pi3_binding_test SRCS pi3_binding_test.cc LIBS gth_models gth_hunt)
 gth_add_test(NAME models/vggt_bf16_test SRCS vggt_bf16_test.cc LIBS gth_models)
 gth_add_test(NAME models/vggt_stream_test SRCS vggt_stream_test.cc LIBS gth_models gth_hunt)
+gth_add_test(NAME models/pi3_stream_test SRCS pi3_stream_test.cc LIBS gth_models gth_hunt nlohmann_json::nlohmann_json)

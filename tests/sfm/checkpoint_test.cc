@@ -16,19 +16,17 @@ namespace fs = std::filesystem;
 namespace gth::sfm {
 namespace {
 
-models::StreamedFrame Frame(int f, bool points) {
-  models::StreamedFrame r;
+FrameRecord Frame(int f, bool points) {
+  FrameRecord r;
   r.frame = f;
-  r.camera_token = Tensor::Empty({6});
-  r.depth = Tensor::Empty({3, 4});
-  r.depth_conf = Tensor::Empty({3, 4});
-  if (points) {
-    r.world_points = Tensor::Empty({3, 4, 3});
-    r.world_points_conf = Tensor::Empty({3, 4});
-  }
+  r.arrays["camera_token"] = Tensor::Empty({6});
+  r.arrays["depth"] = Tensor::Empty({3, 4});
+  r.arrays["depth_conf"] = Tensor::Empty({3, 4});
+  if (points) r.arrays["world_points"] = Tensor::Empty({3, 4, 3});
   float v = 0.1f * f;
-  for (Tensor* t : {&r.camera_token, &r.depth, &r.depth_conf, &r.world_points, &r.world_points_conf})
-    for (int64_t i = 0; i < t->numel(); ++i) (*t)[i] = (v = v * 1.7f + 0.3f) - 1e-7f;
+  for (auto& [name, t] : r.arrays)
+    for (int64_t i = 0; i < t.numel(); ++i) t[i] = (v = v * 1.7f + 0.3f) - 1e-7f;
+  r.arrays["empty"] = Tensor();  // not stored
   return r;
 }
 
@@ -52,17 +50,15 @@ TEST(FrameCheckpoint, RoundTripsBitForBit) {
   TempDirectory tmp;
   FrameCheckpoint c(tmp.path() / ".out.checkpoint", Manifest(), true, true);
   for (bool points : {false, true}) {
-    const models::StreamedFrame f = Frame(points ? 7 : 3, points);
+    const FrameRecord f = Frame(points ? 7 : 3, points);
     EXPECT_FALSE(c.Has(f.frame));
     c.Save(f);
     EXPECT_TRUE(c.Has(f.frame));
-    const models::StreamedFrame g = c.Load(f.frame);
+    const FrameRecord g = c.Load(f.frame);
     EXPECT_EQ(g.frame, f.frame);
-    ExpectBitwise(g.camera_token, f.camera_token);
-    ExpectBitwise(g.depth, f.depth);
-    ExpectBitwise(g.depth_conf, f.depth_conf);
-    ExpectBitwise(g.world_points, f.world_points);
-    ExpectBitwise(g.world_points_conf, f.world_points_conf);
+    EXPECT_EQ(g.arrays.size(), f.arrays.size() - 1);
+    EXPECT_EQ(g.arrays.count("empty"), 0u);
+    for (const auto& [name, t] : g.arrays) ExpectBitwise(t, f.arrays.at(name));
   }
   EXPECT_EQ(c.CountFrames(), 2);
 }

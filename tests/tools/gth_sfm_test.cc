@@ -197,24 +197,37 @@ TEST_F(GthSfm, NoWeightsAnywhereFailsFastWithTheFetchCommand) {
   EXPECT_FALSE(fs::exists(tmp_.path() / "out"));
 }
 
+// Pi3 runs frame-streamed too (its heads are per frame): the layer-major pass's model.
 TEST_F(GthSfm, Pi3AndMegalocDescriptors) {
-  const fs::path out = tmp_.path() / "pi3";
+  const fs::path out = tmp_.path() / "pi3", layer_major = tmp_.path() / "pi3-layer-major";
+  const std::string args = Images(4).string() + " --model pi3 --weights " + DataPath("fixtures/pi3_tiny.safetensors") +
+                           " --config " + DataPath("fixtures/pi3_tiny.json") +
+                           " --k 2 --max-points 2000 --descriptors megaloc --descriptor-weights " +
+                           DataPath("fixtures/megaloc_tiny.safetensors") + " --descriptor-config " +
+                           DataPath("fixtures/megaloc_tiny.json");
   std::string log;
-  ASSERT_EQ(Sfm(Images(3).string() + " -o " + out.string() + " --model pi3 --weights " +
-                    DataPath("fixtures/pi3_tiny.safetensors") + " --config " + DataPath("fixtures/pi3_tiny.json") +
-                    " --k 2 --max-points 2000 --descriptors megaloc --descriptor-weights " +
-                    DataPath("fixtures/megaloc_tiny.safetensors") + " --descriptor-config " +
-                    DataPath("fixtures/megaloc_tiny.json"),
-                &log),
-            0)
-      << log;
+  ASSERT_EQ(Sfm(args + " -o " + out.string(), &log), 0) << log;
+  ASSERT_EQ(Sfm(args + " -o " + layer_major.string() + " --layer-major", &log), 0) << log;
   const nlohmann::json report = nlohmann::json::parse(ReadTextFile((out / "report.json").string()));
+  EXPECT_EQ(report["execution"]["mode"], "streamed");
+  EXPECT_EQ(nlohmann::json::parse(ReadTextFile((layer_major / "report.json").string()))["execution"]["mode"],
+            "layer-major");
+  const colmap::Reconstruction a = colmap::ReadReconstruction((out / "sparse/0").string());
+  const colmap::Reconstruction b = colmap::ReadReconstruction((layer_major / "sparse/0").string());
+  ASSERT_EQ(a.images.size(), b.images.size());
+  for (const auto& [id, img] : a.images) {
+    const colmap::Image& other = b.images.at(id);
+    EXPECT_LT((img.cam_from_world.translation - other.cam_from_world.translation).norm(),
+              1e-4 * (1 + other.cam_from_world.translation.norm()));
+    EXPECT_LT(img.cam_from_world.rotation.angularDistance(other.cam_from_world.rotation), 1e-4);
+    EXPECT_NEAR(a.cameras.at(img.camera_id).params[0], b.cameras.at(other.camera_id).params[0],
+                1e-4 * b.cameras.at(other.camera_id).params[0]);
+  }
   EXPECT_EQ(report["settings"]["network"], "pi3");
   EXPECT_EQ(report["settings"]["descriptors"].get<std::string>().rfind("megaloc", 0), 0u);
   EXPECT_EQ(report["anchors"]["layer_plan"].size(), 18u);  // Pi3's global layers
   EXPECT_EQ(report["anchors"]["frames"].size(), 2u);
-  colmap::Reconstruction rec = colmap::ReadReconstruction((out / "sparse/0").string());
-  EXPECT_EQ(rec.images.size(), 3u);
+  EXPECT_EQ(a.images.size(), 4u);
   // MegaLoc requested without weights: the cache is empty, so the fetch command is named.
   ExpectRefused(Images(2).string() + TinyModel() + " --descriptors megaloc", "tools/download-weights.sh megaloc");
   ExpectRefused(Images(2).string() + TinyModel() + " --model pi3", "config is for model \"vggt\", expected \"pi3\"");
@@ -514,7 +527,7 @@ TEST_F(GthSfm, Pi3RetainIsReportedTruthfully) {
             0)
       << log;
   const nlohmann::json report = nlohmann::json::parse(ReadTextFile((out / "report.json").string()));
-  EXPECT_EQ(report["memory"]["retained_layers"], "memory");
+  EXPECT_EQ(report["memory"]["retained_layers"], "memory, one batch at a time");  // streamed
   EXPECT_NE(report["warnings"].dump().find("--retain disk has no effect with pi3"), std::string::npos);
 }
 
@@ -658,7 +671,7 @@ TEST_F(GthSfm, MpirunWithTwoRanksGivesTheSingleProcessModel) {
                            " --threads 1 --layer-major",
                        &log),
             0);
-  EXPECT_NE(log.find("gth-sfm: error (rank 0 of 2): an MPI job shares a streamed VGGT pass"), std::string::npos)
+  EXPECT_NE(log.find("gth-sfm: error (rank 0 of 2): an MPI job shares a streamed pass"), std::string::npos)
       << log;
   EXPECT_FALSE(fs::exists(failed));
 #endif

@@ -1,0 +1,123 @@
+#include "models/pi3_stream.h"
+
+#include <algorithm>
+#include <cstring>
+
+#include "core/check.h"
+#include "models/frame_rows.h"
+#include "core/timer.h"
+#include "nn/gemm.h"
+
+namespace gth::models {
+
+
+Pi3Streamer::Pi3Streamer(const Pi3Model& model, const hunt::StreamPlan& plan, int64_t height, int64_t width,
+                         Pi3StreamOptions options)
+    : m_(model), plan_(plan), o_(std::move(options)), h_(height), w_(width) {
+  GTH_CHECK_EQ(static_cast<int>(plan_.kinds.size()), model.config().num_global_layers());
+  GTH_CHECK(!plan_.anchors.empty() && std::is_sorted(plan_.anchors.begin(), plan_.anchors.end()))
+      << "stream plan: the anchors must be ascending";
+  cache_.resize(plan_.kinds.size());
+}
+
+std::vector<Pi3StreamedFrame> Pi3Streamer::RunAnchors(const Tensor& images) {
+  return Run(plan_.anchors, images, /*capture=*/true);
+}
+
+std::vector<Pi3StreamedFrame> Pi3Streamer::RunFrames(const std::vector<int>& frames, const Tensor& images) {
+  for (int f : frames)
+    GTH_CHECK(!std::binary_search(plan_.anchors.begin(), plan_.anchors.end(), f)) << "frame " << f << " is an anchor";
+  return Run(frames, images, /*capture=*/false);
+}
+
+void Pi3Streamer::AllocateAnchorCache() {
+  const int64_t p = Pi3Grid(m_.config(), 1, h_, w_).tokens_per_frame(), dim = m_.config().decoder.embed_dim;
+  for (int layer = 0; layer < static_cast<int>(cache_.size()); ++layer) {
+    const int64_t rows = hunt::AnchorCacheRows(plan_, layer, p);
+    cache_[layer] = rows > 0 ? Tensor::Empty({rows, 2 * dim}) : Tensor();
+  }
+}
+
+int64_t Pi3Streamer::anchor_cache_bytes() const {
+  int64_t bytes = 0;
+  for (const Tensor& t : cache_) bytes += t.numel() * static_cast<int64_t>(sizeof(float));
+  return bytes;
+}
+
+std::vector<Pi3StreamedFrame> Pi3Streamer::Run(const std::vector<int>& frames, const Tensor& images, bool capture) {
+  const int64_t b = static_cast<int64_t>(frames.size());
+  GTH_CHECK(images.ndim() == 4 && images.dim(0) == b && images.dim(2) == h_ && images.dim(3) == w_)
+      << "streamed batch: " << ShapeToString(images.shape()) << " for " << b << " frames of " << w_ << "x" << h_;
+  const TokenGrid g = Pi3Grid(m_.config(), b, h_, w_);
+  Pi3Outputs batch;
+  Timer timer;
+  int64_t f0 = nn::FlopCount();
+  const Tensor patch_tokens = RunDinoEncoder(m_.encoder(), m_.encoder_spec(), images);
+  out_.seconds["encoder"] += timer.Seconds();
+  out_.flops["encoder"] += nn::FlopCount() - f0;
+  timer.Restart();
+  f0 = nn::FlopCount();
+  Pi3DecoderHooks hooks;
+  hooks.keep_layers = o_.keep_layers;
+  hooks.global_layout = [&](int global, const Tensor&, const nn::BlockWeights&, const nn::Rope2d&, const int32_t*) {
+    return hunt::StreamLayout(plan_, global, g, capture, &cache_[global]);
+  };
+  std::map<int, Tensor> kept;
+  const Tensor features = RunPi3Decoder(m_, g, patch_tokens, hooks, &kept);
+  out_.seconds["decoder"] += timer.Seconds();
+  out_.flops["decoder"] += nn::FlopCount() - f0;
+  RunPi3Heads(m_, g, features, o_.run_points, o_.run_conf, o_.run_camera, &batch);
+  for (const auto& [stage, sec] : batch.seconds) out_.seconds[stage] += sec;
+  for (const auto& [stage, n] : batch.flops) out_.flops[stage] += n;
+  std::vector<Pi3StreamedFrame> out(b);
+  for (int64_t i = 0; i < b; ++i) {
+    Pi3StreamedFrame& r = out[i];
+    r.frame = frames[i];
+    r.local_points = FrameOf(batch.local_points, i);
+    r.points = FrameOf(batch.points, i);
+    r.conf = FrameOf(batch.conf, i);
+    r.camera_pose = FrameOf(batch.camera_poses, i);
+    for (const auto& [layer, t] : kept) r.kept[layer] = FrameOf(t, i);
+  }
+  return out;
+}
+
+int64_t Pi3AnchorCacheBytes(const Pi3Config& c, const hunt::StreamPlan& plan, int64_t height, int64_t width) {
+  const int64_t p = Pi3Grid(c, 1, height, width).tokens_per_frame();
+  int64_t rows = 0;
+  for (int layer = 0; layer < static_cast<int>(plan.kinds.size()); ++layer) rows += hunt::AnchorCacheRows(plan, layer, p);
+  return rows * 2 * c.decoder.embed_dim * static_cast<int64_t>(sizeof(float));
+}
+
+Pi3Outputs RunPi3Streamed(const Pi3Model& model, const Tensor& images, const hunt::StreamPlan& plan,
+                          const Pi3StreamOptions& o) {
+  GTH_CHECK_EQ(images.ndim(), 4);
+  const int64_t s = images.dim(0);
+  GTH_CHECK(plan.anchors.back() < s);
+  Pi3Streamer streamer(model, plan, images.dim(2), images.dim(3), o);
+  Pi3Outputs out;
+  out.grid = Pi3Grid(model.config(), s, images.dim(2), images.dim(3));
+  auto collect = [&](const std::vector<Pi3StreamedFrame>& frames) {
+    for (const Pi3StreamedFrame& r : frames) {
+      ScatterFrame(r.local_points, &out.local_points, r.frame, s);
+      ScatterFrame(r.points, &out.points, r.frame, s);
+      ScatterFrame(r.conf, &out.conf, r.frame, s);
+      ScatterFrame(r.camera_pose, &out.camera_poses, r.frame, s);
+      for (const auto& [layer, t] : r.kept) ScatterFrame(t, &out.decoder_layers[layer], r.frame, s);
+    }
+  };
+  collect(streamer.RunAnchors(GatherFrames(images, plan.anchors)));
+  std::vector<int> rest;
+  for (int f = 0; f < s; ++f)
+    if (!std::binary_search(plan.anchors.begin(), plan.anchors.end(), f)) rest.push_back(f);
+  const size_t batch = o.batch > 0 ? static_cast<size_t>(o.batch) : std::max<size_t>(1, rest.size());
+  for (size_t b0 = 0; b0 < rest.size(); b0 += batch) {
+    const std::vector<int> frames(rest.begin() + b0, rest.begin() + std::min(rest.size(), b0 + batch));
+    collect(streamer.RunFrames(frames, GatherFrames(images, frames)));
+  }
+  out.seconds = streamer.seconds();
+  out.flops = streamer.flops();
+  return out;
+}
+
+}  // namespace gth::models
