@@ -1,17 +1,12 @@
-// gth-sfm's main job: an image folder in, a COLMAP sparse model out.
-//
-//   0. options checked, output folder refused if it exists (unless overwrite), images listed
-//   1. weights bound (a wrong or truncated file stops here, before any image work)
-//   2. images decoded and preprocessed as VGGT does (crop or pad)
-//   3. memory estimated; a run that would not fit stops with what to change
-//   4. frame descriptors (MegaLoc, or VGGT's DINO tokens inside the forward pass) -> similarity
-//      -> anchors (GoToHunt)
-//   5. VGGT forward pass
-//   6. predictions -> cameras, poses and points in original-image pixels (then, with refine,
-//      Ceres bundle adjustment on SIFT tracks)
-//   7. outputs written to a staging folder, renamed into place when complete:
-//      sparse/0/{cameras,images,points3D}.bin (or .txt), points.ply, database.db, report.json,
-//      report.html
+// gth-sfm's main job: an image folder in, a COLMAP sparse model out. The stages, each a function
+// with a typed result, are in sfm/stages.h:
+//   inputs (listed, every image checked) -> weights bound -> the network's input geometry ->
+//   memory and disk planned (a run that would not fit stops with what to change) -> frame
+//   descriptors (MegaLoc, or the network's DINO tokens) -> forward pass (frame-streamed with
+//   checkpoints and MPI ranks, or layer-major) -> model (cameras, poses, points and tracks in
+//   original-image pixels) -> refinement (optional) -> outputs (sparse/0, points.ply,
+//   database.db, report.json, report.html), written to a staging folder renamed into place
+//   when complete.
 #pragma once
 
 #include <nlohmann/json.hpp>

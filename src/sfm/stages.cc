@@ -1,0 +1,402 @@
+#include "sfm/stages.h"
+
+#include <algorithm>
+#include <optional>
+
+#include "colmap_plugin/reconstruction_io.h"
+#include "core/check.h"
+#include "core/fs.h"
+#include "core/geometry.h"
+#include "core/log.h"
+#include "core/memory.h"
+#include "core/parallel.h"
+#include "core/utf8.h"
+#include "image/image.h"
+#include "models/megaloc.h"
+#include "refine/refine.h"
+#include "sfm/descriptors.h"
+#include "sfm/report.h"
+
+namespace fs = std::filesystem;
+
+namespace gth::sfm {
+
+void RunLog::Warn(const std::string& message) {
+  GTH_LOG(kWarning) << message;
+  warnings.push_back(message);
+}
+
+std::string Gb(int64_t bytes) {
+  char buf[32];
+  if (bytes < 100000000)
+    std::snprintf(buf, sizeof(buf), "%.1f MB", bytes / 1e6);
+  else
+    std::snprintf(buf, sizeof(buf), "%.1f GB", bytes / 1e9);
+  return buf;
+}
+
+image::VggtPreprocessOptions NetworkPreprocessing(const SfmOptions& o) {
+  image::VggtPreprocessOptions pre;
+  pre.mode = o.mode;
+  return pre;
+}
+
+InputImages ReadInputs(const SfmOptions& o, RunLog* log) {
+  InputImages r;
+  std::vector<std::string> paths = image::ListImages(o.image_dir, &r.skipped_files);
+  for (const image::SkippedFile& f : r.skipped_files) {
+    const std::string line = EscapeInvalidUtf8(f.name) + ": not used (" + f.reason + ")";
+    if (f.suspicious)
+      GTH_LOG(kWarning) << o.image_dir << "/" << line;
+    else
+      GTH_LOG(kInfo) << o.image_dir << "/" << line;
+  }
+  {
+    std::vector<std::string> kept;
+    for (size_t i = 0; i < paths.size(); i += o.stride) kept.push_back(paths[i]);
+    if (o.max_frames > 0 && static_cast<int>(kept.size()) > o.max_frames) kept.resize(o.max_frames);
+    paths = kept;
+  }
+  r.listed = paths.size();
+  std::vector<std::string> non_utf8;
+  for (const std::string& p : paths) {
+    const std::string name = fs::path(p).filename().string();
+    GTH_USER_CHECK(!o.text || colmap::TextFormatAcceptsName(name))
+        << p << ": COLMAP's text format cannot hold a name with whitespace (drop --text, or rename the file)";
+    if (!IsValidUtf8(name)) non_utf8.push_back(EscapeInvalidUtf8(name));
+  }
+  if (!non_utf8.empty())
+    log->Warn(std::to_string(non_utf8.size()) + " file name(s) are not valid UTF-8 (first: " + non_utf8[0] +
+              "): kept byte for byte in sparse/0 and database.db, shown with U+FFFD in the reports");
+
+  // Every image decoded once to check it.
+  const image::VggtPreprocessOptions pre = NetworkPreprocessing(o);
+  std::vector<std::string> rotated;
+  Progress progress("decode", static_cast<int64_t>(paths.size()));
+  for (size_t i = 0; i < paths.size(); ++i) {
+    try {
+      const image::LoadedImage im = image::LoadImage(paths[i], pre.load);
+      int rw = 0, rh = 0;
+      image::VggtResizedSize(im.rgb.width, im.rgb.height, pre, paths[i], &rw, &rh);
+      const std::string name = fs::path(paths[i]).filename().string();
+      r.inputs.push_back({{"name", name},
+                          {"width", im.rgb.width},
+                          {"height", im.rgb.height},
+                          {"channels", im.source_channels},
+                          {"bit_depth", im.source_bit_depth},
+                          {"exif_orientation", im.exif_orientation}});
+      if (im.exif_orientation != 1) rotated.push_back(name);
+      // Already logged by the decoder, one line each; counted for the report.
+      for (const std::string& n : im.warnings) log->warnings.push_back(paths[i] + ": " + n);
+      r.decoder_warnings += static_cast<int64_t>(im.warnings.size());
+      r.largest_original = std::max<int64_t>(r.largest_original, int64_t{im.rgb.width} * im.rgb.height);
+      r.paths.push_back(paths[i]);
+      r.names.push_back(name);
+      r.sizes.push_back({im.rgb.width, im.rgb.height});
+    } catch (const Error& e) {
+      if (!o.skip_bad_images) throw Error(std::string(e.what()) + " (pass --skip-bad-images to skip it)");
+      GTH_LOG(kWarning) << "skipping " << e.what();
+      log->warnings.push_back(std::string("skipped ") + e.what());
+    }
+    progress.Update(static_cast<int64_t>(i + 1));
+  }
+  progress.Finish();
+  GTH_USER_CHECK(!r.paths.empty()) << o.image_dir << ": no readable image";
+  if (o.model.shared_camera)
+    for (size_t i = 0; i < r.sizes.size(); ++i)
+      GTH_USER_CHECK(r.sizes[i] == r.sizes[0])
+          << "--shared-camera needs images of one size, but " << r.names[0] << " is " << r.sizes[0][0] << "x"
+          << r.sizes[0][1] << " and " << r.names[i] << " is " << r.sizes[i][0] << "x" << r.sizes[i][1];
+  if (!rotated.empty())
+    log->Warn(std::to_string(rotated.size()) + " image(s) carry an EXIF orientation (first: " +
+              EscapeInvalidUtf8(rotated[0]) +
+              "); as COLMAP does, the stored pixels are used, not rotated: the cameras match the pixels COLMAP reads");
+  return r;
+}
+
+namespace {
+
+image::VggtPreprocessOptions PaddedToTheSet(image::VggtPreprocessOptions o, const image::ImageGeometry& g) {
+  o.load.log_warnings = false;  // heard once, in ReadInputs
+  o.pad_to_width = g.tensor_width;
+  o.pad_to_height = g.tensor_height;
+  return o;
+}
+
+}  // namespace
+
+InputFrames::InputFrames(const std::vector<std::string>& p, const std::vector<std::array<int, 2>>& sizes,
+                         image::VggtPreprocessOptions o)
+    : paths(p), geometry(image::VggtGeometry(sizes, o, p)), options(PaddedToTheSet(std::move(o), geometry[0])) {
+  source.frames = static_cast<int64_t>(paths.size());
+  source.width = geometry[0].tensor_width;
+  source.height = geometry[0].tensor_height;
+  source.load = [this](const std::vector<int>& frames) {
+    std::vector<std::string> batch;
+    for (int f : frames) batch.push_back(paths[f]);
+    return image::PreprocessVggt(batch, options).images;
+  };
+  for (const image::ImageGeometry& g : geometry)
+    if (g.resized_width != geometry[0].resized_width || g.visible_height != geometry[0].visible_height) {
+      GTH_LOG(kWarning) << "VGGT preprocessing: images have different shapes; padding all of them with white to "
+                        << source.width << "x" << source.height;
+      break;
+    }
+}
+
+MemoryPlan PlanMemory(const SfmOptions& o, const Network& net, const FrameSource& frames, int64_t largest_original,
+                      RunLog* log) {
+  const int s = static_cast<int>(frames.frames), h = static_cast<int>(frames.height), w = static_cast<int>(frames.width);
+  MemoryPlan m;
+  m.available = AvailableMemoryBytes() + CurrentRssBytes();
+  if (o.retain == SfmOptions::Retain::kDisk && !net.can_retain_on_disk())
+    log->Warn(std::string("--retain disk has no effect with ") + NetworkName(o.network) +
+              ": its heads read two decoder layers, held in memory");
+  // A streamed pass keeps each batch's layers in memory: --retain concerns the layer-major pass.
+  m.streams = o.stream && net.EstimateStreamedPeakBytes(s, h, w, o.hunt, o.batch).has_value();
+  m.on_disk = o.retain == SfmOptions::Retain::kDisk && net.can_retain_on_disk() && !m.streams;
+  if (o.retain == SfmOptions::Retain::kDisk && m.streams && net.can_retain_on_disk())
+    log->Warn("--retain disk has no effect on a streamed pass (each batch's layers stay in memory); --layer-major uses it");
+  m.estimate = EstimateSfmPeakBytes(o, net, s, w, h, largest_original, m.on_disk);
+  if (o.retain == SfmOptions::Retain::kAuto && net.can_retain_on_disk() && !m.streams && m.available > 0 &&
+      m.estimate > o.memory_fraction * m.available) {
+    m.on_disk = true;  // stream the heads' layers through a temporary file instead
+    m.estimate = EstimateSfmPeakBytes(o, net, s, w, h, largest_original, true);
+  }
+  GTH_LOG(kInfo) << s << " frames at " << w << "x" << h << ", estimated peak memory " << Gb(m.estimate) << " of "
+                 << Gb(m.available) << " available"
+                 << (m.on_disk ? " (retained layers streamed through a temporary file)" : "");
+  GTH_USER_CHECK(m.available <= 0 || m.estimate <= o.memory_fraction * m.available)
+      << s << " frames need about " << Gb(m.estimate) << " but only " << Gb(m.available)
+      << " is available: pass --max-frames "
+      << std::max(1, static_cast<int>(s * o.memory_fraction * m.available / m.estimate)) << " or --stride 2"
+      << (o.hunt.enabled ? "" : ", or drop --dense (token selection needs far less memory)");
+  if (m.on_disk) {
+    const std::string spill = o.spill_dir.empty() ? fs::temp_directory_path().string() : o.spill_dir;
+    CheckFreeDisk(spill, net.RetainedBytes(s, h, w), "the retained layers (--retain disk)");
+  }
+  return m;
+}
+
+Descriptors ComputeDescriptors(const SfmOptions& o, const std::vector<std::string>& paths) {
+  Descriptors d;
+  d.name = o.descriptors == DescriptorKind::kDino
+               ? "dino_mean_pooled (the network's DINO patch tokens)"
+               : "dino_mean_pooled (the network's DINO patch tokens; no MegaLoc weights given)";
+  d.megaloc = o.descriptors == DescriptorKind::kMegaloc ||
+              (o.descriptors == DescriptorKind::kAuto && !o.descriptor_weights.empty());
+  if (d.megaloc && o.hunt.enabled) {
+    const models::MegalocModel ml = models::MegalocModel::Load(o.descriptor_weights, o.descriptor_config);
+    image::MegalocPreprocessOptions pre;
+    pre.load.log_warnings = false;
+    d.similarity = CosineSimilarity(models::MegalocDescriptors(ml, image::PreprocessMegaloc(paths, pre)));
+    d.name = "megaloc (" + o.descriptor_weights + ")";
+  }
+  if (!o.hunt.enabled) d.name = "none (dense attention)";
+  GTH_LOG(kInfo) << "frame descriptors: " << d.name;
+  return d;
+}
+
+NetworkRunOptions ForwardOptions(const SfmOptions& o, const std::vector<image::ImageGeometry>& geometry) {
+  NetworkRunOptions run;
+  run.point_map = o.model.points == PointSource::kPointMap;
+  run.spill_dir = o.spill_dir;
+  run.geometry = geometry;
+  run.stream = o.stream;
+  run.stream_batch = o.batch;
+  run.processes = &Processes::World();
+  return run;
+}
+
+ForwardResult RunForward(const SfmOptions& o, const Network& net, const InputFrames& frames, const MemoryPlan& memory,
+                         FrameCheckpoint* checkpoint, hunt::GlobalAttentionPlanner* planner, Descriptors* descriptors,
+                         RunLog* log) {
+  NetworkRunOptions run = ForwardOptions(o, frames.geometry);
+  run.retain = memory.on_disk ? models::LayerStore::Backend::kDisk : models::LayerStore::Backend::kMemory;
+  run.checkpoint = checkpoint;
+  if (descriptors->similarity.size()) planner->SetSimilarity(descriptors->similarity);
+  if (!descriptors->megaloc) {
+    run.on_dino_descriptors = [&](const Eigen::MatrixXf& d) {
+      descriptors->similarity = CosineSimilarity(d);
+      planner->SetSimilarity(descriptors->similarity);
+    };
+  }
+  // Layers done (layer-major), or frames done of the frames to compute (streamed).
+  Progress progress(NetworkName(o.network), net.global_layers());
+  run.progress = [&](int step, int total) { progress.Update(step, total); };
+  ResetPeakRss();
+  ForwardResult r;
+  const size_t warnings_before = log->warnings.size();
+  r.predictions = net.Run(frames.source, planner, run, &r.stats, &log->warnings);
+  progress.Finish();
+  r.peak_rss = PeakRssBytes();
+  const NetworkRunStats& st = r.stats;
+  GTH_LOG(kInfo) << "forward pass: " << st.execution
+                 << (st.execution == "streamed"
+                         ? " (batches of " + std::to_string(st.batch) + " frames, anchor cache " +
+                               Gb(st.anchor_cache_bytes) + ", " + std::to_string(st.ranks) + " process(es), " +
+                               std::to_string(st.frames_resumed) + " frame(s) resumed)"
+                         : std::string());
+  for (size_t i = warnings_before; i < log->warnings.size(); ++i) GTH_LOG(kWarning) << log->warnings[i];
+  return r;
+}
+
+ModelResult BuildModel(const SfmOptions& o, FramePredictions fp, const InputFrames& frames,
+                       const std::vector<std::string>& names, const Eigen::MatrixXf& similarity, RunLog* log) {
+  const int s = static_cast<int>(frames.source.frames);
+  // Track candidates: each frame's most similar other frames.
+  for (int f = 0; f < s; ++f) {
+    std::vector<int> others;
+    for (int j = 0; j < s; ++j)
+      if (j != f) others.push_back(j);
+    std::stable_sort(others.begin(), others.end(), [&](int a, int b) {
+      return similarity.size() ? similarity(f, a) > similarity(f, b) : std::abs(a - f) < std::abs(b - f);
+    });
+    fp.track_candidates.push_back(others);
+  }
+  ModelResult r;
+  r.all_points = BuildReconstruction(o.model, fp, frames.geometry, names, &r.stats);
+  ColourPoints(&r.all_points, [&](int frame) { return image::LoadImage(frames.paths[frame], frames.options.load).rgb; });
+  if (o.model.max_track_views > 0) {
+    for (const auto& [id, img] : r.all_points.images) {
+      bool shared = false;
+      for (const auto& p2 : img.points2D) shared = shared || r.all_points.points3D.at(p2.point3D_id).track.size() > 1;
+      if (!shared)
+        log->warnings.push_back(img.name +
+                                ": shares no point with another image (its predicted depth agrees with no other "
+                                "view); COLMAP's point_triangulator needs shared points in every image");
+    }
+  }
+  r.min_track = o.model.max_track_views > 0 ? o.model.min_track_length : 1;
+  r.model = r.min_track > 1 ? DropShortTracks(r.all_points, r.min_track) : r.all_points;
+  return r;
+}
+
+nlohmann::json RefineModel(const SfmOptions& o, const fs::path& out, ModelResult* m, RunLog* log) {
+  colmap::Reconstruction refined = m->model;
+  const refine::RefineReport rr = refine::RefineReconstruction(o.refine_options, o.image_dir, &refined);
+  GTH_LOG(kInfo) << rr.Summary();
+  // The dense points follow the cameras (a similarity of the camera centres).
+  std::vector<Eigen::Vector3d> before, after;
+  for (const auto& [id, img] : m->model.images) {
+    before.push_back(img.ProjectionCenter());
+    after.push_back(refined.images.at(id).ProjectionCenter());
+  }
+  if (const std::optional<Sim3d> sim = EstimateSim3Umeyama(before, after))
+    for (auto& [id, pt] : m->all_points.points3D) pt.xyz = *sim * pt.xyz;
+  else
+    log->warnings.push_back("points.ply stays in the feed-forward frame (the camera centres do not fix a similarity)");
+  colmap::WriteReconstruction((out / "feedforward").string(), m->model,
+                              o.text ? colmap::Format::kText : colmap::Format::kBinary);
+  m->model = std::move(refined);
+  return nlohmann::json::parse(rr.ToJson());
+}
+
+nlohmann::json WriteOutputs(const SfmOptions& o, const fs::path& out, const RunSummary& run, RunLog* log) {
+  const colmap::Reconstruction& rec = run.model.all_points;
+  const colmap::Reconstruction& model = run.model.model;
+  const BuildModelStats& build = run.model.stats;
+  const NetworkRunStats& st = run.forward.stats;
+  const Eigen::MatrixXf& similarity = run.descriptors.similarity;
+  const std::vector<std::string>& names = run.inputs.names;
+  const int min_track = run.model.min_track;
+  colmap::WritePly((out / "points.ply").string(), rec);
+  WriteSparseModel(out.string(), model, o.text);
+  const size_t model_points = model.points3D.size();
+  if (model_points == 0 && !rec.points3D.empty())
+    log->warnings.push_back("no point was seen in " + std::to_string(min_track) +
+                            " views: sparse/0 has cameras and poses only (points.ply has all " +
+                            std::to_string(rec.points3D.size()) +
+                            " points; --min-track-length 1 keeps single-view points)");
+  if (min_track < 2)
+    log->warnings.push_back("single-view points are in sparse/0: COLMAP's bundle adjusters (point_triangulator, "
+                            "bundle_adjuster) reject points seen by one image");
+
+  nlohmann::json report;
+  std::vector<int> anchors;
+  if (!run.planner.neighbors().empty() && hunt::IsShared(run.planner.neighbors())) anchors = run.planner.neighbors()[0];
+  report["summary"] = std::to_string(rec.images.size()) + " images, " + std::to_string(model_points) +
+                      " multi-view points in sparse/0 and " + std::to_string(rec.points3D.size()) +
+                      " in points.ply, from " + o.image_dir;
+  nlohmann::json skipped_json = nlohmann::json::array();
+  for (const image::SkippedFile& f : run.inputs.skipped_files)
+    skipped_json.push_back({{"name", f.name}, {"reason", f.reason}});
+  report["inputs"] = {{"image_dir", o.image_dir},
+                      {"images", run.inputs.inputs},
+                      {"network_size", {run.frames.source.width, run.frames.source.height}},
+                      {"skipped_files", skipped_json}};
+  report["settings"] = {{"network", NetworkName(o.network)},
+                        {"weights", o.weights},
+                        {"config", o.config.empty() ? "(the published model's defaults)" : o.config},
+                        {"mode", o.mode == image::VggtMode::kCrop ? "crop" : "pad"},
+                        {"token_selection", o.hunt.ToJson()},
+                        {"descriptors", run.descriptors.name},
+                        {"camera_model", o.model.camera_model == CameraModel::kPinhole ? "PINHOLE" : "SIMPLE_PINHOLE"},
+                        {"shared_camera", o.model.shared_camera},
+                        {"points", o.model.points == PointSource::kDepth ? "depth" : "pointmap"},
+                        {"conf_threshold", o.model.conf_threshold},
+                        {"conf_percentile", o.model.conf_percentile},
+                        {"max_points", o.model.max_points},
+                        {"subsample", o.model.subsample == Subsample::kVoxel ? "voxel" : "uniform"},
+                        {"track_views", o.model.max_track_views},
+                        {"min_track_length", min_track},
+                        {"bf16", o.bf16},
+                        {"threads", NumThreads()}};
+  for (const auto& [stage, sec] : st.seconds) report["model_seconds"][stage] = sec;
+  report["execution"] = {{"mode", st.execution},
+                         {"batch", st.batch},
+                         {"ranks", st.ranks},
+                         {"frames_resumed", st.frames_resumed},
+                         {"anchor_cache_bytes", st.anchor_cache_bytes},
+                         {"phase_seconds", st.phase_seconds}};
+  nlohmann::json anchor_json = {{"frames", anchors}};
+  std::vector<std::string> anchor_names;
+  for (int a : anchors) anchor_names.push_back(names[a]);
+  anchor_json["names"] = anchor_names;
+  if (!anchors.empty() && similarity.size()) {
+    AnchorCoverage cov = ComputeCoverage(similarity, anchors);
+    anchor_json["coverage_mean"] = cov.mean;
+    anchor_json["coverage_min"] = cov.min;
+    anchor_json["coverage_per_frame"] = cov.per_frame;
+  }
+  std::vector<std::string> kinds;
+  for (const auto& d : run.planner.decisions()) kinds.push_back(hunt::LayerKindName(d.kind));
+  anchor_json["layer_plan"] = kinds;
+  report["anchors"] = anchor_json;
+  std::vector<std::vector<float>> sim_rows;
+  for (int i = 0; i < similarity.rows(); ++i) {
+    std::vector<float> row(similarity.cols());
+    for (int j = 0; j < similarity.cols(); ++j) row[j] = similarity(i, j);
+    sim_rows.push_back(row);
+  }
+  report["similarity"] = sim_rows;
+  if (!run.refine.is_null()) report["refine"] = run.refine;
+  report["counts"] = {{"images", rec.images.size()},
+                      {"skipped_files", run.inputs.skipped_files.size()},
+                      {"skipped_images", run.inputs.listed - run.inputs.paths.size()},
+                      {"decoder_warnings", run.inputs.decoder_warnings},
+                      {"cameras", rec.cameras.size()},
+                      {"points3D", model_points},
+                      {"points_ply", rec.points3D.size()},
+                      {"observations", model.NumObservations()},
+                      {"observations_ply", build.observations},
+                      {"candidate_pixels", build.candidate_pixels},
+                      {"after_confidence_filter", build.after_confidence},
+                      {"confidence_cutoff", build.confidence_cutoff}};
+  report["memory"] = {{"estimated_peak_bytes", run.memory.estimate},
+                      {"retained_layers", st.execution == "streamed" ? "memory, one batch at a time"
+                                          : run.memory.on_disk       ? "temporary file"
+                                                                     : "memory"},
+                      {"available_bytes", run.memory.available},
+                      {"forward_peak_rss_bytes", run.forward.peak_rss},
+                      {"peak_rss_bytes", PeakRssBytes()}};
+  report["warnings"] = log->warnings;
+  report["timings"] = run.timings;
+  WriteTextFileAtomic((out / "report.json").string(),
+                      report.dump(1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
+  ReportData rd{report, similarity, anchors, names, build.confidence_sample, build.confidence_cutoff, &model};
+  WriteTextFileAtomic((out / "report.html").string(), RenderReportHtml(rd));
+  return report;
+}
+
+}  // namespace gth::sfm

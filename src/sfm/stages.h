@@ -1,0 +1,123 @@
+// The stages of one gth-sfm run, in the order RunSfm (pipeline.h) runs them: each a function of
+// the run's options (SfmOptions, checked once) and of what the stages before it produced,
+// returning a typed result. Messages meant for report.json collect in a RunLog.
+//
+//   ReadInputs -> LoadNetwork -> InputFrames -> PlanMemory -> ComputeDescriptors -> RunForward
+//   -> BuildModel -> RefineModel -> WriteOutputs
+#pragma once
+
+#include <Eigen/Core>
+#include <array>
+#include <filesystem>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "colmap_plugin/reconstruction.h"
+#include "hunt/plan.h"
+#include "image/list.h"
+#include "image/preprocess.h"
+#include "sfm/build_model.h"
+#include "sfm/checkpoint.h"
+#include "sfm/networks.h"
+#include "sfm/pipeline.h"
+
+namespace gth::sfm {
+
+// Warnings for report.json; Warn also logs them.
+struct RunLog {
+  std::vector<std::string> warnings;
+  void Warn(const std::string& message);
+};
+
+// Sizes in the log: GB, or MB below 0.1 GB (so a small anchor cache does not read "0.0 GB").
+std::string Gb(int64_t bytes);
+
+// 1. The images: listed (other entries logged and counted), --stride and --max-frames applied,
+// every image decoded once to check it (format, corruption, a size the preprocessing takes) and
+// what depends on the sizes, before any weights are read.
+struct InputImages {
+  std::vector<std::string> paths;         // the images used, in order
+  std::vector<std::array<int, 2>> sizes;  // their {width, height}
+  std::vector<std::string> names;         // their file names (the model's image names)
+  nlohmann::json inputs = nlohmann::json::array();  // per image, for the report
+  std::vector<image::SkippedFile> skipped_files;
+  size_t listed = 0;  // after --stride and --max-frames, before bad images were skipped
+  int64_t largest_original = 0;  // pixels
+  int64_t decoder_warnings = 0;
+};
+InputImages ReadInputs(const SfmOptions& o, RunLog* log);
+
+// The network's input: geometry from the sizes alone, frames preprocessed batch by batch on
+// demand (each image decoded here once for the network, once later for its colours).
+struct InputFrames {
+  InputFrames(const std::vector<std::string>& paths, const std::vector<std::array<int, 2>>& sizes,
+              image::VggtPreprocessOptions options);
+  InputFrames(const InputFrames&) = delete;
+  const std::vector<std::string> paths;
+  const std::vector<image::ImageGeometry> geometry;
+  const image::VggtPreprocessOptions options;  // padded to the set's size
+  FrameSource source;
+};
+image::VggtPreprocessOptions NetworkPreprocessing(const SfmOptions& o);
+
+// 4. Memory (this process's share: a container's or job's cgroup limit counts) and disk: how
+// the pass runs, or a refusal saying what to change.
+struct MemoryPlan {
+  int64_t available = 0, estimate = 0;
+  bool streams = false;  // frame-streamed (one shared anchor set)
+  bool on_disk = false;  // layer-major with the retained layers in a temporary file
+};
+MemoryPlan PlanMemory(const SfmOptions& o, const Network& net, const FrameSource& frames, int64_t largest_original,
+                      RunLog* log);
+
+// 5. Frame descriptors -> similarity: MegaLoc when its weights are given; otherwise empty here
+// (the network's DINO tokens, inside the forward pass).
+struct Descriptors {
+  Eigen::MatrixXf similarity;
+  std::string name;  // for the report
+  bool megaloc = false;
+};
+Descriptors ComputeDescriptors(const SfmOptions& o, const std::vector<std::string>& paths);
+
+// 6. The forward pass (streamed with checkpoints, or layer-major); sets the DINO similarity.
+struct ForwardResult {
+  FramePredictions predictions;
+  NetworkRunStats stats;
+  int64_t peak_rss = 0;
+};
+NetworkRunOptions ForwardOptions(const SfmOptions& o, const std::vector<image::ImageGeometry>& geometry);
+ForwardResult RunForward(const SfmOptions& o, const Network& net, const InputFrames& frames, const MemoryPlan& memory,
+                         FrameCheckpoint* checkpoint, hunt::GlobalAttentionPlanner* planner, Descriptors* descriptors,
+                         RunLog* log);
+
+// 7. Predictions -> the model in original pixels, tracks, colours from the originals.
+struct ModelResult {
+  colmap::Reconstruction all_points;  // every kept point (points.ply)
+  colmap::Reconstruction model;       // sparse/0: points seen in min_track views
+  BuildModelStats stats;
+  int min_track = 1;
+};
+ModelResult BuildModel(const SfmOptions& o, FramePredictions predictions, const InputFrames& frames,
+                       const std::vector<std::string>& names, const Eigen::MatrixXf& similarity, RunLog* log);
+
+// 8. Refinement: bundle adjustment on SIFT tracks; the feed-forward model is written to
+// <out>/feedforward and the dense points follow the cameras. Returns refine_report's JSON.
+nlohmann::json RefineModel(const SfmOptions& o, const std::filesystem::path& out, ModelResult* model, RunLog* log);
+
+// 9. sparse/0, points.ply, database.db, report.json and report.html into `out`; returns the report.
+struct RunSummary {
+  const InputImages& inputs;
+  const InputFrames& frames;
+  const Descriptors& descriptors;
+  const hunt::GlobalAttentionPlanner& planner;
+  const MemoryPlan& memory;
+  const ForwardResult& forward;
+  const ModelResult& model;
+  nlohmann::json refine;  // null without refinement
+  nlohmann::json timings;
+};
+nlohmann::json WriteOutputs(const SfmOptions& o, const std::filesystem::path& out, const RunSummary& run, RunLog* log);
+
+}  // namespace gth::sfm
