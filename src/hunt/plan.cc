@@ -237,6 +237,33 @@ int64_t AnchorCacheRows(const StreamPlan& plan, int layer, int64_t tokens_per_fr
   return static_cast<int64_t>(plan.anchors.size()) * kept;
 }
 
+std::vector<Tensor> AllocateAnchorCache(const StreamPlan& plan, int64_t tokens_per_frame, int64_t dim) {
+  std::vector<Tensor> cache(plan.kinds.size());
+  for (int layer = 0; layer < static_cast<int>(plan.kinds.size()); ++layer) {
+    const int64_t rows = AnchorCacheRows(plan, layer, tokens_per_frame);
+    if (rows > 0) cache[layer] = Tensor::Empty({rows, 2 * dim});
+  }
+  return cache;
+}
+
+int64_t AnchorCacheBytes(const StreamPlan& plan, int64_t tokens_per_frame, int64_t dim) {
+  int64_t rows = 0;
+  for (int layer = 0; layer < static_cast<int>(plan.kinds.size()); ++layer)
+    rows += AnchorCacheRows(plan, layer, tokens_per_frame);
+  return rows * 2 * dim * static_cast<int64_t>(sizeof(float));
+}
+
+std::vector<std::vector<int>> FrameBatches(const StreamPlan& plan, int frames, int batch) {
+  std::vector<int> rest;
+  for (int f = 0; f < frames; ++f)
+    if (!std::binary_search(plan.anchors.begin(), plan.anchors.end(), f)) rest.push_back(f);
+  const size_t n = batch > 0 ? static_cast<size_t>(batch) : std::max<size_t>(1, rest.size());
+  std::vector<std::vector<int>> out;
+  for (size_t b0 = 0; b0 < rest.size(); b0 += n)
+    out.emplace_back(rest.begin() + b0, rest.begin() + std::min(rest.size(), b0 + n));
+  return out;
+}
+
 nn::AttentionLayout StreamLayout(const StreamPlan& plan, int layer, const TokenGrid& g, bool capture, Tensor* cache) {
   const LayerKind kind = plan.kinds.at(layer);
   if (!AttendsToAnchors(kind)) return nn::AttentionLayout::Local(g.num_tokens(), g.tokens_per_frame());

@@ -24,6 +24,12 @@ void ScatterFrame(const Tensor& part, Tensor* whole, int64_t f, int64_t frames) 
   std::memcpy(whole->data() + f * part.numel(), part.data(), sizeof(float) * part.numel());
 }
 
+int64_t TotalBytes(const std::vector<Tensor>& tensors) {
+  int64_t bytes = 0;
+  for (const Tensor& t : tensors) bytes += t.numel() * static_cast<int64_t>(sizeof(float));
+  return bytes;
+}
+
 Tensor GatherFrames(const Tensor& all, const std::vector<int>& frames) {
   const int64_t per = all.numel() / all.dim(0);
   Shape shape = all.shape();

@@ -31,18 +31,10 @@ std::vector<Pi3StreamedFrame> Pi3Streamer::RunFrames(const std::vector<int>& fra
 }
 
 void Pi3Streamer::AllocateAnchorCache() {
-  const int64_t p = Pi3Grid(m_.config(), 1, h_, w_).tokens_per_frame(), dim = m_.config().decoder.embed_dim;
-  for (int layer = 0; layer < static_cast<int>(cache_.size()); ++layer) {
-    const int64_t rows = hunt::AnchorCacheRows(plan_, layer, p);
-    cache_[layer] = rows > 0 ? Tensor::Empty({rows, 2 * dim}) : Tensor();
-  }
+  cache_ = hunt::AllocateAnchorCache(plan_, Pi3Grid(m_.config(), 1, h_, w_).tokens_per_frame(), m_.config().decoder.embed_dim);
 }
 
-int64_t Pi3Streamer::anchor_cache_bytes() const {
-  int64_t bytes = 0;
-  for (const Tensor& t : cache_) bytes += t.numel() * static_cast<int64_t>(sizeof(float));
-  return bytes;
-}
+int64_t Pi3Streamer::anchor_cache_bytes() const { return TotalBytes(cache_); }
 
 std::vector<Pi3StreamedFrame> Pi3Streamer::Run(const std::vector<int>& frames, const Tensor& images, bool capture) {
   const int64_t b = static_cast<int64_t>(frames.size());
@@ -83,10 +75,7 @@ std::vector<Pi3StreamedFrame> Pi3Streamer::Run(const std::vector<int>& frames, c
 }
 
 int64_t Pi3AnchorCacheBytes(const Pi3Config& c, const hunt::StreamPlan& plan, int64_t height, int64_t width) {
-  const int64_t p = Pi3Grid(c, 1, height, width).tokens_per_frame();
-  int64_t rows = 0;
-  for (int layer = 0; layer < static_cast<int>(plan.kinds.size()); ++layer) rows += hunt::AnchorCacheRows(plan, layer, p);
-  return rows * 2 * c.decoder.embed_dim * static_cast<int64_t>(sizeof(float));
+  return hunt::AnchorCacheBytes(plan, Pi3Grid(c, 1, height, width).tokens_per_frame(), c.decoder.embed_dim);
 }
 
 Pi3Outputs RunPi3Streamed(const Pi3Model& model, const Tensor& images, const hunt::StreamPlan& plan,
@@ -107,14 +96,8 @@ Pi3Outputs RunPi3Streamed(const Pi3Model& model, const Tensor& images, const hun
     }
   };
   collect(streamer.RunAnchors(GatherFrames(images, plan.anchors)));
-  std::vector<int> rest;
-  for (int f = 0; f < s; ++f)
-    if (!std::binary_search(plan.anchors.begin(), plan.anchors.end(), f)) rest.push_back(f);
-  const size_t batch = o.batch > 0 ? static_cast<size_t>(o.batch) : std::max<size_t>(1, rest.size());
-  for (size_t b0 = 0; b0 < rest.size(); b0 += batch) {
-    const std::vector<int> frames(rest.begin() + b0, rest.begin() + std::min(rest.size(), b0 + batch));
+  for (const std::vector<int>& frames : hunt::FrameBatches(plan, static_cast<int>(s), o.batch))
     collect(streamer.RunFrames(frames, GatherFrames(images, frames)));
-  }
   out.seconds = streamer.seconds();
   out.flops = streamer.flops();
   return out;

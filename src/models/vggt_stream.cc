@@ -47,18 +47,9 @@ std::vector<Tensor> VggtStreamer::RunCameraHead(const Tensor& camera_tokens) {
   return out;
 }
 
-int64_t VggtStreamer::CacheRows(int layer) const { return hunt::AnchorCacheRows(plan_, layer, p_); }
+void VggtStreamer::AllocateAnchorCache() { cache_ = hunt::AllocateAnchorCache(plan_, p_, dim_); }
 
-void VggtStreamer::AllocateAnchorCache() {
-  for (int layer = 0; layer < c_.aggregator.depth; ++layer)
-    cache_[layer] = CacheRows(layer) > 0 ? Tensor::Empty({CacheRows(layer), 2 * dim_}) : Tensor();
-}
-
-int64_t VggtStreamer::anchor_cache_bytes() const {
-  int64_t bytes = 0;
-  for (const Tensor& t : cache_) bytes += t.numel() * static_cast<int64_t>(sizeof(float));
-  return bytes;
-}
+int64_t VggtStreamer::anchor_cache_bytes() const { return TotalBytes(cache_); }
 
 std::vector<StreamedFrame> VggtStreamer::Run(const std::vector<int>& frames, const Tensor& images, bool capture) {
   const int64_t b = static_cast<int64_t>(frames.size());
@@ -126,9 +117,7 @@ nn::AttentionLayout VggtStreamer::GlobalLayout(int layer, const hunt::TokenGrid&
 
 int64_t AnchorCacheBytes(const VggtConfig& c, const hunt::StreamPlan& plan, int64_t height, int64_t width) {
   const int64_t p = c.patch_start() + (height / c.patch_size) * (width / c.patch_size);
-  int64_t rows = 0;
-  for (int layer = 0; layer < static_cast<int>(plan.kinds.size()); ++layer) rows += hunt::AnchorCacheRows(plan, layer, p);
-  return rows * 2 * c.aggregator.embed_dim * static_cast<int64_t>(sizeof(float));
+  return hunt::AnchorCacheBytes(plan, p, c.aggregator.embed_dim);
 }
 
 VggtOutputs RunVggtStreamed(const VggtModel& model, const Tensor& images, const hunt::StreamPlan& plan,
@@ -160,14 +149,12 @@ VggtOutputs RunVggtStreamed(const VggtModel& model, const Tensor& images, const 
   collect(streamer.RunAnchors(GatherFrames(images, plan.anchors)));
   if (o.progress) o.progress("anchors", anchors, anchors);
   // 2. Every other frame, batch by batch.
-  std::vector<int> rest;
-  for (int f = 0; f < s; ++f)
-    if (!std::binary_search(plan.anchors.begin(), plan.anchors.end(), f)) rest.push_back(f);
-  const size_t batch = o.batch > 0 ? static_cast<size_t>(o.batch) : std::max<size_t>(1, rest.size());
-  for (size_t b0 = 0; b0 < rest.size(); b0 += batch) {
-    const std::vector<int> frames(rest.begin() + b0, rest.begin() + std::min(rest.size(), b0 + batch));
+  const int rest = static_cast<int>(s) - anchors;
+  int done = 0;
+  for (const std::vector<int>& frames : hunt::FrameBatches(plan, static_cast<int>(s), o.batch)) {
     collect(streamer.RunFrames(frames, GatherFrames(images, frames)));
-    if (o.progress) o.progress("frames", static_cast<int>(std::min(rest.size(), b0 + batch)), static_cast<int>(rest.size()));
+    done += static_cast<int>(frames.size());
+    if (o.progress) o.progress("frames", done, rest);
   }
   // 3. Camera head over all frames.
   if (o.run_camera && c.enable_camera) {

@@ -71,7 +71,6 @@ class VggtStreamer {
  private:
   std::vector<StreamedFrame> Run(const std::vector<int>& frames, const Tensor& images, bool capture);
   nn::AttentionLayout GlobalLayout(int layer, const hunt::TokenGrid& g, bool capture);
-  int64_t CacheRows(int layer) const;
 
   const VggtModel& m_;
   const VggtConfig& c_;

@@ -95,6 +95,19 @@ struct StreamPhases {
   std::function<void()> allocate_anchor_cache;
 };
 
+// The phases of a streamer (models/vggt_stream.h, models/pi3_stream.h), its frames as records.
+template <typename Streamer, typename ToRecords>
+StreamPhases PhasesOf(Streamer& streamer, ToRecords records) {
+  StreamPhases phases;
+  phases.run_anchors = [&streamer, records](const Tensor& images) { return records(streamer.RunAnchors(images)); };
+  phases.run_frames = [&streamer, records](const std::vector<int>& frames, const Tensor& images) {
+    return records(streamer.RunFrames(frames, images));
+  };
+  phases.anchor_cache = [&streamer]() -> std::vector<Tensor>& { return streamer.anchor_cache(); };
+  phases.allocate_anchor_cache = [&streamer] { streamer.AllocateAnchorCache(); };
+  return phases;
+}
+
 // The anchor and frame passes placed over the ranks: rank 0 runs the anchor pass and sends the
 // anchor cache to every rank; the frames not yet checkpointed are dealt round-robin; each rank
 // saves its frames in the checkpoint folder (shared by the ranks), where rank 0 reads them back.
@@ -116,11 +129,7 @@ void RunFramePass(const FrameSource& src, const hunt::StreamPlan& plan, const St
   }
   stats->phase_seconds["anchor_pass"] = t.Seconds();
   t.Restart();
-  int64_t cache_bytes = 0;
-  for (Tensor& kv : phases.anchor_cache()) {
-    ps.Broadcast(kv.data(), kv.numel() * static_cast<int64_t>(sizeof(float)));
-    cache_bytes += kv.numel() * static_cast<int64_t>(sizeof(float));
-  }
+  for (Tensor& kv : phases.anchor_cache()) ps.Broadcast(kv.data(), kv.numel() * static_cast<int64_t>(sizeof(float)));
   stats->phase_seconds["broadcast"] = t.Seconds();
   // 2. Frame pass over the frames still to do, dealt round-robin.
   t.Restart();
@@ -146,7 +155,7 @@ void RunFramePass(const FrameSource& src, const hunt::StreamPlan& plan, const St
   stats->phase_seconds["frame_pass"] = t.Seconds();
   stats->execution = "streamed";
   stats->batch = static_cast<int>(o.stream_batch > 0 ? o.stream_batch : s - anchors);
-  stats->anchor_cache_bytes = cache_bytes;
+  stats->anchor_cache_bytes = models::TotalBytes(phases.anchor_cache());
   stats->ranks = ps.size();
   stats->frames_resumed = resumed;
 }
@@ -257,14 +266,7 @@ class VggtNetwork : public Network {
                         {"world_points_conf", std::move(f.world_points_conf)}}});
       return out;
     };
-    StreamPhases phases;
-    phases.run_anchors = [&](const Tensor& images) { return records(streamer.RunAnchors(images)); };
-    phases.run_frames = [&](const std::vector<int>& frames, const Tensor& images) {
-      return records(streamer.RunFrames(frames, images));
-    };
-    phases.anchor_cache = [&]() -> std::vector<Tensor>& { return streamer.anchor_cache(); };
-    phases.allocate_anchor_cache = [&] { streamer.AllocateAnchorCache(); };
-    RunFramePass(src, plan, phases, o, ps, stats);
+    RunFramePass(src, plan, PhasesOf(streamer, records), o, ps, stats);
     stats->seconds = streamer.seconds();
     if (!ps.is_root()) return FramePredictions();
     Timer t;
@@ -384,14 +386,7 @@ class Pi3Network : public Network {
                         {"camera_pose", std::move(f.camera_pose)}}});
       return out;
     };
-    StreamPhases phases;
-    phases.run_anchors = [&](const Tensor& images) { return records(streamer.RunAnchors(images)); };
-    phases.run_frames = [&](const std::vector<int>& frames, const Tensor& images) {
-      return records(streamer.RunFrames(frames, images));
-    };
-    phases.anchor_cache = [&]() -> std::vector<Tensor>& { return streamer.anchor_cache(); };
-    phases.allocate_anchor_cache = [&] { streamer.AllocateAnchorCache(); };
-    RunFramePass(src, plan, phases, o, ps, stats);
+    RunFramePass(src, plan, PhasesOf(streamer, records), o, ps, stats);
     stats->seconds = streamer.seconds();
     if (!ps.is_root()) return FramePredictions();
     planner->RecordStream(plan, Grid(s, src.height, src.width));

@@ -41,6 +41,19 @@ std::string TempleImage(int i) {
 
 bool HaveColmap() { return RunCommand("colmap -h > /dev/null") == 0; }
 
+// The same images, poses and focal lengths in two models, within `tol` (relative).
+void ExpectSameCameras(const colmap::Reconstruction& a, const colmap::Reconstruction& b, double tol) {
+  ASSERT_EQ(a.images.size(), b.images.size());
+  for (const auto& [id, img] : a.images) {
+    const colmap::Image& other = b.images.at(id);
+    EXPECT_LT((img.cam_from_world.translation - other.cam_from_world.translation).norm(),
+              tol * (1 + other.cam_from_world.translation.norm()));
+    EXPECT_LT(img.cam_from_world.rotation.angularDistance(other.cam_from_world.rotation), tol);
+    EXPECT_NEAR(a.cameras.at(img.camera_id).params[0], b.cameras.at(other.camera_id).params[0],
+                tol * b.cameras.at(other.camera_id).params[0]);
+  }
+}
+
 class GthSfm : public ::testing::Test {
  protected:
   // A folder with copies of the first `n` temple images.
@@ -213,16 +226,7 @@ TEST_F(GthSfm, Pi3AndMegalocDescriptors) {
   EXPECT_EQ(nlohmann::json::parse(ReadTextFile((layer_major / "report.json").string()))["execution"]["mode"],
             "layer-major");
   const colmap::Reconstruction a = colmap::ReadReconstruction((out / "sparse/0").string());
-  const colmap::Reconstruction b = colmap::ReadReconstruction((layer_major / "sparse/0").string());
-  ASSERT_EQ(a.images.size(), b.images.size());
-  for (const auto& [id, img] : a.images) {
-    const colmap::Image& other = b.images.at(id);
-    EXPECT_LT((img.cam_from_world.translation - other.cam_from_world.translation).norm(),
-              1e-4 * (1 + other.cam_from_world.translation.norm()));
-    EXPECT_LT(img.cam_from_world.rotation.angularDistance(other.cam_from_world.rotation), 1e-4);
-    EXPECT_NEAR(a.cameras.at(img.camera_id).params[0], b.cameras.at(other.camera_id).params[0],
-                1e-4 * b.cameras.at(other.camera_id).params[0]);
-  }
+  ExpectSameCameras(a, colmap::ReadReconstruction((layer_major / "sparse/0").string()), 1e-4);
   EXPECT_EQ(report["settings"]["network"], "pi3");
   EXPECT_EQ(report["settings"]["descriptors"].get<std::string>().rfind("megaloc", 0), 0u);
   EXPECT_EQ(report["anchors"]["layer_plan"].size(), 18u);  // Pi3's global layers
@@ -549,16 +553,8 @@ TEST_F(GthSfm, StreamedAndLayerMajorRunsGiveTheSameModel) {
   EXPECT_EQ(a["anchors"]["frames"], b["anchors"]["frames"]);
   EXPECT_EQ(a["anchors"]["layer_plan"], b["anchors"]["layer_plan"]);
   const colmap::Reconstruction ra = colmap::ReadReconstruction((streamed / "sparse/0").string());
-  const colmap::Reconstruction rb = colmap::ReadReconstruction((layer_major / "sparse/0").string());
   ASSERT_EQ(ra.images.size(), 5u);
-  for (const auto& [id, img] : ra.images) {
-    const colmap::Image& other = rb.images.at(id);
-    EXPECT_LT((img.cam_from_world.translation - other.cam_from_world.translation).norm(),
-              1e-4 * (1 + other.cam_from_world.translation.norm()));
-    EXPECT_LT(img.cam_from_world.rotation.angularDistance(other.cam_from_world.rotation), 1e-4);
-    EXPECT_NEAR(ra.cameras.at(img.camera_id).params[0], rb.cameras.at(other.camera_id).params[0],
-                1e-4 * rb.cameras.at(other.camera_id).params[0]);
-  }
+  ExpectSameCameras(ra, colmap::ReadReconstruction((layer_major / "sparse/0").string()), 1e-4);
 }
 
 // ------------------------------------------------------------------ resume and MPI
@@ -657,12 +653,7 @@ TEST_F(GthSfm, MpirunWithTwoRanksGivesTheSingleProcessModel) {
   const colmap::Reconstruction rb = colmap::ReadReconstruction((single / "sparse/0").string());
   ASSERT_EQ(ra.images.size(), 9u);
   ASSERT_EQ(ra.points3D.size(), rb.points3D.size());
-  for (const auto& [id, img] : ra.images) {
-    const colmap::Image& other = rb.images.at(id);
-    EXPECT_LT((img.cam_from_world.translation - other.cam_from_world.translation).norm(),
-              1e-5 * (1 + other.cam_from_world.translation.norm()));
-    EXPECT_LT(img.cam_from_world.rotation.angularDistance(other.cam_from_world.rotation), 1e-5);
-  }
+  ExpectSameCameras(ra, rb, 1e-5);
   EXPECT_FALSE(fs::exists(tmp_.path() / ".ranks.checkpoint"));
 
   // A rank that fails stops every rank, with its error, and leaves no output folder.

@@ -60,16 +60,9 @@ gth::models::VggtOutputs RunStreamedBench(const gth::models::VggtModel& model, c
     for (const auto& f : frames)
       if (o.heads) std::copy(f.camera_token.data(), f.camera_token.data() + token, camera_tokens.data() + f.frame * token);
   };
-  const int anchors = static_cast<int>(plan.anchors.size());
-  keep(streamer.RunAnchors(SyntheticImages(anchors, o.height, o.width)));
-  std::vector<int> rest;
-  for (int f = 0; f < s; ++f)
-    if (!std::binary_search(plan.anchors.begin(), plan.anchors.end(), f)) rest.push_back(f);
-  const size_t batch = o.batch > 0 ? static_cast<size_t>(o.batch) : std::max<size_t>(1, rest.size());
-  for (size_t b0 = 0; b0 < rest.size(); b0 += batch) {
-    const std::vector<int> frames(rest.begin() + b0, rest.begin() + std::min(rest.size(), b0 + batch));
+  keep(streamer.RunAnchors(SyntheticImages(static_cast<int64_t>(plan.anchors.size()), o.height, o.width)));
+  for (const std::vector<int>& frames : gth::hunt::FrameBatches(plan, s, o.batch))
     keep(streamer.RunFrames(frames, SyntheticImages(static_cast<int64_t>(frames.size()), o.height, o.width)));
-  }
   gth::models::VggtOutputs out;
   if (o.heads) out.pose_enc = streamer.RunCameraHead(camera_tokens).back();
   out.seconds = streamer.seconds();
