@@ -29,12 +29,6 @@ std::string LabelOf(const std::vector<std::string>& labels, size_t i) {
   return i < labels.size() ? labels[i] : "image " + std::to_string(i);
 }
 
-// One image after resize and crop, before any padding.
-struct Placed {
-  RgbImage pixels;  // resized_width x visible_height
-  ImageGeometry geometry;
-};
-
 // Where an image of `width` x `height` lands, before the batch's common padding.
 ImageGeometry PlaceGeometry(int width, int height, const VggtPreprocessOptions& options, const std::string& label) {
   ImageGeometry g;
@@ -57,11 +51,11 @@ ImageGeometry PlaceGeometry(int width, int height, const VggtPreprocessOptions& 
   return g;
 }
 
-Placed ResizeAndCrop(const RgbImage& image,
-                     const VggtPreprocessOptions& options,
-                     const std::string& label) {
+}  // namespace
+
+PlacedImage PlaceVggt(const RgbImage& image, const VggtPreprocessOptions& options, const std::string& label) {
   GTH_USER_CHECK(!image.empty()) << label << ": zero-size image";
-  Placed p;
+  PlacedImage p;
   p.geometry = PlaceGeometry(image.width, image.height, options, label);
   const ImageGeometry& g = p.geometry;
   // Only the kept rows of the resize are computed.
@@ -71,8 +65,6 @@ Placed ResizeAndCrop(const RgbImage& image,
                  : ResizeBicubicPil(image, g.resized_width, g.resized_height);
   return p;
 }
-
-}  // namespace
 
 void VggtPreprocessOptions::Check() const {
   GTH_USER_CHECK(target_size > 0 && target_size % kPatch == 0)
@@ -156,9 +148,12 @@ bool PadToCommon(std::vector<ImageGeometry*> geometry, const VggtPreprocessOptio
 }
 
 // Pads the placed images to a common shape and writes the [S, 3, H, W] tensor.
-VggtBatch Assemble(std::vector<Placed>& placed, const VggtPreprocessOptions& options) {
+}  // namespace
+
+VggtBatch AssembleVggt(std::vector<PlacedImage> placed, const VggtPreprocessOptions& options) {
+  GTH_CHECK(!placed.empty());
   std::vector<ImageGeometry*> geometry;
-  for (Placed& p : placed) geometry.push_back(&p.geometry);
+  for (PlacedImage& p : placed) geometry.push_back(&p.geometry);
   // The padding of a batch of a larger set (pad_to) was announced for the set.
   const int unpadded_w = placed[0].geometry.tensor_width, unpadded_h = placed[0].geometry.tensor_height;
   if (PadToCommon(geometry, options) && options.pad_to_width == 0) {
@@ -189,8 +184,6 @@ VggtBatch Assemble(std::vector<Placed>& placed, const VggtPreprocessOptions& opt
   return batch;
 }
 
-}  // namespace
-
 std::vector<ImageGeometry> VggtGeometry(const std::vector<std::array<int, 2>>& sizes,
                                        const VggtPreprocessOptions& options, const std::vector<std::string>& labels) {
   options.Check();
@@ -208,13 +201,13 @@ VggtBatch PreprocessVggt(const std::vector<RgbImage>& images,
                          const std::vector<std::string>& labels) {
   options.Check();
   GTH_USER_CHECK(!images.empty()) << "VGGT preprocessing: no images";
-  std::vector<Placed> placed(images.size());
+  std::vector<PlacedImage> placed(images.size());
   ParallelFor(static_cast<int64_t>(images.size()), 1, [&](int64_t b, int64_t e) {
     for (int64_t i = b; i < e; ++i) {
-      placed[i] = ResizeAndCrop(images[i], options, LabelOf(labels, i));
+      placed[i] = PlaceVggt(images[i], options, LabelOf(labels, i));
     }
   });
-  return Assemble(placed, options);
+  return AssembleVggt(std::move(placed), options);
 }
 
 VggtBatch PreprocessVggt(const std::vector<std::string>& paths,
@@ -222,13 +215,13 @@ VggtBatch PreprocessVggt(const std::vector<std::string>& paths,
   options.Check();
   GTH_USER_CHECK(!paths.empty()) << "VGGT preprocessing: no images";
   // Decode and shrink one image at a time per worker: only the small results are kept.
-  std::vector<Placed> placed(paths.size());
+  std::vector<PlacedImage> placed(paths.size());
   ParallelFor(static_cast<int64_t>(paths.size()), 1, [&](int64_t b, int64_t e) {
     for (int64_t i = b; i < e; ++i) {
-      placed[i] = ResizeAndCrop(LoadImage(paths[i], options.load).rgb, options, paths[i]);
+      placed[i] = PlaceVggt(LoadImage(paths[i], options.load).rgb, options, paths[i]);
     }
   });
-  return Assemble(placed, options);
+  return AssembleVggt(std::move(placed), options);
 }
 
 namespace {

@@ -100,6 +100,15 @@ void VggtResizedSize(int width,
                      int* new_width,
                      int* new_height);
 
+// One image resized and cropped as VGGT's loader does, before the batch's common padding.
+struct PlacedImage {
+  RgbImage pixels;  // resized_width x visible_height
+  ImageGeometry geometry;
+};
+PlacedImage PlaceVggt(const RgbImage& image, const VggtPreprocessOptions& options, const std::string& label);
+// Placed images padded to one size (the largest, or options.pad_to) as the [S, 3, H, W] tensor.
+VggtBatch AssembleVggt(std::vector<PlacedImage> placed, const VggtPreprocessOptions& options);
+
 // The geometry PreprocessVggt gives images of these original sizes ({width, height}), padding
 // included, without decoding them. Throws gth::Error naming labels[i] for a size the rule refuses.
 std::vector<ImageGeometry> VggtGeometry(const std::vector<std::array<int, 2>>& sizes,

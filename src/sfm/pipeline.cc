@@ -170,7 +170,8 @@ nlohmann::json RunSfmRoot(const SfmOptions& o, const Processes& ps, std::unique_
   // The output folder first (never over an input), then the images, checked before the weights.
   StagedDirectory out(o.output_dir, o.overwrite,
                       {o.image_dir, o.weights, o.config, o.descriptor_weights, o.descriptor_config});
-  const InputImages inputs = ReadInputs(o, &log);
+  auto pixels = std::make_unique<PlacedPixels>(out.path() / ".network_input_pixels");
+  const InputImages inputs = ReadInputs(o, pixels.get(), &log);
   stages.Done("decode", &t);
   GTH_USER_CHECK(ps.size() == 1 || inputs.paths.size() >= 2)
       << o.image_dir << ": an MPI job needs at least two images (one is the anchor)";
@@ -182,7 +183,7 @@ nlohmann::json RunSfmRoot(const SfmOptions& o, const Processes& ps, std::unique_
   // A wrong or truncated weights file stops here, before any compute.
   const std::unique_ptr<Network> net = LoadNetwork(o.network, o.weights, o.config, o.bf16);
   stages.Done("load_weights", &t);
-  const InputFrames frames(inputs.paths, inputs.sizes, NetworkPreprocessing(o));
+  const InputFrames frames(inputs.paths, inputs.sizes, NetworkPreprocessing(o), pixels.get());
   const MemoryPlan memory = PlanMemory(o, *net, frames.source, inputs.largest_original, &log);
   // Streamed: finished frames are checkpointed beside the output (and read back after a kill).
   if (memory.streams)
@@ -195,6 +196,7 @@ nlohmann::json RunSfmRoot(const SfmOptions& o, const Processes& ps, std::unique_
   stages.Done("forward", &t);
   ModelResult model = BuildModel(o, std::move(forward.predictions), frames, inputs.names, descriptors.similarity, &log);
   stages.Done("build_model", &t);
+  pixels.reset();  // the network's input is done with
   nlohmann::json refine;
   if (o.refine) {
     refine = RefineModel(o, out.path(), &model, &log);

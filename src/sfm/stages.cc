@@ -1,6 +1,11 @@
 #include "sfm/stages.h"
 
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <cerrno>
+#include <cstring>
 #include <optional>
 
 #include "colmap_plugin/reconstruction_io.h"
@@ -35,13 +40,60 @@ std::string Gb(int64_t bytes) {
   return buf;
 }
 
+PlacedPixels::PlacedPixels(fs::path file) : path_(std::move(file)) {
+  fd_ = ::open(path_.c_str(), O_RDWR | O_CREAT | O_TRUNC | O_CLOEXEC, 0600);
+  GTH_USER_CHECK(fd_ >= 0) << path_.string() << ": cannot create (" << std::strerror(errno) << ")";
+}
+
+PlacedPixels::~PlacedPixels() {
+  if (fd_ >= 0) ::close(fd_);
+  std::error_code ec;
+  fs::remove(path_, ec);
+}
+
+void PlacedPixels::Add(const image::PlacedImage& placed) {
+  const char* p = reinterpret_cast<const char*>(placed.pixels.data.data());
+  size_t left = placed.pixels.data.size();
+  int64_t at = end_;
+  while (left > 0) {
+    const ssize_t n = ::pwrite(fd_, p, left, at);
+    if (n < 0 && errno == EINTR) continue;
+    GTH_USER_CHECK(n > 0) << path_.string() << ": cannot keep the network's input pixels ("
+                          << std::strerror(n < 0 ? errno : ENOSPC) << ")";
+    p += n;
+    at += n;
+    left -= static_cast<size_t>(n);
+  }
+  index_.push_back({end_, placed.geometry});
+  end_ = at;
+}
+
+image::PlacedImage PlacedPixels::Get(int i) const {
+  GTH_CHECK(i >= 0 && i < size()) << "placed pixels: no image " << i;
+  image::PlacedImage out;
+  out.geometry = index_[i].geometry;
+  out.pixels = image::RgbImage(out.geometry.resized_width, out.geometry.visible_height);
+  char* p = reinterpret_cast<char*>(out.pixels.data.data());
+  size_t left = out.pixels.data.size();
+  int64_t at = index_[i].offset;
+  while (left > 0) {
+    const ssize_t n = ::pread(fd_, p, left, at);
+    if (n < 0 && errno == EINTR) continue;
+    GTH_USER_CHECK(n > 0) << path_.string() << ": read failed (" << std::strerror(n < 0 ? errno : EIO) << ")";
+    p += n;
+    at += n;
+    left -= static_cast<size_t>(n);
+  }
+  return out;
+}
+
 image::VggtPreprocessOptions NetworkPreprocessing(const SfmOptions& o) {
   image::VggtPreprocessOptions pre;
   pre.mode = o.mode;
   return pre;
 }
 
-InputImages ReadInputs(const SfmOptions& o, RunLog* log) {
+InputImages ReadInputs(const SfmOptions& o, PlacedPixels* pixels, RunLog* log) {
   InputImages r;
   std::vector<std::string> paths = image::ListImages(o.image_dir, &r.skipped_files);
   for (const image::SkippedFile& f : r.skipped_files) {
@@ -78,6 +130,7 @@ InputImages ReadInputs(const SfmOptions& o, RunLog* log) {
       const image::LoadedImage im = image::LoadImage(paths[i], pre.load);
       int rw = 0, rh = 0;
       image::VggtResizedSize(im.rgb.width, im.rgb.height, pre, paths[i], &rw, &rh);
+      if (pixels) pixels->Add(image::PlaceVggt(im.rgb, pre, paths[i]));
       const std::string name = fs::path(paths[i]).filename().string();
       r.inputs.push_back({{"name", name},
                           {"width", im.rgb.width},
@@ -126,12 +179,18 @@ image::VggtPreprocessOptions PaddedToTheSet(image::VggtPreprocessOptions o, cons
 }  // namespace
 
 InputFrames::InputFrames(const std::vector<std::string>& p, const std::vector<std::array<int, 2>>& sizes,
-                         image::VggtPreprocessOptions o)
+                         image::VggtPreprocessOptions o, const PlacedPixels* pixels)
     : paths(p), geometry(image::VggtGeometry(sizes, o, p)), options(PaddedToTheSet(std::move(o), geometry[0])) {
+  GTH_CHECK(!pixels || pixels->size() == static_cast<int>(paths.size()));
   source.frames = static_cast<int64_t>(paths.size());
   source.width = geometry[0].tensor_width;
   source.height = geometry[0].tensor_height;
-  source.load = [this](const std::vector<int>& frames) {
+  source.load = [this, pixels](const std::vector<int>& frames) {
+    if (pixels) {
+      std::vector<image::PlacedImage> placed;
+      for (int f : frames) placed.push_back(pixels->Get(f));
+      return image::AssembleVggt(std::move(placed), options).images;
+    }
     std::vector<std::string> batch;
     for (int f : frames) batch.push_back(paths[f]);
     return image::PreprocessVggt(batch, options).images;

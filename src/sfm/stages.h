@@ -34,9 +34,35 @@ struct RunLog {
 // Sizes in the log: GB, or MB below 0.1 GB (so a small anchor cache does not read "0.0 GB").
 std::string Gb(int64_t bytes);
 
+// The network's input pixels of every image (resized and cropped as VGGT's loader does, 8 bits),
+// made while ReadInputs checks the image and kept in a file (in the staging folder), so that the
+// forward pass reads them instead of decoding the image again: each image is decoded twice, for
+// the network and for its colours (and once more for MegaLoc's own resize).
+class PlacedPixels {
+ public:
+  explicit PlacedPixels(std::filesystem::path file);  // created empty; removed by the destructor
+  ~PlacedPixels();
+  PlacedPixels(const PlacedPixels&) = delete;
+  PlacedPixels& operator=(const PlacedPixels&) = delete;
+  void Add(const image::PlacedImage& placed);  // a full disk is one line naming the file
+  image::PlacedImage Get(int index) const;
+  int size() const { return static_cast<int>(index_.size()); }
+
+ private:
+  struct Entry {
+    int64_t offset = 0;
+    image::ImageGeometry geometry;
+  };
+  std::filesystem::path path_;
+  int fd_ = -1;
+  int64_t end_ = 0;
+  std::vector<Entry> index_;
+};
+
 // 1. The images: listed (other entries logged and counted), --stride and --max-frames applied,
 // every image decoded once to check it (format, corruption, a size the preprocessing takes) and
-// what depends on the sizes, before any weights are read.
+// what depends on the sizes, before any weights are read; with `pixels`, each image's network
+// input is kept there.
 struct InputImages {
   std::vector<std::string> paths;         // the images used, in order
   std::vector<std::array<int, 2>> sizes;  // their {width, height}
@@ -47,13 +73,13 @@ struct InputImages {
   int64_t largest_original = 0;  // pixels
   int64_t decoder_warnings = 0;
 };
-InputImages ReadInputs(const SfmOptions& o, RunLog* log);
+InputImages ReadInputs(const SfmOptions& o, PlacedPixels* pixels, RunLog* log);
 
-// The network's input: geometry from the sizes alone, frames preprocessed batch by batch on
-// demand (each image decoded here once for the network, once later for its colours).
+// The network's input: geometry from the sizes alone, frames assembled batch by batch on demand
+// from `pixels`, or decoded and preprocessed (without: the other ranks of an MPI job).
 struct InputFrames {
   InputFrames(const std::vector<std::string>& paths, const std::vector<std::array<int, 2>>& sizes,
-              image::VggtPreprocessOptions options);
+              image::VggtPreprocessOptions options, const PlacedPixels* pixels = nullptr);
   InputFrames(const InputFrames&) = delete;
   const std::vector<std::string> paths;
   const std::vector<image::ImageGeometry> geometry;
