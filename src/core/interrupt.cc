@@ -16,8 +16,13 @@ namespace gth {
 
 namespace {
 
-std::vector<fs::path>& Registered() {
-  static std::vector<fs::path> paths;
+// Paths to remove (empty note) or to name as kept (the note says why).
+struct Registration {
+  fs::path path;
+  std::string kept_because;
+};
+std::vector<Registration>& Registered() {
+  static std::vector<Registration> paths;
   return paths;
 }
 
@@ -43,7 +48,11 @@ int g_stderr = 2;
   std::lock_guard<std::recursive_mutex> lock(InterruptMutex());
   const char* name = sig == SIGINT ? "SIGINT (Ctrl-C)" : sig == SIGTERM ? "SIGTERM" : "SIGHUP";
   std::string message = "\n" + program + ": interrupted by " + name;
-  for (const fs::path& p : Registered()) {
+  for (const auto& [p, kept_because] : Registered()) {
+    if (!kept_because.empty()) {
+      message += "; kept " + p.string() + " (" + kept_because + ")";
+      continue;
+    }
     std::error_code ec;
     fs::remove_all(p, ec);
     if (ec)
@@ -80,14 +89,19 @@ void InstallInterruptHandler(const std::string& program) {
 
 void RemoveOnInterrupt(const fs::path& path) {
   std::lock_guard<std::recursive_mutex> lock(InterruptMutex());
-  Registered().push_back(path);
+  Registered().push_back({path, ""});
+}
+
+void KeepOnInterrupt(const fs::path& path, const std::string& why) {
+  std::lock_guard<std::recursive_mutex> lock(InterruptMutex());
+  Registered().push_back({path, why});
 }
 
 void ForgetOnInterrupt(const fs::path& path) {
   std::lock_guard<std::recursive_mutex> lock(InterruptMutex());
   auto& r = Registered();
   for (size_t i = 0; i < r.size(); ++i)
-    if (r[i] == path) {
+    if (r[i].path == path) {
       r.erase(r.begin() + static_cast<std::ptrdiff_t>(i));
       return;
     }

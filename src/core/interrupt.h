@@ -20,6 +20,10 @@ void InstallInterruptHandler(const std::string& program);
 
 // `path` is removed (recursively) if the program is interrupted before ForgetOnInterrupt(path).
 void RemoveOnInterrupt(const std::filesystem::path& path);
+// `path` is left in place and named, with `why`, in the interrupt message (a streamed run's
+// finished frames, which the next run resumes).
+void KeepOnInterrupt(const std::filesystem::path& path, const std::string& why);
+// Either registration ends.
 void ForgetOnInterrupt(const std::filesystem::path& path);
 
 // Held while a registered path is moved into place, so that an interrupt finds it either staged

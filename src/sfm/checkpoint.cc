@@ -11,6 +11,7 @@
 
 #include "core/check.h"
 #include "core/fs.h"
+#include "core/interrupt.h"
 #include "core/log.h"
 
 namespace fs = std::filesystem;
@@ -120,6 +121,7 @@ FrameCheckpoint::FrameCheckpoint(fs::path dir, const nlohmann::json& manifest, b
   } else if (kept > 0) {
     GTH_LOG(kInfo) << dir_.string() << ": resuming, " << kept << " frame(s) already finished";
   }
+  KeepOnInterrupt(dir_, "the finished frames: the same command resumes");
   nlohmann::json m = manifest;
   if (why.empty() && fs::exists(path)) m["anchors"] = nlohmann::json::parse(ReadTextFile(path.string())).value("anchors", nlohmann::json());
   WriteTextFileAtomic(path.string(), m.dump(1) + "\n");
@@ -127,6 +129,7 @@ FrameCheckpoint::FrameCheckpoint(fs::path dir, const nlohmann::json& manifest, b
 
 FrameCheckpoint::~FrameCheckpoint() {
   if (lock_fd_ >= 0) ::close(lock_fd_);
+  if (owner_) ForgetOnInterrupt(dir_);
 }
 
 bool FrameCheckpoint::MatchAnchors(const std::vector<int>& anchors) {
@@ -243,6 +246,7 @@ FrameRecord FrameCheckpoint::Load(int frame) const {
 }
 
 void FrameCheckpoint::Remove() {
+  ForgetOnInterrupt(dir_);
   if (lock_fd_ >= 0) ::close(lock_fd_);
   lock_fd_ = -1;
   std::error_code ec;

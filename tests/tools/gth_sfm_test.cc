@@ -608,15 +608,24 @@ TEST_F(GthSfm, KilledRunResumesToTheSameModel) {
   ExpectSameModelFiles(out, reference);
   EXPECT_FALSE(fs::exists(checkpoint));
 
-  // Killed again, then started with another option: nothing is reused, and it says so.
+  // Stopped by SIGTERM, which names the finished frames it keeps; then started with another
+  // option: nothing is reused, and it says so.
   const fs::path rc = tmp_.path() / "rc-other", run_log = tmp_.path() / "other.log", other = tmp_.path() / "other";
   const pid_t pid = StartSfm(args + " -o " + other.string(), run_log, rc);
   const fs::path other_checkpoint = tmp_.path() / ".other.checkpoint";
   for (int i = 0; i < 60000 && CountFrameFiles(other_checkpoint) < 3 && !fs::exists(rc); ++i)
     std::this_thread::sleep_for(std::chrono::microseconds(200));
-  ::kill(pid, SIGKILL);
-  WaitForExit(rc);
+  ::kill(pid, SIGSTOP);
+  ::kill(pid, SIGTERM);
+  ::kill(pid, SIGCONT);
+  const int stopped = WaitForExit(rc);
   fs::remove_all(other);
+  if (stopped == 128 + SIGTERM) {
+    const std::string text = ReadTextFile(run_log.string());
+    EXPECT_NE(text.find("kept " + other_checkpoint.string() + " (the finished frames: the same command resumes)"),
+              std::string::npos)
+        << text;
+  }
   if (CountFrameFiles(other_checkpoint) > 0) {
     ASSERT_EQ(RunCommand(BinPath("gth-sfm") + " " + args + " --sigma 2 -o " + other.string() + " --threads 2", &log), 0)
         << log;
