@@ -17,21 +17,6 @@ namespace gth::sfm {
 
 const char* NetworkName(NetworkKind kind) { return kind == NetworkKind::kVggt ? "vggt" : "pi3"; }
 
-Tensor FrameSource::All() const {
-  std::vector<int> all(frames);
-  for (int i = 0; i < static_cast<int>(frames); ++i) all[i] = i;
-  return load(all);
-}
-
-FrameSource FrameSource::Of(const Tensor& images) {
-  FrameSource src;
-  src.frames = images.dim(0);
-  src.height = images.dim(2);
-  src.width = images.dim(3);
-  src.load = [&images](const std::vector<int>& frames) { return models::GatherFrames(images, frames); };
-  return src;
-}
-
 namespace {
 
 // Frames [first, first + n).
@@ -40,6 +25,12 @@ std::vector<int> Range(int first, int n) {
   for (int i = 0; i < n; ++i) r[i] = first + i;
   return r;
 }
+
+}  // namespace
+
+Tensor FrameSource::All() const { return load(Range(0, static_cast<int>(frames))); }
+
+namespace {
 
 // The DINO fallback needs every frame's descriptor before the anchors are known: in a streamed
 // pass the encoder runs over the frames in chunks first, keeping only the pooled descriptors

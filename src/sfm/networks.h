@@ -30,8 +30,6 @@ struct FrameSource {
   int64_t frames = 0, height = 0, width = 0;
   std::function<Tensor(const std::vector<int>& frames)> load;  // -> [B, 3, H, W] in [0, 1]
   Tensor All() const;
-  // Frames of a tensor [S, 3, H, W] held by the caller (it must outlive the source).
-  static FrameSource Of(const Tensor& images);
 };
 
 struct NetworkRunOptions {
