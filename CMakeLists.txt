@@ -41,6 +41,9 @@ find_package(Ceres REQUIRED)
 find_package(SQLite3 REQUIRED)
 find_package(JPEG REQUIRED)  # libjpeg itself, to see the corruption warnings OpenCV hides
 find_package(CLI11 2.1 REQUIRED)
+# libzip reads .npz archives (gth-sfm import); Debian ships a pkg-config file, not a CMake package.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET libzip)
 # Multi-machine runs (mpirun/srun gth-sfm): OpenMPI from Debian when present, else one process.
 option(GTH_MPI "Build with MPI when it is found" ON)
 set(GTH_MPI_FOUND OFF)

@@ -90,4 +90,24 @@ int RunCommand(const std::string& command, std::string* output) {
   return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
 }
 
+bool RenderInChromium(const std::string& url, const std::string& png, std::string* dom, int width, int height) {
+  std::string chromium;
+  for (const char* p : {"/usr/bin/chromium", "chromium", "chromium-browser"})
+    if (RunCommand(std::string(p) + " --version > /dev/null 2>&1") == 0) {
+      chromium = p;
+      break;
+    }
+  if (chromium.empty()) return false;
+  // A profile of its own (removed with the screenshot's folder), no sandbox (tests may run as
+  // root), software rendering.
+  const std::string profile = png + ".profile";
+  const std::string flags = " --headless --no-sandbox --disable-gpu --hide-scrollbars --window-size=" +
+                            std::to_string(width) + "," + std::to_string(height) + " --user-data-dir=" + profile;
+  std::string out;
+  EXPECT_EQ(RunCommand(chromium + flags + " --screenshot=" + png + " '" + url + "'", &out), 0) << out;
+  EXPECT_EQ(RunCommand(chromium + flags + " --dump-dom '" + url + "' 2> /dev/null", dom), 0);
+  RunCommand("rm -rf '" + profile + "'");
+  return true;
+}
+
 }  // namespace gth::testing

@@ -52,4 +52,10 @@ double TimeScale();
 // Runs a shell command, returns its exit status; stdout+stderr captured into *output if given.
 int RunCommand(const std::string& command, std::string* output = nullptr);
 
+// Renders `url` in Debian's headless Chromium at width x height: a screenshot into `png` and, in
+// *dom, the document after its scripts ran. Returns false (and renders nothing) when no chromium
+// is installed; a failing render is a test failure.
+bool RenderInChromium(const std::string& url, const std::string& png, std::string* dom, int width = 900,
+                      int height = 700);
+
 }  // namespace gth::testing

@@ -16,7 +16,10 @@ packages=(
   libceres-dev                # bundle adjustment
   libflann-dev                # k-d trees (evaluation, matching)
   nlohmann-json3-dev libcli11-dev libsqlite3-dev
+  libzip-dev                  # .npz archives (gth-sfm import)
   libgtest-dev libgmock-dev   # tests
+  python3-numpy               # tests: .npz files written by NumPy itself (gth-sfm import)
+  chromium                    # tests: report.html's 3D view rendered headless
   colmap                      # interop tests and the COLMAP baseline
   openmpi-bin libopenmpi-dev  # multi-machine runs (optional at build time)
 )

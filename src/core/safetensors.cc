@@ -247,19 +247,9 @@ const uint8_t* SafetensorsFile::RawData(const std::string& name) const {
   return data_ + Info(name).begin;
 }
 
-Tensor SafetensorsFile::GetFloat(const std::string& name) const {
-  const TensorInfo& info = Info(name);
-  const uint8_t* src = data_ + info.begin;
-  int64_t n = ShapeNumel(info.shape);
-  if (info.dtype == DType::kF32 && reinterpret_cast<uintptr_t>(src) % alignof(float) == 0 &&
-      mapping_) {
-    return Tensor::View(const_cast<float*>(reinterpret_cast<const float*>(src)), info.shape,
-                        mapping_);
-  }
-  Tensor out = Tensor::Empty(info.shape);
-  float* dst = out.data();
+void ConvertToFloat(DType dtype, const uint8_t* src, int64_t n, float* dst) {
   for (int64_t i = 0; i < n; ++i) {
-    switch (info.dtype) {
+    switch (dtype) {
       case DType::kF32: std::memcpy(&dst[i], src + 4 * i, 4); break;
       case DType::kF64: { double d; std::memcpy(&d, src + 8 * i, 8); dst[i] = static_cast<float>(d); break; }
       case DType::kF16: { uint16_t h; std::memcpy(&h, src + 2 * i, 2); dst[i] = Fp16ToFloat(h); break; }
@@ -272,6 +262,19 @@ Tensor SafetensorsFile::GetFloat(const std::string& name) const {
       case DType::kBool: dst[i] = static_cast<float>(src[i]); break;
     }
   }
+}
+
+Tensor SafetensorsFile::GetFloat(const std::string& name) const {
+  const TensorInfo& info = Info(name);
+  const uint8_t* src = data_ + info.begin;
+  int64_t n = ShapeNumel(info.shape);
+  if (info.dtype == DType::kF32 && reinterpret_cast<uintptr_t>(src) % alignof(float) == 0 &&
+      mapping_) {
+    return Tensor::View(const_cast<float*>(reinterpret_cast<const float*>(src)), info.shape,
+                        mapping_);
+  }
+  Tensor out = Tensor::Empty(info.shape);
+  ConvertToFloat(info.dtype, src, n, out.data());
   return out;
 }
 

@@ -88,5 +88,7 @@ class SafetensorsWriter {
 float Bf16ToFloat(uint16_t bits);
 float Fp16ToFloat(uint16_t bits);
 uint16_t FloatToBf16(float value);  // round to nearest even
+// n little-endian values of `dtype` at src -> float32 (float64 and int64 rounded to nearest).
+void ConvertToFloat(DType dtype, const uint8_t* src, int64_t n, float* dst);
 
 }  // namespace gth

@@ -83,6 +83,22 @@ double RoundHalfEven(double x) {
   return r;
 }
 
+void Pi3LoaderSize(int w0, int h0, int* width, int* height) {
+  constexpr double kPixelLimit = 255000;
+  const double scale = std::sqrt(kPixelLimit / (static_cast<double>(w0) * h0));
+  int k = static_cast<int>(RoundHalfEven(w0 * scale / kPatch));
+  int m = static_cast<int>(RoundHalfEven(h0 * scale / kPatch));
+  const double aspect = static_cast<double>(w0) / h0;
+  while (static_cast<double>(kPatch * k) * (kPatch * m) > kPixelLimit) {
+    if (static_cast<double>(k) / m > aspect)
+      --k;
+    else
+      --m;
+  }
+  *width = kPatch * std::max(1, k);
+  *height = kPatch * std::max(1, m);
+}
+
 void VggtResizedSize(int width,
                      int height,
                      const VggtPreprocessOptions& options,

@@ -126,6 +126,13 @@ VggtBatch PreprocessVggt(const std::vector<RgbImage>& images,
                          const VggtPreprocessOptions& options,
                          const std::vector<std::string>& labels = {});
 
+// Pi3's reference loader (pi3/utils/basic.py load_images_as_tensor; spec pi3_arch.md section 1):
+// one target for the whole sequence from the FIRST image's size: scale to about 255,000 pixels,
+// both sides multiples of 14 (Python's rounding), shrunk a patch at a time (the side farther from
+// the aspect ratio) until at most 255,000 pixels; every image is then resized to it (aspect ratio
+// not kept). Only the size rule is here (gth-sfm import maps such predictions back).
+void Pi3LoaderSize(int first_width, int first_height, int* width, int* height);
+
 // ---------------------------------------------------------------------------------------------
 // MegaLoc (ref: gotohunt's retrieval step, gotohunt_method.md; MegaLoc spec megaloc_arch.md
 // section 1): PIL .convert("RGB") -> torchvision Resize((322, 322)) on the PIL image (= PIL

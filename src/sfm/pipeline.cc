@@ -194,7 +194,8 @@ nlohmann::json RunSfmRoot(const SfmOptions& o, const Processes& ps, std::unique_
   hunt::GlobalAttentionPlanner planner(o.hunt, Eigen::MatrixXf(), net->global_layers(), net->block_config());
   ForwardResult forward = RunForward(o, *net, frames, memory, checkpoint.get(), &planner, &descriptors, &log);
   stages.Done("forward", &t);
-  ModelResult model = BuildModel(o, std::move(forward.predictions), frames, inputs.names, descriptors.similarity, &log);
+  ModelResult model = BuildModel(o, std::move(forward.predictions), frames.geometry, frames.paths, inputs.names,
+                                 descriptors.similarity, &log);
   stages.Done("build_model", &t);
   pixels.reset();  // the network's input is done with
   nlohmann::json refine;
@@ -204,8 +205,17 @@ nlohmann::json RunSfmRoot(const SfmOptions& o, const Processes& ps, std::unique_
   }
   nlohmann::json timings = stages.json_;
   timings["total"] = total.Seconds();
-  const nlohmann::json report = WriteOutputs(
-      o, out.path(), RunSummary{inputs, frames, descriptors, planner, memory, forward, model, refine, timings}, &log);
+  std::vector<int> anchors;
+  if (!planner.neighbors().empty() && hunt::IsShared(planner.neighbors())) anchors = planner.neighbors()[0];
+  std::vector<std::string> layer_plan;
+  for (const auto& d : planner.decisions()) layer_plan.push_back(hunt::LayerKindName(d.kind));
+  const RunSummary run{inputs,        {static_cast<int>(frames.source.width), static_cast<int>(frames.source.height)},
+                       descriptors,   anchors,
+                       layer_plan,    &memory,
+                       &forward,      model,
+                       refine,        timings,
+                       nullptr};
+  const nlohmann::json report = WriteOutputs(o, out.path(), run, &log);
   out.Commit();
   if (checkpoint) checkpoint->Remove();
   return report;

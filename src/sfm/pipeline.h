@@ -11,6 +11,7 @@
 
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 #include "hunt/plan.h"
 #include "image/preprocess.h"
@@ -26,6 +27,9 @@ enum class DescriptorKind { kAuto, kDino, kMegaloc };
 struct SfmOptions {
   NetworkKind network = NetworkKind::kVggt;
   std::string image_dir;
+  // When set, exactly these files (of image_dir) in this order instead of the folder's listing
+  // (gth-sfm import: the order the predictions were made in).
+  std::vector<std::string> image_paths;
   std::string output_dir;
   std::string weights;  // the network's model.safetensors
   std::string config;   // optional config JSON (defaults: VGGT-1B)

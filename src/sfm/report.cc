@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "core/svg.h"
+#include "sfm/viewer.h"
 
 namespace gth::sfm {
 
@@ -50,6 +51,9 @@ std::string RenderReportHtml(const ReportData& d) {
        "h1{font-size:22px}h2{font-size:17px;margin-top:28px;border-bottom:1px solid #ccc}"
        "table{border-collapse:collapse;font-size:13px}th,td{border:1px solid #ddd;padding:3px 8px;text-align:left;vertical-align:top}"
        "th{background:#f4f4f4}.row{display:flex;flex-wrap:wrap;gap:16px}.note{color:#666;font-size:12px}"
+       "#gth-view{width:100%;height:560px;border:1px solid #ccc;display:block;cursor:grab}"
+       "body.view-only>:not(#view3d){display:none}body.view-only #view3d{position:fixed;inset:0;background:#fff;padding:4px}"
+       "body.view-only #gth-view{height:calc(100vh - 34px)}"
        "</style></head><body>";
   const nlohmann::json& j = d.json;
   h << "<h1>gth-sfm reconstruction</h1><p>" << svg::Escape(j.value("summary", std::string())) << "</p>";
@@ -59,6 +63,8 @@ std::string RenderReportHtml(const ReportData& d) {
     for (const auto& w : j["warnings"]) h << "<li>" << svg::Escape(w.get<std::string>()) << "</li>";
     h << "</ul>";
   }
+  if (d.reconstruction)
+    h << "<h2>3D view</h2>" << PointCloudViewerHtml(*d.reconstruction, d.dense ? *d.dense : *d.reconstruction, d.anchors);
   h << "<h2>Cameras and points</h2><div class=\"row\">";
   if (d.reconstruction) {
     const colmap::Reconstruction& rec = *d.reconstruction;
@@ -160,7 +166,7 @@ std::string RenderReportHtml(const ReportData& d) {
   if (j.contains("anchors")) h << "<h2>Anchors</h2>" << Table(j["anchors"]);
   if (j.contains("settings")) h << "<h2>Settings</h2>" << Table(j["settings"]);
   if (j.contains("inputs")) h << "<h2>Inputs</h2>" << Table(j["inputs"]);
-  h << "<p class=\"note\">Written by gth-sfm. All pictures are inline SVG.</p></body></html>\n";
+  h << "<p class=\"note\">Written by gth-sfm. All pictures are inline SVG; the 3D view is an inline canvas script (no network needed).</p></body></html>\n";
   return h.str();
 }
 

@@ -1,6 +1,7 @@
 // report.json and report.html of a gth-sfm run: what went in, what was chosen, how long each
 // stage took, and pictures a person would look at (camera positions from above with the anchor
-// frames marked, the points from above, the confidence histogram, the similarity matrix).
+// frames marked, the points from above, an interactive 3D view (sfm/viewer.h), the confidence
+// histogram, the similarity matrix).
 #pragma once
 
 #include <Eigen/Core>
@@ -19,7 +20,8 @@ struct ReportData {
   std::vector<std::string> frame_names;
   std::vector<double> confidence_sample;
   double confidence_cutoff = 0;
-  const colmap::Reconstruction* reconstruction = nullptr;
+  const colmap::Reconstruction* reconstruction = nullptr;  // sparse/0
+  const colmap::Reconstruction* dense = nullptr;           // points.ply's points (the 3D view; may be null)
 };
 
 std::string RenderReportHtml(const ReportData& data);

@@ -95,7 +95,8 @@ image::VggtPreprocessOptions NetworkPreprocessing(const SfmOptions& o) {
 
 InputImages ReadInputs(const SfmOptions& o, PlacedPixels* pixels, RunLog* log) {
   InputImages r;
-  std::vector<std::string> paths = image::ListImages(o.image_dir, &r.skipped_files);
+  std::vector<std::string> paths =
+      o.image_paths.empty() ? image::ListImages(o.image_dir, &r.skipped_files) : o.image_paths;
   for (const image::SkippedFile& f : r.skipped_files) {
     const std::string line = EscapeInvalidUtf8(f.name) + ": not used (" + f.reason + ")";
     if (f.suspicious)
@@ -300,9 +301,10 @@ ForwardResult RunForward(const SfmOptions& o, const Network& net, const InputFra
   return r;
 }
 
-ModelResult BuildModel(const SfmOptions& o, FramePredictions fp, const InputFrames& frames,
-                       const std::vector<std::string>& names, const Eigen::MatrixXf& similarity, RunLog* log) {
-  const int s = static_cast<int>(frames.source.frames);
+ModelResult BuildModel(const SfmOptions& o, FramePredictions fp, const std::vector<image::ImageGeometry>& geometry,
+                       const std::vector<std::string>& paths, const std::vector<std::string>& names,
+                       const Eigen::MatrixXf& similarity, RunLog* log) {
+  const int s = static_cast<int>(paths.size());
   // Track candidates: each frame's most similar other frames.
   for (int f = 0; f < s; ++f) {
     std::vector<int> others;
@@ -314,8 +316,10 @@ ModelResult BuildModel(const SfmOptions& o, FramePredictions fp, const InputFram
     fp.track_candidates.push_back(others);
   }
   ModelResult r;
-  r.all_points = BuildReconstruction(o.model, fp, frames.geometry, names, &r.stats);
-  ColourPoints(&r.all_points, [&](int frame) { return image::LoadImage(frames.paths[frame], frames.options.load).rgb; });
+  r.all_points = BuildReconstruction(o.model, fp, geometry, names, &r.stats);
+  image::LoadOptions load = NetworkPreprocessing(o).load;
+  load.log_warnings = false;  // heard once, in ReadInputs
+  ColourPoints(&r.all_points, [&](int frame) { return image::LoadImage(paths[frame], load).rgb; });
   if (o.model.max_track_views > 0) {
     for (const auto& [id, img] : r.all_points.images) {
       bool shared = false;
@@ -355,7 +359,6 @@ nlohmann::json WriteOutputs(const SfmOptions& o, const fs::path& out, const RunS
   const colmap::Reconstruction& rec = run.model.all_points;
   const colmap::Reconstruction& model = run.model.model;
   const BuildModelStats& build = run.model.stats;
-  const NetworkRunStats& st = run.forward.stats;
   const Eigen::MatrixXf& similarity = run.descriptors.similarity;
   const std::vector<std::string>& names = run.inputs.names;
   const int min_track = run.model.min_track;
@@ -372,8 +375,7 @@ nlohmann::json WriteOutputs(const SfmOptions& o, const fs::path& out, const RunS
                             "bundle_adjuster) reject points seen by one image");
 
   nlohmann::json report;
-  std::vector<int> anchors;
-  if (!run.planner.neighbors().empty() && hunt::IsShared(run.planner.neighbors())) anchors = run.planner.neighbors()[0];
+  const std::vector<int>& anchors = run.anchors;
   report["summary"] = std::to_string(rec.images.size()) + " images, " + std::to_string(model_points) +
                       " multi-view points in sparse/0 and " + std::to_string(rec.points3D.size()) +
                       " in points.ply, from " + o.image_dir;
@@ -382,7 +384,7 @@ nlohmann::json WriteOutputs(const SfmOptions& o, const fs::path& out, const RunS
     skipped_json.push_back({{"name", f.name}, {"reason", f.reason}});
   report["inputs"] = {{"image_dir", o.image_dir},
                       {"images", run.inputs.inputs},
-                      {"network_size", {run.frames.source.width, run.frames.source.height}},
+                      {"network_size", run.network_size},
                       {"skipped_files", skipped_json}};
   report["settings"] = {{"network", NetworkName(o.network)},
                         {"weights", o.weights},
@@ -401,13 +403,21 @@ nlohmann::json WriteOutputs(const SfmOptions& o, const fs::path& out, const RunS
                         {"min_track_length", min_track},
                         {"bf16", o.bf16},
                         {"threads", NumThreads()}};
-  for (const auto& [stage, sec] : st.seconds) report["model_seconds"][stage] = sec;
-  report["execution"] = {{"mode", st.execution},
-                         {"batch", st.batch},
-                         {"ranks", st.ranks},
-                         {"frames_resumed", st.frames_resumed},
-                         {"anchor_cache_bytes", st.anchor_cache_bytes},
-                         {"phase_seconds", st.phase_seconds}};
+  if (!run.imported.is_null()) {
+    // No network ran here: what the predictions file said replaces the network's settings.
+    for (const char* key : {"weights", "config", "mode", "token_selection", "bf16"}) report["settings"].erase(key);
+    report["import"] = run.imported;
+  }
+  if (run.forward) {
+    const NetworkRunStats& st = run.forward->stats;
+    for (const auto& [stage, sec] : st.seconds) report["model_seconds"][stage] = sec;
+    report["execution"] = {{"mode", st.execution},
+                           {"batch", st.batch},
+                           {"ranks", st.ranks},
+                           {"frames_resumed", st.frames_resumed},
+                           {"anchor_cache_bytes", st.anchor_cache_bytes},
+                           {"phase_seconds", st.phase_seconds}};
+  }
   nlohmann::json anchor_json = {{"frames", anchors}};
   std::vector<std::string> anchor_names;
   for (int a : anchors) anchor_names.push_back(names[a]);
@@ -418,9 +428,7 @@ nlohmann::json WriteOutputs(const SfmOptions& o, const fs::path& out, const RunS
     anchor_json["coverage_min"] = cov.min;
     anchor_json["coverage_per_frame"] = cov.per_frame;
   }
-  std::vector<std::string> kinds;
-  for (const auto& d : run.planner.decisions()) kinds.push_back(hunt::LayerKindName(d.kind));
-  anchor_json["layer_plan"] = kinds;
+  anchor_json["layer_plan"] = run.layer_plan;
   report["anchors"] = anchor_json;
   std::vector<std::vector<float>> sim_rows;
   for (int i = 0; i < similarity.rows(); ++i) {
@@ -442,18 +450,23 @@ nlohmann::json WriteOutputs(const SfmOptions& o, const fs::path& out, const RunS
                       {"candidate_pixels", build.candidate_pixels},
                       {"after_confidence_filter", build.after_confidence},
                       {"confidence_cutoff", build.confidence_cutoff}};
-  report["memory"] = {{"estimated_peak_bytes", run.memory.estimate},
-                      {"retained_layers", st.execution == "streamed" ? "memory, one batch at a time"
-                                          : run.memory.on_disk       ? "temporary file"
-                                                                     : "memory"},
-                      {"available_bytes", run.memory.available},
-                      {"forward_peak_rss_bytes", run.forward.peak_rss},
-                      {"peak_rss_bytes", PeakRssBytes()}};
+  if (run.forward && run.memory) {
+    const NetworkRunStats& st = run.forward->stats;
+    report["memory"] = {{"estimated_peak_bytes", run.memory->estimate},
+                        {"retained_layers", st.execution == "streamed" ? "memory, one batch at a time"
+                                            : run.memory->on_disk      ? "temporary file"
+                                                                       : "memory"},
+                        {"available_bytes", run.memory->available},
+                        {"forward_peak_rss_bytes", run.forward->peak_rss},
+                        {"peak_rss_bytes", PeakRssBytes()}};
+  } else {
+    report["memory"] = {{"peak_rss_bytes", PeakRssBytes()}};
+  }
   report["warnings"] = log->warnings;
   report["timings"] = run.timings;
   WriteTextFileAtomic((out / "report.json").string(),
                       report.dump(1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
-  ReportData rd{report, similarity, anchors, names, build.confidence_sample, build.confidence_cutoff, &model};
+  ReportData rd{report, similarity, anchors, names, build.confidence_sample, build.confidence_cutoff, &model, &rec};
   WriteTextFileAtomic((out / "report.html").string(), RenderReportHtml(rd));
   return report;
 }

@@ -118,14 +118,17 @@ ForwardResult RunForward(const SfmOptions& o, const Network& net, const InputFra
                          FrameCheckpoint* checkpoint, hunt::GlobalAttentionPlanner* planner, Descriptors* descriptors,
                          RunLog* log);
 
-// 7. Predictions -> the model in original pixels, tracks, colours from the originals.
+// 7. Predictions -> the model in original pixels (`geometry`: where each image sat in the
+// network input), tracks (candidates: the most similar frames, or the nearest in order without a
+// similarity), colours from the originals.
 struct ModelResult {
   colmap::Reconstruction all_points;  // every kept point (points.ply)
   colmap::Reconstruction model;       // sparse/0: points seen in min_track views
   BuildModelStats stats;
   int min_track = 1;
 };
-ModelResult BuildModel(const SfmOptions& o, FramePredictions predictions, const InputFrames& frames,
+ModelResult BuildModel(const SfmOptions& o, FramePredictions predictions,
+                       const std::vector<image::ImageGeometry>& geometry, const std::vector<std::string>& paths,
                        const std::vector<std::string>& names, const Eigen::MatrixXf& similarity, RunLog* log);
 
 // 8. Refinement: bundle adjustment on SIFT tracks; the feed-forward model is written to
@@ -135,14 +138,16 @@ nlohmann::json RefineModel(const SfmOptions& o, const std::filesystem::path& out
 // 9. sparse/0, points.ply, database.db, report.json and report.html into `out`; returns the report.
 struct RunSummary {
   const InputImages& inputs;
-  const InputFrames& frames;
+  std::array<int, 2> network_size;  // W, H of the network input
   const Descriptors& descriptors;
-  const hunt::GlobalAttentionPlanner& planner;
-  const MemoryPlan& memory;
-  const ForwardResult& forward;
+  std::vector<int> anchors;              // the shared anchor frames (empty: none)
+  std::vector<std::string> layer_plan;   // per global layer (hunt::LayerKindName)
+  const MemoryPlan* memory = nullptr;    // both null: no forward pass in this run (an import)
+  const ForwardResult* forward = nullptr;
   const ModelResult& model;
   nlohmann::json refine;  // null without refinement
   nlohmann::json timings;
+  nlohmann::json imported;  // gth-sfm import: what was read (null otherwise)
 };
 nlohmann::json WriteOutputs(const SfmOptions& o, const std::filesystem::path& out, const RunSummary& run, RunLog* log);
 

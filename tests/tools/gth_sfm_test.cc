@@ -123,6 +123,38 @@ TEST_F(GthSfm, WritesAModelColmapAccepts) {
   EXPECT_EQ(report["warnings"].dump().find("shares no point with another image") != std::string::npos, true);
 }
 
+// report.html's 3D view of a run with anchors, in headless Chromium: every camera drawn, the
+// anchors in red and the others in blue (the tiny model's geometry is random; the temple's
+// colours hold no saturated red or blue).
+TEST_F(GthSfm, ReportThreeDViewMarksTheAnchors) {
+  const fs::path out = tmp_.path() / "run";
+  std::string log;
+  ASSERT_EQ(Sfm(Images(4).string() + " -o " + out.string() + TinyModel() + " --k 2 --max-points 5000", &log), 0) << log;
+  const fs::path png = tmp_.path() / "view.png";
+  std::string dom;
+  if (!testing::RenderInChromium("file://" + fs::absolute(out / "report.html").string() + "#view3d", png.string(), &dom))
+    GTEST_SKIP() << "chromium not found (apt install chromium)";
+  EXPECT_NE(dom.find("data-cameras=\"4\""), std::string::npos) << dom.substr(0, 2000);
+  EXPECT_NE(dom.find("data-anchors=\"2\""), std::string::npos);
+  EXPECT_NE(dom.find("data-drawn-cameras=\"4\""), std::string::npos);
+  const cv::Mat img = cv::imread(png.string(), cv::IMREAD_COLOR);
+  ASSERT_FALSE(img.empty());
+  int64_t red = 0, blue = 0, points = 0;
+  for (int y = 0; y < img.rows; ++y)
+    for (int x = 0; x < img.cols; ++x) {
+      const cv::Vec3b p = img.at<cv::Vec3b>(y, x);  // B, G, R
+      if (p[2] > 200 && p[1] < 80 && p[0] < 80)
+        ++red;
+      else if (p[0] > 200 && p[1] < 80 && p[2] < 80)
+        ++blue;
+      else if (p[0] < 250 || p[1] < 250 || p[2] < 250)
+        ++points;
+    }
+  EXPECT_GT(red, 100) << "anchor frusta";
+  EXPECT_GT(blue, 100) << "other frusta";
+  EXPECT_GT(points, int64_t{img.rows} * img.cols / 100) << "points";
+}
+
 TEST_F(GthSfm, SingleImageTextAndPadMode) {
   const fs::path out = tmp_.path() / "one";
   std::string log;

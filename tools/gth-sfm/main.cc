@@ -13,6 +13,8 @@
 #include "core/parallel.h"
 #include "core/processes.h"
 #include "doctor.h"
+#include "import_command.h"
+#include "model_flags.h"
 #include "refine_command.h"
 #include "sfm/pipeline.h"
 #include "sfm/weights_cache.h"
@@ -36,13 +38,16 @@ int Run(int argc, char** argv) {
   CLI::App app{"gth-sfm: feed-forward Structure-from-Motion. Reads every image of a folder, runs VGGT with "
                "GoToHunt token selection, and writes a COLMAP sparse model with points, a database, and a report.\n"
                "Other commands: 'gth-sfm doctor' (what is installed and what is missing), "
-               "'gth-sfm refine <model_dir> --images <dir> -o <out>' (bundle adjustment of any COLMAP model)."};
+               "'gth-sfm refine <model_dir> --images <dir> -o <out>' (bundle adjustment of any COLMAP model), "
+               "'gth-sfm import <predictions.npz> --images <dir> -o <out>' (a COLMAP model from VGGT or Pi3 predictions "
+               "made by the official code)."};
   app.set_version_flag("--version", std::string("gth-sfm ") + GTH_VERSION);
   gth::sfm::SfmOptions o;
   int threads = 0;
   bool quiet = false, verbose = false, dense = false;
   int k = 25, sigma = 3, l_local = 2, l_sample = 9, l_late = -1;
-  std::string mode = "crop", camera_model = "PINHOLE", points = "depth", subsample = "voxel", descriptors = "auto";
+  std::string mode = "crop", descriptors = "auto";
+  gth::tools::ModelFlags model_flags;
   std::string network = "vggt";
   app.add_option("image_dir", o.image_dir, "Folder of images (JPEG, PNG, TIFF, BMP), taken in natural order")
       ->required();
@@ -51,26 +56,12 @@ int Run(int argc, char** argv) {
       ->check(CLI::IsMember({"vggt", "pi3"}));
   app.add_option("--weights", o.weights, "VGGT-1B model.safetensors (default: the weights cache, $GTH_WEIGHTS or ~/.cache/gth-sfm)");
   app.add_option("--config", o.config, "Model config JSON (the Hugging Face config.json, or one like vggt_1b.json); default VGGT-1B");
-  app.add_flag("--overwrite", o.overwrite, "Replace an existing output folder");
-  app.add_flag("--text", o.text, "Write the sparse model as TXT instead of BIN");
+  model_flags.Add(app, &o);
   app.add_option("--max-frames", o.max_frames, "Use at most this many images (after --stride); 0 = all");
   app.add_option("--stride", o.stride, "Use every N-th image");
   app.add_flag("--skip-bad-images", o.skip_bad_images, "Skip unreadable images with a warning instead of stopping");
   app.add_option("--mode", mode, "Preprocessing as VGGT's loader: crop (width 518, centre crop) or pad (longer side 518, white padding)")
       ->check(CLI::IsMember({"crop", "pad"}));
-  app.add_option("--camera-model", camera_model, "COLMAP camera model: PINHOLE or SIMPLE_PINHOLE")
-      ->check(CLI::IsMember({"PINHOLE", "SIMPLE_PINHOLE"}));
-  app.add_flag("--shared-camera", o.model.shared_camera, "One camera for all images (they must have one size)");
-  app.add_option("--points", points, "3D points from the depth map unprojected with the predicted cameras (depth) or from the point head (pointmap)")
-      ->check(CLI::IsMember({"depth", "pointmap"}));
-  app.add_option("--conf-threshold", o.model.conf_threshold, "Keep pixels whose confidence is at least this (VGGT confidences are >= 1)");
-  app.add_option("--conf-percentile", o.model.conf_percentile, "Drop this percentage of the least confident pixels");
-  app.add_option("--max-points", o.model.max_points, "Point budget (0 = no limit)");
-  app.add_option("--subsample", subsample, "How to meet the budget: voxel (most confident point per voxel) or uniform (random)")
-      ->check(CLI::IsMember({"voxel", "uniform"}));
-  app.add_option("--track-views", o.model.max_track_views, "Also observe each point in up to N other frames where the predicted depth agrees (0 = single-view points)");
-  app.add_option("--min-track-length", o.model.min_track_length, "Points seen in fewer views stay out of sparse/0 (points.ply keeps them)");
-  app.add_option("--track-depth-tolerance", o.model.track_depth_tolerance, "Relative depth agreement required for a track view");
   app.add_flag("--dense", dense, "Plain dense global attention (no token selection; memory and time grow as N^2)");
   app.add_option("--k", k, "GoToHunt: anchor frames K shared by every query");
   app.add_option("--sigma", sigma, "GoToHunt: patch stride in the strided layers");
@@ -85,9 +76,6 @@ int Run(int argc, char** argv) {
   app.add_option("--retain", retain, "Keep the layers the heads read in memory, on disk (a temporary file in $TMPDIR), or auto (disk only when memory would not fit)")
       ->check(CLI::IsMember({"auto", "memory", "disk"}));
   app.add_option("--memory-fraction", o.memory_fraction, "Refuse runs whose estimated peak exceeds this fraction of available memory");
-  bool refine_radial = false;
-  app.add_flag("--refine", o.refine, "Refine the model by bundle adjustment (Ceres) on SIFT tracks between related frames");
-  app.add_flag("--refine-radial", refine_radial, "With --refine: add and refine radial distortion");
   app.add_flag("--bf16", o.bf16, "bf16 matrix products in the transformer (faster on AVX512-BF16 CPUs; see README for the error)");
   bool layer_major = false;
   app.add_option("--batch", o.batch, "Frames per batch when streaming (the anchors first, then the other frames against their cached keys; 0 = all at once)");
@@ -102,10 +90,8 @@ int Run(int argc, char** argv) {
   gth::SetNumThreads(threads);
   o.stream = !layer_major;
   o.resume = !no_resume;
+  model_flags.Apply(&o);
   o.mode = mode == "pad" ? gth::image::VggtMode::kPad : gth::image::VggtMode::kCrop;
-  o.model.camera_model = camera_model == "PINHOLE" ? gth::sfm::CameraModel::kPinhole : gth::sfm::CameraModel::kSimplePinhole;
-  o.model.points = points == "depth" ? gth::sfm::PointSource::kDepth : gth::sfm::PointSource::kPointMap;
-  o.model.subsample = subsample == "voxel" ? gth::sfm::Subsample::kVoxel : gth::sfm::Subsample::kUniform;
   o.descriptors = descriptors == "megaloc" ? gth::sfm::DescriptorKind::kMegaloc
                   : descriptors == "dino"  ? gth::sfm::DescriptorKind::kDino
                                            : gth::sfm::DescriptorKind::kAuto;
@@ -113,8 +99,6 @@ int Run(int argc, char** argv) {
              : retain == "memory" ? gth::sfm::SfmOptions::Retain::kMemory
                                   : gth::sfm::SfmOptions::Retain::kAuto;
   if (const char* tmp = std::getenv("TMPDIR"); tmp && *tmp) o.spill_dir = tmp;
-  o.refine_options.shared_intrinsics = o.model.shared_camera;
-  o.refine_options.bundle_adjustment.refine_radial_distortion = refine_radial;
   o.network = network == "pi3" ? gth::sfm::NetworkKind::kPi3 : gth::sfm::NetworkKind::kVggt;
   // The paper's layer indices count global layers: 24 in VGGT, 18 in Pi3.
   const int global_layers = o.network == gth::sfm::NetworkKind::kPi3 ? 18 : 24;
@@ -146,6 +130,7 @@ int main(int argc, char** argv) {
     args[0] = name.data();
     return gth::refine::RefineCommandMain(static_cast<int>(args.size()), args.data());
   }
+  if (argc > 1 && std::string(argv[1]) == "import") return ImportCommandMain(argc - 1, argv + 1);
   gth::InitProcesses(&argc, &argv);  // an MPI job's rank when started by mpirun or srun
   const gth::Processes& ps = gth::Processes::World();
   try {
