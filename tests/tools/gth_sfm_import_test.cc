@@ -178,6 +178,21 @@ TEST_F(GthSfmImport, BadInputIsOneLineNamingTheArray) {
   ExpectRefused(Make("pi3_resize", "nan"), "", {"'points' holds NaN"});
   const fs::path dir = Make("vggt_raw_crop");
   ExpectRefused(dir, "--model pi3", {"no array 'points'"});
+  ExpectRefused(dir, "--image-list " + (dir / "nothing.txt").string(), {"nothing.txt: cannot open"});
+  {
+    std::ofstream list(dir / "list.txt");
+    list << "frame_00.bmp\nframe_09.bmp\n";
+  }
+  ExpectRefused(dir, "--image-list " + (dir / "list.txt").string(), {"list.txt:2: no image 'frame_09.bmp'"});
+  std::string out;
+  EXPECT_EQ(RunCommand(BinPath("gth-sfm") + " import " + Predictions(dir).string(), &out), 2) << out;
+  EXPECT_NE(out.find("--images is required"), std::string::npos) << out;
+  EXPECT_EQ(RunCommand(BinPath("gth-sfm") + " import " + (dir / "none.npz").string() + " --images " +
+                           (dir / "images").string() + " -o " + (dir / "out").string(),
+                       &out),
+            1);
+  EXPECT_NE(out.find("none.npz: cannot open"), std::string::npos) << out;
+  EXPECT_FALSE(fs::exists(dir / "out"));
   ExpectRefused(dir, "--mode crop --target-size 504", {"maps are 518x518", "crop mode at 504 gives 504x504"});
 }
 

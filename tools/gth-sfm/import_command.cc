@@ -8,7 +8,7 @@
 #include "core/check.h"
 #include "core/log.h"
 #include "core/parallel.h"
-#include "model_flags.h"
+#include "shared_flags.h"
 #include "sfm/import.h"
 
 namespace {
@@ -24,10 +24,8 @@ int Run(int argc, char** argv) {
                "gth-sfm import"};
   gth::sfm::ImportOptions io;
   gth::sfm::SfmOptions& o = io.sfm;
-  gth::tools::ModelFlags model_flags;
+  gth::tools::SharedFlags shared_flags;
   std::string network = "auto", mode = "auto";
-  int threads = 0;
-  bool quiet = false, verbose = false;
   app.add_option("predictions", io.predictions, "Predictions file (.npz or .safetensors)")->required();
   app.add_option("--images", o.image_dir, "The folder of the images the predictions were made from")->required();
   app.add_option("-o,--output", o.output_dir, "Output folder (created; must not exist unless --overwrite)")->required();
@@ -39,14 +37,10 @@ int Run(int argc, char** argv) {
       ->check(CLI::IsMember({"auto", "crop", "pad", "resize"}));
   app.add_option("--target-size", io.target_size, "VGGT's loader target size (crop and pad modes)");
   app.add_option("--image-list", io.image_list, "Text file naming the images (files of --images) in frame order, one per line");
-  model_flags.Add(app, &o);
-  app.add_option("--threads", threads, "Worker threads (0 = all CPUs)");
-  app.add_flag("-q,--quiet", quiet, "Only errors and warnings");
-  app.add_flag("-v,--verbose", verbose, "Debug output");
+  shared_flags.AddModel(app, &o);
+  shared_flags.AddRun(app);
   if (const int rc = gth::tools::ParseCommandLine(app, argc, argv, kProgram); rc >= 0) return rc;
-  gth::SetLogLevel(quiet ? gth::LogLevel::kWarning : verbose ? gth::LogLevel::kDebug : gth::LogLevel::kInfo);
-  gth::SetNumThreads(threads);
-  model_flags.Apply(&o);
+  shared_flags.Apply(&o);
   io.network = network == "vggt" ? gth::sfm::ImportNetwork::kVggt
                : network == "pi3" ? gth::sfm::ImportNetwork::kPi3
                                   : gth::sfm::ImportNetwork::kAuto;

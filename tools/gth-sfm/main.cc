@@ -14,7 +14,7 @@
 #include "core/processes.h"
 #include "doctor.h"
 #include "import_command.h"
-#include "model_flags.h"
+#include "shared_flags.h"
 #include "refine_command.h"
 #include "sfm/pipeline.h"
 #include "sfm/weights_cache.h"
@@ -43,11 +43,10 @@ int Run(int argc, char** argv) {
                "made by the official code)."};
   app.set_version_flag("--version", std::string("gth-sfm ") + GTH_VERSION);
   gth::sfm::SfmOptions o;
-  int threads = 0;
-  bool quiet = false, verbose = false, dense = false;
+  bool dense = false;
   int k = 25, sigma = 3, l_local = 2, l_sample = 9, l_late = -1;
   std::string mode = "crop", descriptors = "auto";
-  gth::tools::ModelFlags model_flags;
+  gth::tools::SharedFlags shared_flags;
   std::string network = "vggt";
   app.add_option("image_dir", o.image_dir, "Folder of images (JPEG, PNG, TIFF, BMP), taken in natural order")
       ->required();
@@ -56,7 +55,7 @@ int Run(int argc, char** argv) {
       ->check(CLI::IsMember({"vggt", "pi3"}));
   app.add_option("--weights", o.weights, "VGGT-1B model.safetensors (default: the weights cache, $GTH_WEIGHTS or ~/.cache/gth-sfm)");
   app.add_option("--config", o.config, "Model config JSON (the Hugging Face config.json, or one like vggt_1b.json); default VGGT-1B");
-  model_flags.Add(app, &o);
+  shared_flags.AddModel(app, &o);
   app.add_option("--max-frames", o.max_frames, "Use at most this many images (after --stride); 0 = all");
   app.add_option("--stride", o.stride, "Use every N-th image");
   app.add_flag("--skip-bad-images", o.skip_bad_images, "Skip unreadable images with a warning instead of stopping");
@@ -82,15 +81,11 @@ int Run(int argc, char** argv) {
   app.add_flag("--layer-major", layer_major, "Run all frames layer by layer instead of streaming them (more memory; the same result)");
   bool no_resume = false;
   app.add_flag("--no-resume", no_resume, "Compute every frame again instead of resuming the finished frames a killed run of the same output left");
-  app.add_option("--threads", threads, "Worker threads (0 = all CPUs)");
-  app.add_flag("-q,--quiet", quiet, "Only errors and warnings");
-  app.add_flag("-v,--verbose", verbose, "Debug output");
+  shared_flags.AddRun(app);
   if (const int rc = gth::tools::ParseCommandLine(app, argc, argv, kProgram); rc >= 0) return rc;
-  gth::SetLogLevel(quiet ? gth::LogLevel::kWarning : verbose ? gth::LogLevel::kDebug : gth::LogLevel::kInfo);
-  gth::SetNumThreads(threads);
   o.stream = !layer_major;
   o.resume = !no_resume;
-  model_flags.Apply(&o);
+  shared_flags.Apply(&o);
   o.mode = mode == "pad" ? gth::image::VggtMode::kPad : gth::image::VggtMode::kCrop;
   o.descriptors = descriptors == "megaloc" ? gth::sfm::DescriptorKind::kMegaloc
                   : descriptors == "dino"  ? gth::sfm::DescriptorKind::kDino

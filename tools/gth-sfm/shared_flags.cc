@@ -1,8 +1,11 @@
-#include "model_flags.h"
+#include "shared_flags.h"
+
+#include "core/log.h"
+#include "core/parallel.h"
 
 namespace gth::tools {
 
-void ModelFlags::Add(CLI::App& app, sfm::SfmOptions* o) {
+void SharedFlags::AddModel(CLI::App& app, sfm::SfmOptions* o) {
   app.add_flag("--overwrite", o->overwrite, "Replace an existing output folder");
   app.add_flag("--text", o->text, "Write the sparse model as TXT instead of BIN");
   app.add_option("--camera-model", camera_model, "COLMAP camera model: PINHOLE or SIMPLE_PINHOLE")
@@ -22,7 +25,15 @@ void ModelFlags::Add(CLI::App& app, sfm::SfmOptions* o) {
   app.add_flag("--refine-radial", refine_radial, "With --refine: add and refine radial distortion");
 }
 
-void ModelFlags::Apply(sfm::SfmOptions* o) const {
+void SharedFlags::AddRun(CLI::App& app) {
+  app.add_option("--threads", threads, "Worker threads (0 = all CPUs)");
+  app.add_flag("-q,--quiet", quiet, "Only errors and warnings");
+  app.add_flag("-v,--verbose", verbose, "Debug output");
+}
+
+void SharedFlags::Apply(sfm::SfmOptions* o) const {
+  SetLogLevel(quiet ? LogLevel::kWarning : verbose ? LogLevel::kDebug : LogLevel::kInfo);
+  SetNumThreads(threads);
   o->model.camera_model = camera_model == "PINHOLE" ? sfm::CameraModel::kPinhole : sfm::CameraModel::kSimplePinhole;
   o->model.points = points == "depth" ? sfm::PointSource::kDepth : sfm::PointSource::kPointMap;
   o->model.subsample = subsample == "voxel" ? sfm::Subsample::kVoxel : sfm::Subsample::kUniform;
