@@ -75,6 +75,8 @@ class GthSfmImport : public ::testing::Test {
     const fs::path o = dir / "out";
     std::string out;
     EXPECT_EQ(Import(dir, "-o " + o.string() + " " + args, &out), 0) << out;
+    for (const char* f : {"points.ply", "database.db", "report.json", "report.html"})
+      EXPECT_TRUE(fs::is_regular_file(o / f)) << f;
     std::ifstream in(dir / "truth.json");
     const nlohmann::json truth = nlohmann::json::parse(in);
     const colmap::Reconstruction rec = colmap::ReadReconstruction((o / model).string());

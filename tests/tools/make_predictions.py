@@ -11,7 +11,8 @@ them), independently of the C++ code under test.
 
   make_predictions.py OUT_DIR CASE [VARIANT]
 
-CASE: vggt_raw_crop, vggt_demo_pad, vggt_demo_mixed, pi3_resize, vggt_safetensors.
+CASE: vggt_raw_crop, vggt_demo_pad, vggt_demo_mixed, pi3_resize, vggt_safetensors; vggt_ring_N
+(N frames of 640x480, raw outputs, crop mode: for timing an import).
 VARIANT (bad input): frames, images, size, missing, dtype, nan, inf.
 """
 import json
@@ -175,7 +176,10 @@ CASES = {
 def main():
     out, case = sys.argv[1], sys.argv[2]
     variant = sys.argv[3] if len(sys.argv) > 3 else ""
-    network, form, mode, sizes, container = CASES[case]
+    if case.startswith("vggt_ring_"):
+        network, form, mode, sizes, container = "vggt", "raw", "crop", [(640, 480)] * int(case[10:]), "savez"
+    else:
+        network, form, mode, sizes, container = CASES[case]
     rng = np.random.default_rng(7)
     layout, W, H = pi3_layout(sizes) if mode == "resize" else vggt_layout(sizes, mode)
     os.makedirs(os.path.join(out, "images"), exist_ok=True)
@@ -189,7 +193,7 @@ def main():
         sx, sy, left, top = g["sx"], g["sy"], g["left"], g["top"]
         if form in ("raw", "raw_batch"):
             # VGGT's pose encoding: principal point at the network image's centre (W/2, H/2).
-            fov_w, fov_h = 1.0 + 0.1 * i, 0.8 + 0.05 * i
+            fov_w, fov_h = 1.0 + 0.1 * (i % 5), 0.8 + 0.05 * (i % 5)
             fx_n, fy_n = (W / 2) / math.tan(fov_w / 2), (H / 2) / math.tan(fov_h / 2)
             cx_n, cy_n = W / 2, H / 2
             cams.append((r, t, fov_h, fov_w))
