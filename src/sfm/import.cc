@@ -1,6 +1,7 @@
 #include "sfm/import.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -14,6 +15,7 @@
 #include "core/npy.h"
 #include "core/safetensors.h"
 #include "core/timer.h"
+#include "image/image.h"
 #include "image/list.h"
 #include "sfm/pi3_predictions.h"
 #include "sfm/stages.h"
@@ -332,6 +334,83 @@ Eigen::MatrixXf ViewingDirectionSimilarity(const std::vector<NetworkCamera>& cam
   return sim;
 }
 
+// 8 x 8 block means (R, G, B in [0, 1]) of a picture given as value(x, y, channel) over
+// [0, width) x [0, height).
+constexpr int kThumb = 8;
+using Thumbnail = std::array<float, kThumb * kThumb * 3>;
+template <typename Value>
+Thumbnail BlockMeans(int width, int height, Value&& value) {
+  Thumbnail t{};
+  std::array<int, kThumb * kThumb> count{};
+  for (int y = 0; y < height; ++y)
+    for (int x = 0; x < width; ++x) {
+      const int b = (y * kThumb / height) * kThumb + x * kThumb / width;
+      for (int c = 0; c < 3; ++c) t[3 * b + c] += value(x, y, c);
+      ++count[b];
+    }
+  for (int b = 0; b < kThumb * kThumb; ++b)
+    for (int c = 0; c < 3; ++c) t[3 * b + c] /= std::max(1, count[b]);
+  return t;
+}
+
+float MeanAbsDifference(const Thumbnail& a, const Thumbnail& b) {
+  float d = 0;
+  for (size_t i = 0; i < a.size(); ++i) d += std::abs(a[i] - b[i]);
+  return d / static_cast<float>(a.size());
+}
+
+// VGGT's outputs carry the network input they were made from (`images` [S, 3, H, W] in [0, 1]):
+// each frame's image content is compared with the part of each original photograph it shows, at
+// 8 x 8 blocks, so that images in another order than the predictions (natural instead of sorted
+// names, another folder) are refused instead of giving a wrong model.
+void CheckSavedInput(const PredictionArrays& a, const ImportPlan& plan, const std::vector<image::ImageGeometry>& geometry,
+                     const std::vector<std::string>& paths, const image::LoadOptions& load, RunLog* log) {
+  Dims dims = plan.dims;
+  try {
+    FrameShape(a, "images", {3, kH, kW}, false, &dims);
+  } catch (const Error& e) {
+    log->Warn(std::string(e.what()) + ": the order of the images is not checked against it");
+    return;
+  }
+  // 12 bytes a pixel as float32: a very long sequence is not checked rather than held.
+  if (ShapeNumel(a.ShapeOf("images")) > (int64_t{1} << 28)) {
+    log->Warn(a.path() + ": 'images' is too large to check the order of the images against (more than 1 GB)");
+    return;
+  }
+  const Tensor saved = a.Get("images");
+  const int s = static_cast<int>(plan.dims.s), h = static_cast<int>(plan.dims.h), w = static_cast<int>(plan.dims.w);
+  std::vector<Thumbnail> input, original;
+  for (int f = 0; f < s; ++f) {
+    const image::ImageGeometry& g = geometry[f];
+    const float* img = saved.data() + static_cast<int64_t>(f) * 3 * h * w;
+    input.push_back(BlockMeans(g.resized_width, g.visible_height, [&](int x, int y, int c) {
+      return img[(static_cast<int64_t>(c) * h + g.pad_top + y) * w + g.pad_left + x];
+    }));
+    // The original's rows the network saw (crop mode drops some).
+    const image::RgbImage rgb = image::LoadImage(paths[f], load).rgb;
+    const int y0 = static_cast<int>(std::floor(g.crop_top * g.ScaleY()));
+    const int y1 = std::max(y0 + 1, static_cast<int>(std::ceil((g.crop_top + g.visible_height) * g.ScaleY())));
+    original.push_back(BlockMeans(rgb.width, std::min(y1, rgb.height) - y0, [&](int x, int y, int c) {
+      return rgb.Row(y0 + y)[3 * x + c] / 255.0f;
+    }));
+  }
+  for (int f = 0; f < s; ++f) {
+    const float own = MeanAbsDifference(input[f], original[f]);
+    int best = f;
+    for (int j = 0; j < s; ++j)
+      if (MeanAbsDifference(input[f], original[j]) < MeanAbsDifference(input[f], original[best])) best = j;
+    const float other = MeanAbsDifference(input[f], original[best]);
+    const std::string name = fs::path(paths[f]).filename().string();
+    GTH_USER_CHECK(best == f || own < 0.02f || other > 0.5f * own)
+        << a.path() << ": frame " << f << "'s saved network input ('images') shows "
+        << fs::path(paths[best]).filename().string() << " rather than " << name
+        << ", the image paired with it: the images are not in the predictions' order (--image-list gives it)";
+    GTH_USER_CHECK(own < 0.15f) << a.path() << ": frame " << f << "'s saved network input ('images') does not show "
+                                << name << " (mean difference " << own
+                                << " of 1): another folder, or another preprocessing (--mode)";
+  }
+}
+
 }  // namespace
 
 std::vector<image::ImageGeometry> ImportGeometry(const std::vector<std::array<int, 2>>& sizes, int width, int height,
@@ -433,6 +512,11 @@ nlohmann::json RunImport(const ImportOptions& io) {
                  << " preprocessing";
   o.mode = layout == ImportLayout::kPad ? image::VggtMode::kPad : image::VggtMode::kCrop;
   o.network = plan.network == ImportNetwork::kPi3 ? NetworkKind::kPi3 : NetworkKind::kVggt;
+  if (plan.network == ImportNetwork::kVggt && arrays.Has("images")) {
+    image::LoadOptions load = NetworkPreprocessing(o).load;
+    load.log_warnings = false;
+    CheckSavedInput(arrays, plan, geometry, inputs.paths, load, &log);
+  }
   ImportedPredictions imported = ReadPredictions(arrays, plan, geometry, o.model.max_track_views > 0, &log);
   done("read_predictions");
   const Eigen::MatrixXf related = ViewingDirectionSimilarity(imported.predictions.cameras);

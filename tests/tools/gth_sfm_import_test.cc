@@ -176,6 +176,8 @@ TEST_F(GthSfmImport, BadInputIsOneLineNamingTheArray) {
   ExpectRefused(Make("vggt_raw_crop", "dtype"), "", {"'depth' is I32", "floating point"});
   ExpectRefused(Make("vggt_raw_crop", "nan"), "", {"'depth' holds NaN"});
   ExpectRefused(Make("vggt_demo_pad", "inf"), "", {"'extrinsic' holds infinite"});
+  ExpectRefused(Make("vggt_demo_pad", "swapped"), "",
+                {"frame 0's saved network input ('images') shows frame_01.bmp rather than frame_00.bmp"});
   ExpectRefused(Make("pi3_resize", "missing"), "", {"no array 'conf'"});
   ExpectRefused(Make("pi3_resize", "nan"), "", {"'points' holds NaN"});
   const fs::path dir = Make("vggt_raw_crop");

@@ -13,7 +13,7 @@ them), independently of the C++ code under test.
 
 CASE: vggt_raw_crop, vggt_demo_pad, vggt_demo_mixed, pi3_resize, vggt_safetensors; vggt_ring_N
 (N frames of 640x480, raw outputs, crop mode: for timing an import).
-VARIANT (bad input): frames, images, size, missing, dtype, nan, inf.
+VARIANT (bad input): frames, images, size, missing, dtype, nan, inf, swapped.
 """
 import json
 import math
@@ -184,7 +184,7 @@ def main():
     layout, W, H = pi3_layout(sizes) if mode == "resize" else vggt_layout(sizes, mode)
     os.makedirs(os.path.join(out, "images"), exist_ok=True)
     s = len(sizes)
-    maps = {k: [] for k in ["depth", "conf", "local", "world"]}
+    maps = {k: [] for k in ["depth", "conf", "local", "world", "input"]}
     cams, truth = [], []
     for i, ((w, h), g) in enumerate(zip(sizes, layout)):
         ang = 2 * math.pi * i / s + 0.3
@@ -226,10 +226,19 @@ def main():
         world[pad] = centre
         for k, v in zip(["depth", "conf", "local", "world"], [depth, conf, local, world]):
             maps[k].append(v)
-        # A grey texture (the viewer test tells cameras from points by colour).
+        # A grey texture (the viewer test tells cameras from points by colour), fine detail on a
+        # shading that differs from frame to frame (the check of the order sees 8 x 8 blocks).
         yy, xx = np.mgrid[0:h, 0:w]
-        grey = (128 + 60 * np.sin(xx / 7.0 + i) * np.cos(yy / 5.0)).astype(np.uint8)
+        shade = 45 * np.sin(2 * math.pi * (xx / w + yy / (2 * h)) + 1.7 * i)
+        grey = np.clip(128 + shade + 35 * np.sin(xx / 7.0 + i) * np.cos(yy / 5.0), 0, 255).astype(np.uint8)
         write_bmp(os.path.join(out, "images", truth[-1]["name"]), np.stack([grey] * 3, -1))
+        # The network input VGGT's outputs carry: the original sampled at each content pixel's
+        # centre (nearest pixel), white padding.
+        u, v = np.meshgrid(np.arange(W) + 0.5, np.arange(H) + 0.5)
+        xs = np.clip(((u - left) * sx).astype(int), 0, w - 1)
+        ys = np.clip(((v - top) * sy).astype(int), 0, h - 1)
+        net = np.where(pad, 1.0, grey[ys, xs] / 255.0)
+        maps.setdefault("input", []).append(np.stack([net] * 3))
     st = {k: np.stack(v).astype(np.float32) for k, v in maps.items()}
     if variant == "size":  # maps of a size no preprocessing of these images gives
         st = {k: np.ascontiguousarray(v[:, :, :-14]) for k, v in st.items()}
@@ -256,13 +265,18 @@ def main():
             ks = np.stack([np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1]]) for _, _, fx, fy, cx, cy in cams])
             arrays["extrinsic"] = ext
             arrays["intrinsic"] = ks.astype(np.float32)
-            arrays["images"] = np.zeros((s, 3, H, W), np.float16)  # the demo saves the input too
+            arrays["images"] = st["input"]  # the outputs carry the network input too
     first = "points" if network == "pi3" else "depth"
     conf_key = "conf" if network == "pi3" else "depth_conf"
     if variant == "frames":
         arrays[conf_key] = np.ascontiguousarray(arrays[conf_key][:-1])
     elif variant == "images":
         os.remove(os.path.join(out, "images", truth[-1]["name"]))
+    elif variant == "swapped":  # two files swapped: the folder's order is not the predictions'
+        a, b = [os.path.join(out, "images", truth[k]["name"]) for k in (0, 1)]
+        os.rename(a, a + ".tmp")
+        os.rename(b, a)
+        os.rename(a + ".tmp", b)
     elif variant == "missing":
         del arrays[conf_key]
     elif variant == "dtype":
