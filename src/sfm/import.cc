@@ -148,7 +148,6 @@ Tensor GetFrames(const PredictionArrays& a, const std::string& key, const Shape&
 // What was read, for the report.
 struct ImportedPredictions {
   FramePredictions predictions;
-  ImportNetwork network = ImportNetwork::kVggt;
   std::string cameras_from;
   std::vector<std::string> keys;
 };
@@ -204,8 +203,10 @@ ImportPlan PlanImport(const PredictionArrays& a, const ImportOptions& o) {
       add("pose_enc", {9}, false);
     }
   } else {
+    a.Require("local_points", "Pi3's camera-frame points");
     a.Require("points", "Pi3's world points");
     a.Require("conf", "Pi3's confidence logits");
+    a.Require("camera_poses", "Pi3's camera-to-world poses");
     add("local_points", {kH, kW, 3}, false);
     add("points", {kH, kW, 3}, false);
     add("conf", {kH, kW}, true);
@@ -232,10 +233,21 @@ colmap::Rigid3d RigidOf(const float* m, const std::string& label) {
   return out;
 }
 
+// The conversion's per-frame warnings: all in the report, the first few in the log.
+void WarnAll(const std::vector<std::string>& warnings, RunLog* log) {
+  constexpr size_t kLogged = 5;
+  for (size_t i = 0; i < warnings.size(); ++i) {
+    if (i < kLogged)
+      GTH_LOG(kWarning) << warnings[i];
+    else if (i == kLogged)
+      GTH_LOG(kWarning) << "... and " << warnings.size() - kLogged << " more such warnings (all in report.json)";
+    log->warnings.push_back(warnings[i]);
+  }
+}
+
 ImportedPredictions ReadPredictions(const PredictionArrays& a, const ImportPlan& p,
                                     const std::vector<image::ImageGeometry>& geometry, bool tracks, RunLog* log) {
   ImportedPredictions r;
-  r.network = p.network;
   const int s = static_cast<int>(p.dims.s), h = static_cast<int>(p.dims.h), w = static_cast<int>(p.dims.w);
   std::map<std::string, Tensor> t;
   for (const auto& [key, shape] : p.arrays) {
@@ -248,7 +260,7 @@ ImportedPredictions ReadPredictions(const PredictionArrays& a, const ImportPlan&
     conv.content = geometry;
     std::vector<std::string> warnings;
     fp = Pi3ToFramePredictions(t["local_points"], t["points"], t["conf"], t["camera_poses"], conv, &warnings);
-    for (const std::string& w : warnings) log->Warn(w);
+    WarnAll(warnings, log);
     r.cameras_from = "camera_poses, intrinsics fitted to local_points";
     return r;
   }
@@ -274,7 +286,7 @@ ImportedPredictions ReadPredictions(const PredictionArrays& a, const ImportPlan&
   } else {
     std::vector<std::string> warnings;
     fp.cameras = DecodePoseEncoding(t["pose_enc"], w, h, &warnings);
-    for (const std::string& m : warnings) log->Warn(m);
+    WarnAll(warnings, log);
     r.cameras_from = "pose_enc";
   }
   if (t.count("depth")) fp.depth = t["depth"];

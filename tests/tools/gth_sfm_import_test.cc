@@ -181,7 +181,7 @@ TEST_F(GthSfmImport, BadInputIsOneLineNamingTheArray) {
   ExpectRefused(Make("pi3_resize", "missing"), "", {"no array 'conf'"});
   ExpectRefused(Make("pi3_resize", "nan"), "", {"'points' holds NaN"});
   const fs::path dir = Make("vggt_raw_crop");
-  ExpectRefused(dir, "--model pi3", {"no array 'points'"});
+  ExpectRefused(dir, "--model pi3", {"no array 'local_points'", "the file holds: depth, depth_conf"});
   ExpectRefused(dir, "--image-list " + (dir / "nothing.txt").string(), {"nothing.txt: cannot open"});
   {
     std::ofstream list(dir / "list.txt");
