@@ -133,13 +133,19 @@ void RunFramePass(const FrameSource& src, const hunt::StreamPlan& plan, const St
   std::vector<int> mine;
   for (size_t i = ps.rank(); i < todo.size(); i += ps.size()) mine.push_back(todo[i]);
   const size_t batch = o.stream_batch > 0 ? static_cast<size_t>(o.stream_batch) : std::max<size_t>(1, mine.size());
+  Timer since_listing;
   for (size_t b0 = 0; b0 < mine.size(); b0 += batch) {
     const std::vector<int> frames(mine.begin() + b0, mine.begin() + std::min(mine.size(), b0 + batch));
     keep(phases.run_frames(frames, src.load(frames)));
-    // Frames done of the frames to do: every rank's, as the shared checkpoint folder shows them.
-    if (o.progress && ps.is_root()) {
-      const int done = checkpoint.CountFrames() - anchors - resumed;
-      o.progress(std::min(done, static_cast<int>(todo.size())), static_cast<int>(todo.size()));
+    if (!o.progress || !ps.is_root()) continue;
+    const int total = static_cast<int>(todo.size());
+    if (ps.size() == 1) {
+      o.progress(static_cast<int>(b0 + frames.size()), total);
+    } else if (since_listing.Seconds() >= 5 || b0 + batch >= mine.size()) {
+      // Every rank's frames, as the shared checkpoint folder shows them: a listing is O(N), so
+      // at most one every 5 s.
+      o.progress(std::min(checkpoint.CountFrames() - anchors - resumed, total), total);
+      since_listing.Restart();
     }
   }
   ps.Barrier();
