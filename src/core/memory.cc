@@ -1,5 +1,8 @@
 #include "core/memory.h"
 
+#include <sys/mman.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
@@ -27,6 +30,18 @@ int64_t ReadKbField(const char* file, const char* key) {
   return value;
 }
 }  // namespace
+
+void AdviseNotNeeded(const void* data, int64_t bytes) {
+#ifdef MADV_PAGEOUT
+  const uintptr_t page = static_cast<uintptr_t>(sysconf(_SC_PAGESIZE));
+  const uintptr_t begin = (reinterpret_cast<uintptr_t>(data) + page - 1) / page * page;
+  const uintptr_t end = (reinterpret_cast<uintptr_t>(data) + static_cast<uintptr_t>(bytes)) / page * page;
+  if (end > begin) madvise(reinterpret_cast<void*>(begin), end - begin, MADV_PAGEOUT);
+#else
+  (void)data;
+  (void)bytes;
+#endif
+}
 
 int64_t PeakRssBytes() { return ReadKbField("/proc/self/status", "VmHWM:"); }
 int64_t CurrentRssBytes() { return ReadKbField("/proc/self/status", "VmRSS:"); }

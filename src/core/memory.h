@@ -13,6 +13,12 @@ int64_t CurrentRssBytes();
 // Memory this process can still get without swapping or being killed, bytes: the system's
 // MemAvailable, capped by the headroom of its cgroup (a container's or a job's memory limit).
 int64_t AvailableMemoryBytes();
+
+// Tells the kernel the whole pages inside [data, data + bytes) are not needed for now
+// (MADV_PAGEOUT): clean file-backed pages (a memory-mapped checkpoint's) leave the resident set
+// and are read again from the file if touched; the contents never change. A no-op where the
+// kernel lacks it.
+void AdviseNotNeeded(const void* data, int64_t bytes);
 // The headroom under the cgroup memory limits of the process described by `proc_self_cgroup`
 // (the text of /proc/self/cgroup) with the cgroup file systems under `sys_fs_cgroup`: for the
 // cgroup and each ancestor with a limit, limit - (usage - inactive file cache), the smallest

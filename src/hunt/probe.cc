@@ -34,8 +34,7 @@ void ProjectQueriesKeys(const Tensor& hidden, const std::vector<int64_t>& rows, 
     const Tensor& nb = part == 0 ? w.q_norm_b : w.k_norm_b;
     for (int64_t hi = 0; hi < hs; ++hi) {
       const int64_t row0 = part * c + heads[hi] * d;  // weight rows of this head's projection
-      nn::LinearRaw(xn.data(), n, c, c, w.qkv_w.data() + row0 * c, w.qkv_b.numel() ? w.qkv_b.data() + row0 : nullptr,
-                    d, out->data() + hi * d, hs * d);
+      nn::Project(w.qkv_w, w.qkv_b, w.qkv_bf16.get(), xn.data(), n, c, out->data() + hi * d, hs * d, row0, row0 + d);
     }
     if (nw.numel())
       for (int64_t r = 0; r < n; ++r)

@@ -58,7 +58,8 @@ DinoWeights BindDino(WeightBinder* b, const std::string& p, const DinoShape& sh)
   return d;
 }
 
-VggtModel VggtModel::Load(VggtConfig config, const WeightSource& source) {
+VggtModel VggtModel::Load(VggtConfig config, const WeightSource& source, bool bf16) {
+  if (bf16) nn::RequireBf16Matmul("--bf16");
   config.ResolveFromWeights(source);
   VggtModel m;
   m.config_ = config;
@@ -67,10 +68,20 @@ VggtModel VggtModel::Load(VggtConfig config, const WeightSource& source) {
   b.Ignore("track_head.");
   const int64_t dim = c.aggregator.embed_dim;
   const int64_t grid = c.img_size / c.patch_size;
+  // With bf16, each part's blocks are converted as soon as they are bound, so that the float32
+  // copies of the whole model are never held at once.
+  int64_t bf16_parameters = 0;
+  auto to_bf16 = [&](nn::BlockWeights* w) {
+    if (!bf16 || !w->qkv_w.numel() || !w->proj_w.numel() || !w->fc1_w.numel() || !w->fc2_w.numel())
+      return;  // float32 runs, or a tensor missing (the binder reports it)
+    bf16_parameters += w->qkv_w.numel() + w->proj_w.numel() + w->fc1_w.numel() + w->fc2_w.numel();
+    nn::PrepareBf16(w);
+  };
   // DINO encoder
   m.dino_ = BindDino(&b, "aggregator.patch_embed.",
                      DinoShape{c.dino.embed_dim, c.dino.mlp_hidden, c.dino.depth, c.dino.num_heads,
                                c.dino.num_register_tokens, c.patch_size, grid});
+  for (nn::BlockWeights& w : m.dino_.blocks) to_bf16(&w);
   m.camera_token_ = b.Require("aggregator.camera_token", {1, 2, 1, dim});
   m.register_token_ = b.Require("aggregator.register_token", {1, 2, c.aggregator.num_register_tokens, dim});
   const int64_t head_dim = dim / c.aggregator.num_heads;
@@ -79,9 +90,15 @@ VggtModel VggtModel::Load(VggtConfig config, const WeightSource& source) {
                                         c.aggregator.mlp_hidden, head_dim, c.aggregator.qk_norm));
     m.global_blocks_.push_back(BindBlock(&b, "aggregator.global_blocks." + std::to_string(i) + ".", dim,
                                          c.aggregator.mlp_hidden, head_dim, c.aggregator.qk_norm));
+    to_bf16(&m.frame_blocks_.back());
+    to_bf16(&m.global_blocks_.back());
   }
-  if (c.enable_camera) m.camera_head_ = BindCameraHead(&b, c);
-  else b.Ignore("camera_head.");
+  if (c.enable_camera) {
+    m.camera_head_ = BindCameraHead(&b, c);
+    for (nn::BlockWeights& w : m.camera_head_.trunk) to_bf16(&w);
+  } else {
+    b.Ignore("camera_head.");
+  }
   if (c.enable_depth) m.depth_head_ = BindDptHead(&b, c, "depth_head.", c.depth_head.output_dim);
   else b.Ignore("depth_head.");
   if (c.enable_point) m.point_head_ = BindDptHead(&b, c, "point_head.", c.point_head.output_dim);
@@ -92,17 +109,8 @@ VggtModel VggtModel::Load(VggtConfig config, const WeightSource& source) {
     m.parameter_count_ += source.Find(name, &shape) ? ShapeNumel(shape) : 0;
   }
   if (source.synthetic()) m.parameter_count_ = b.synthetic_numel();
+  m.weight_bytes_ = 4 * m.parameter_count_ - 2 * bf16_parameters;
   return m;
-}
-
-void VggtModel::UseBf16Matmuls() {
-  nn::RequireBf16Matmul("--bf16");
-  for (auto* blocks : {&dino_.blocks, &frame_blocks_, &global_blocks_, &camera_head_.trunk})
-    for (nn::BlockWeights& b : *blocks) {
-      if (b.qkv_bf16) continue;
-      nn::PrepareBf16(&b);
-      bf16_bytes_ += 2 * (b.qkv_w.numel() + b.proj_w.numel() + b.fc1_w.numel() + b.fc2_w.numel());
-    }
 }
 
 Tensor RunDino(const VggtModel& model, const Tensor& images) {

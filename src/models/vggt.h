@@ -66,17 +66,16 @@ class VggtModel {
  public:
   // Binds every tensor the enabled parts need; unused checkpoint tensors (track head, disabled
   // heads) are allowed. Throws gth::Error naming the file and the mismatched tensors.
-  static VggtModel Load(VggtConfig config, const WeightSource& source);
+  // bf16: the transformer blocks' large products (DINO, aggregator, camera trunk) on the bf16
+  // path (nn/linear_bf16.h), their weights converted as each part is bound and held in bf16
+  // only. Off by default: float32 is the reference.
+  static VggtModel Load(VggtConfig config, const WeightSource& source, bool bf16 = false);
 
   const VggtConfig& config() const { return config_; }
-  // Switches the transformer blocks' large products (DINO, aggregator, camera trunk) to the bf16
-  // path (nn/linear_bf16.h). Off by default: float32 is the reference.
-  void UseBf16Matmuls();
-  // Parameters of the bound tensors (the float32 bytes are 4x this).
+  // Parameters of the bound tensors.
   int64_t parameter_count() const { return parameter_count_; }
-  // Bytes of the bf16 copies made by UseBf16Matmuls (0 before): memory on top of the float32
-  // weights, which stay bound.
-  int64_t bf16_bytes() const { return bf16_bytes_; }
+  // Bytes the weights occupy: 4 per parameter, 2 for those held in bf16.
+  int64_t weight_bytes() const { return weight_bytes_; }
   const DinoWeights& dino() const { return dino_; }
   const std::vector<nn::BlockWeights>& frame_blocks() const { return frame_blocks_; }
   const std::vector<nn::BlockWeights>& global_blocks() const { return global_blocks_; }
@@ -94,7 +93,7 @@ class VggtModel {
   CameraHeadWeights camera_head_;
   DptHeadWeights depth_head_, point_head_;
   int64_t parameter_count_ = 0;
-  int64_t bf16_bytes_ = 0;
+  int64_t weight_bytes_ = 0;
 };
 
 using hunt::TokenGrid;

@@ -5,6 +5,7 @@
 #include <cstring>
 
 #include "core/check.h"
+#include "core/memory.h"
 #include "core/parallel.h"
 #include "nn/ops.h"
 
@@ -53,17 +54,6 @@ std::vector<int32_t> GatherPos(const int32_t* pos, const int64_t* idx, int64_t b
   return out;
 }
 
-// y = x W[out_begin:out_end]^T + b[out_begin:out_end], on the bf16 copy when there is one.
-void Project(const Tensor& w, const Tensor& b, const LinearBf16* bf16, const float* x, int64_t rows, int64_t ldx,
-             float* y, int64_t ldy, int64_t out_begin, int64_t out_end) {
-  if (bf16) {
-    bf16->Forward(x, rows, ldx, y, ldy, out_begin, out_end);
-    return;
-  }
-  const int64_t in = w.dim(1);
-  LinearRaw(x, rows, in, ldx, w.data() + out_begin * in, b.numel() ? b.data() + out_begin : nullptr,
-            out_end - out_begin, y, ldy);
-}
 
 // Attention of `n` query rows of q (stride ldq) against K/V rows (k and v interleaved in rows of
 // stride ldkv, v at column offset c), written to out [n, c].
@@ -90,7 +80,7 @@ enum Slot { kNormed, kQkv, kAttn, kProjected, kHidden, kKv };
 void FinishRows(const BlockWeights& w, const BlockConfig& cfg, const float* attn, int64_t r0, int64_t n, Tensor* x,
                 Workspace* ws) {
   const int64_t c = x->dim(1);
-  const int64_t hidden = w.fc1_w.dim(0);
+  const int64_t hidden = w.hidden();
   float* rows = x->data() + r0 * c;
   float* a = ws->Get(kProjected, n * c);
   Project(w.proj_w, w.proj_b, w.proj_bf16.get(), attn, n, c, a, c, 0, c);
@@ -215,11 +205,31 @@ void RunGlobal(const BlockWeights& w, const BlockConfig& cfg, const AttentionLay
 
 }  // namespace
 
+void Project(const Tensor& w, const Tensor& b, const LinearBf16* bf16, const float* x, int64_t rows, int64_t ldx,
+             float* y, int64_t ldy, int64_t out_begin, int64_t out_end) {
+  if (bf16) {
+    bf16->Forward(x, rows, ldx, y, ldy, out_begin, out_end);
+    return;
+  }
+  const int64_t in = w.dim(1);
+  LinearRaw(x, rows, in, ldx, w.data() + out_begin * in, b.numel() ? b.data() + out_begin : nullptr,
+            out_end - out_begin, y, ldy);
+}
+
+int64_t BlockWeights::qkv_out() const { return qkv_bf16 ? qkv_bf16->out() : qkv_w.dim(0); }
+int64_t BlockWeights::hidden() const { return fc1_bf16 ? fc1_bf16->out() : fc1_w.dim(0); }
+
 void PrepareBf16(BlockWeights* w) {
-  w->qkv_bf16 = std::make_shared<LinearBf16>(w->qkv_w, w->qkv_b);
-  w->proj_bf16 = std::make_shared<LinearBf16>(w->proj_w, w->proj_b);
-  w->fc1_bf16 = std::make_shared<LinearBf16>(w->fc1_w, w->fc1_b);
-  w->fc2_bf16 = std::make_shared<LinearBf16>(w->fc2_w, w->fc2_b);
+  auto convert = [](Tensor* weight, const Tensor& bias) {
+    auto out = std::make_shared<const LinearBf16>(*weight, bias);
+    AdviseNotNeeded(weight->data(), weight->numel() * static_cast<int64_t>(sizeof(float)));
+    *weight = Tensor();
+    return out;
+  };
+  w->qkv_bf16 = convert(&w->qkv_w, w->qkv_b);
+  w->proj_bf16 = convert(&w->proj_w, w->proj_b);
+  w->fc1_bf16 = convert(&w->fc1_w, w->fc1_b);
+  w->fc2_bf16 = convert(&w->fc2_w, w->fc2_b);
 }
 
 AttentionLayout AttentionLayout::Local(int64_t num_tokens, int64_t tokens_per_group) {
@@ -257,7 +267,7 @@ void RunBlock(const BlockWeights& w, const BlockConfig& config, const AttentionL
   GTH_CHECK((rope == nullptr) == (pos == nullptr));
   const int64_t c = x->dim(1);
   GTH_CHECK(c % config.heads == 0) << c << " channels, " << config.heads << " heads";
-  GTH_CHECK_EQ(w.qkv_w.dim(0), 3 * c);
+  GTH_CHECK_EQ(w.qkv_out(), 3 * c);
   GTH_CHECK(!(layout.local && layout.mean_pool)) << "mean pooling needs a non-local layout";
   if (layout.local) {
     RunLocal(w, config, layout, rope, pos, x, ws);

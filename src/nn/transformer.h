@@ -32,12 +32,22 @@ struct BlockWeights {
   Tensor fc2_w, fc2_b;  // [C, hidden]
   Tensor ls2;
   // Optional bf16 copies of the four large products (PrepareBf16); used instead of the float32
-  // weights when present.
+  // weights, which are then released (empty tensors).
   std::shared_ptr<const LinearBf16> qkv_bf16, proj_bf16, fc1_bf16, fc2_bf16;
+  // Output features of qkv (3C) and fc1 (hidden), whichever copy holds them.
+  int64_t qkv_out() const;
+  int64_t hidden() const;
 };
 
-// Makes the bf16 copies of a block's qkv, proj, fc1 and fc2 weights.
+// Replaces a block's qkv, proj, fc1 and fc2 weights by bf16 copies: the float32 tensors are
+// released (and a memory-mapped checkpoint's pages advised out), so the block holds them in bf16
+// only.
 void PrepareBf16(BlockWeights* w);
+
+// y[rows, :] (stride ldy) = x W[out_begin:out_end]^T + b[out_begin:out_end], on the bf16 copy when
+// there is one (w may then be empty).
+void Project(const Tensor& w, const Tensor& b, const LinearBf16* bf16, const float* x, int64_t rows, int64_t ldx,
+             float* y, int64_t ldy, int64_t out_begin, int64_t out_end);
 
 struct BlockConfig {
   int heads = 16;

@@ -173,9 +173,7 @@ class VggtNetwork : public Network {
   VggtNetwork(const std::string& weights, const std::string& config, bool bf16)
       : source_(models::OpenSafetensorsSource(weights)),
         model_(models::VggtModel::Load(config.empty() ? models::VggtConfig() : models::VggtConfig::FromJsonFile(config),
-                                       *source_)) {
-    if (bf16) model_.UseBf16Matmuls();
-  }
+                                       *source_, bf16)) {}
   NetworkKind kind() const override { return NetworkKind::kVggt; }
   int global_layers() const override { return model_.config().aggregator.depth; }
   nn::BlockConfig block_config() const override {
@@ -191,14 +189,14 @@ class VggtNetwork : public Network {
     if (!plan) return std::nullopt;
     return models::EstimateVggtStreamedMemory(model_.config(), s, static_cast<int64_t>(plan->anchors.size()), batch, h,
                                               w, models::AnchorCacheBytes(model_.config(), *plan, h, w),
-                                              parameter_count() * 4 + model_.bf16_bytes());
+                                              model_.weight_bytes());
   }
   int64_t RetainedBytes(int64_t s, int64_t h, int64_t w) const override {
     return models::VggtRetainedBytes(model_.config(), s, h, w);
   }
   int64_t EstimatePeakBytes(int64_t s, int64_t h, int64_t w, int64_t kv_rows, bool disk) const override {
     return models::EstimateVggtMemory(model_.config(), s, h, w, kv_rows, 0,
-                                      parameter_count() * 4 + model_.bf16_bytes(), disk)
+                                      model_.weight_bytes(), disk)
         .total;
   }
   FramePredictions Run(const FrameSource& src, hunt::GlobalAttentionPlanner* planner, const NetworkRunOptions& o,

@@ -76,8 +76,7 @@ int BenchVggt(const VggtBenchOptions& o) {
       o.config.empty() ? gth::models::VggtConfig() : gth::models::VggtConfig::FromJsonFile(o.config);
   auto source = gth::models::SyntheticSource();
   gth::Timer load;
-  auto model = gth::models::VggtModel::Load(config, *source);
-  if (o.bf16) model.UseBf16Matmuls();
+  auto model = gth::models::VggtModel::Load(config, *source, o.bf16);
   std::printf("VGGT architecture: DINO %d x %d-d, aggregator %d x 2 x %d-d, camera head %d-d, DPT %d features "
               "(synthetic weights generated in %.1f s)\n",
               config.dino.depth, config.dino.embed_dim, config.aggregator.depth, config.aggregator.embed_dim,
@@ -111,7 +110,7 @@ int BenchVggt(const VggtBenchOptions& o) {
                                      const int32_t* pos) { return planner->Plan(layer, g, x, w, rope, pos); };
     }
     const int64_t kv_rows = (o.hunt ? std::min(o.k, s) : s) * tokens;
-    const int64_t weight_bytes = model.parameter_count() * 4 + model.bf16_bytes();
+    const int64_t weight_bytes = model.weight_bytes();
     std::optional<gth::hunt::StreamPlan> plan;
     if (o.hunt && !o.layer_major) {
       const gth::hunt::TokenGrid grid{s, o.height / 14, o.width / 14, config.patch_start()};
