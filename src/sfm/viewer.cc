@@ -60,7 +60,7 @@ constexpr const char* kViewerScript = R"JS(
   function scaled(a, s) { return [a[0] * s, a[1] * s, a[2] * s]; }
   function add(a, b) { return [a[0] + b[0], a[1] + b[1], a[2] + b[2]]; }
   function unit(a) { var l = Math.sqrt(dot(a, a)) || 1; return scaled(a, 1 / l); }
-  var up = unit(data.up), front = unit(sub(data.front, scaled(up, dot(data.front, up))));
+  var up = data.up, front = data.front;  // unit and orthogonal
   var side = cross(front, up);
   var view;
   // From the target towards the eye: behind the cameras' mean viewing direction, raised by pitch.
@@ -205,7 +205,7 @@ std::string PointCloudViewerHtml(const colmap::Reconstruction& cams, const colma
   double radius = dist.empty() ? 0 : dist[dist.size() * 9 / 10];
   for (const auto& c : centres) radius = std::max(radius, (c - center).norm());
   radius = std::max(radius, 1e-6);
-  // Frusta: the centre and the image corners at a depth of a tenth of the cameras' spread.
+  // Frusta: the centre and the image corners, about 0.15 of the cameras' spread across.
   std::vector<double> spread;
   for (const auto& c : centres) spread.push_back((c - center).norm());
   std::sort(spread.begin(), spread.end());
@@ -227,13 +227,18 @@ std::string PointCloudViewerHtml(const colmap::Reconstruction& cams, const colma
     const bool anchor = std::find(anchors.begin(), anchors.end(), static_cast<int>(id) - 1) != anchors.end();
     cameras.push_back({{"id", id}, {"anchor", anchor}, {"frustum", frustum}});
   }
+  // The orbit's axes: "up" the cameras' mean up direction, "front" their mean viewing direction
+  // across it (any direction across when the cameras agree on neither).
+  const Eigen::Vector3d up = up_sum.norm() > 1e-9 ? Eigen::Vector3d(up_sum.normalized()) : Eigen::Vector3d(0, -1, 0);
+  Eigen::Vector3d front = front_sum - front_sum.dot(up) * up;
+  front = front.norm() > 1e-9 ? Eigen::Vector3d(front.normalized()) : Eigen::Vector3d(up.unitOrthogonal());
   const nlohmann::json data = {
       {"xyz", Base64(reinterpret_cast<const uint8_t*>(xyz.data()), xyz.size() * sizeof(float))},
       {"rgb", Base64(rgb.data(), rgb.size())},
       {"center", {center.x(), center.y(), center.z()}},
       {"radius", radius},
-      {"up", {up_sum.x(), up_sum.y(), up_sum.z()}},
-      {"front", {front_sum.x(), front_sum.y(), front_sum.z()}},
+      {"up", {up.x(), up.y(), up.z()}},
+      {"front", {front.x(), front.y(), front.z()}},
       {"cameras", cameras}};
   std::ostringstream h;
   const int64_t anchor_count = std::count_if(cameras.begin(), cameras.end(),
@@ -241,7 +246,7 @@ std::string PointCloudViewerHtml(const colmap::Reconstruction& cams, const colma
   h << "<div id=\"view3d\" class=\"view3d\"><canvas id=\"gth-view\"></canvas><div class=\"note\">"
     << cameras.size() << " cameras"
     << (anchor_count ? " (red: the " + std::to_string(anchor_count) + " anchor frames; blue: the others)" : "")
-    << " and " << xyz.size() / 3 << " of " << total    << " points. Drag to orbit, shift-drag or right-drag to pan, wheel to zoom, double-click to reset; "
+    << " and " << xyz.size() / 3 << " of " << total << " points. Drag to orbit, shift-drag or right-drag to pan, wheel to zoom, double-click to reset; "
        "<a href=\"#view3d\">full window</a> (<a href=\"#\">back</a>).</div></div>"
     // JSON of numbers and base64 only: nothing in it can close the script element.
     << "<script type=\"application/json\" id=\"gth-view-data\">" << data.dump() << "</script>"
