@@ -57,6 +57,8 @@ class PredictionArrays {
       in.read(reinterpret_cast<char*>(head), sizeof(head));
     }
     // safetensors: an 8-byte little-endian header length, then the JSON header.
+    GTH_USER_CHECK(head[8] == '{' || (head[0] == 'P' && head[1] == 'K') || head[0] == 0x93)
+        << path << ": not a predictions file (.npz, .npy or .safetensors)";
     if (head[8] == '{') {
       st_.emplace(SafetensorsFile::Open(path));
       format_ = "safetensors";
@@ -139,10 +141,6 @@ Shape FrameShape(const PredictionArrays& a, const std::string& key, const Shape&
                                         << " but the other maps are " << d->h << " x " << d->w << " (H x W)";
   }
   return shape;
-}
-
-Tensor GetFrames(const PredictionArrays& a, const std::string& key, const Shape& shape) {
-  return a.Get(key).Reshape(shape);
 }
 
 // What was read, for the report.
@@ -251,7 +249,7 @@ ImportedPredictions ReadPredictions(const PredictionArrays& a, const ImportPlan&
   const int s = static_cast<int>(p.dims.s), h = static_cast<int>(p.dims.h), w = static_cast<int>(p.dims.w);
   std::map<std::string, Tensor> t;
   for (const auto& [key, shape] : p.arrays) {
-    t[key] = GetFrames(a, key, shape);
+    t[key] = a.Get(key).Reshape(shape);
     r.keys.push_back(key);
   }
   FramePredictions& fp = r.predictions;
@@ -409,9 +407,11 @@ void CheckSavedInput(const PredictionArrays& a, const ImportPlan& plan, const st
   for (int f = 0; f < s; ++f) {
     const float own = MeanAbsDifference(input[f], original[f]);
     int best = f;
-    for (int j = 0; j < s; ++j)
-      if (MeanAbsDifference(input[f], original[j]) < MeanAbsDifference(input[f], original[best])) best = j;
-    const float other = MeanAbsDifference(input[f], original[best]);
+    float other = own;
+    for (int j = 0; j < s; ++j) {
+      const float d = MeanAbsDifference(input[f], original[j]);
+      if (d < other) best = j, other = d;
+    }
     const std::string name = fs::path(paths[f]).filename().string();
     GTH_USER_CHECK(best == f || own < 0.02f || other > 0.5f * own)
         << a.path() << ": frame " << f << "'s saved network input ('images') shows "
@@ -494,12 +494,7 @@ std::vector<image::ImageGeometry> ImportGeometry(const std::vector<std::array<in
 nlohmann::json RunImport(const ImportOptions& io) {
   io.Check();
   Timer total, t;
-  nlohmann::json timings = nlohmann::json::object();
-  auto done = [&](const std::string& stage) {
-    timings[stage] = t.Seconds();
-    GTH_LOG(kInfo) << "[" << stage << "] " << t.Seconds() << " s";
-    t.Restart();
-  };
+  Stages stages;
   SfmOptions o = io.sfm;
   RunLog log;
   // Keys and shapes first (headers only), then the images, then the arrays' data.
@@ -514,7 +509,7 @@ nlohmann::json RunImport(const ImportOptions& io) {
   const InputImages inputs = ReadInputs(o, nullptr, &log);
   GTH_USER_CHECK(static_cast<int64_t>(inputs.paths.size()) == plan.dims.s)
       << o.image_dir << ": " << inputs.paths.size() << " readable images for " << plan.dims.s << " frames of predictions";
-  done("decode");
+  stages.Done("decode", &t);
   ImportLayout layout = ImportLayout::kAuto;
   const std::vector<image::ImageGeometry> geometry =
       ImportGeometry(inputs.sizes, static_cast<int>(plan.dims.w), static_cast<int>(plan.dims.h), io.layout,
@@ -530,15 +525,16 @@ nlohmann::json RunImport(const ImportOptions& io) {
     CheckSavedInput(arrays, plan, geometry, inputs.paths, load, &log);
   }
   ImportedPredictions imported = ReadPredictions(arrays, plan, geometry, o.model.max_track_views > 0, &log);
-  done("read_predictions");
+  stages.Done("read_predictions", &t);
   const Eigen::MatrixXf related = ViewingDirectionSimilarity(imported.predictions.cameras);
   ModelResult model = BuildModel(o, std::move(imported.predictions), geometry, inputs.paths, inputs.names, related, &log);
-  done("build_model");
+  stages.Done("build_model", &t);
   nlohmann::json refine;
   if (o.refine) {
     refine = RefineModel(o, out.path(), &model, &log);
-    done("refine");
+    stages.Done("refine", &t);
   }
+  nlohmann::json timings = stages.json_;
   timings["total"] = total.Seconds();
   const Descriptors descriptors{Eigen::MatrixXf(), "none (imported predictions)", false};
   nlohmann::json imported_json = {{"predictions", io.predictions},

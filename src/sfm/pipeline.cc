@@ -150,17 +150,6 @@ void RunSfmRank(const SfmOptions& o, const Processes& ps) {
   net->Run(frames.source, &planner, run, &stats, &warnings);
 }
 
-// Stage timings in order of execution, for the log and the report.
-class Stages {
- public:
-  void Done(const std::string& name, Timer* t) {
-    json_[name] = t->Seconds();
-    GTH_LOG(kInfo) << "[" << name << "] " << t->Seconds() << " s";
-    t->Restart();
-  }
-  nlohmann::json json_ = nlohmann::json::object();
-};
-
 // Rank 0's (or the only process's) run: the stages of stages.h in order. `checkpoint` is set once
 // the streamed pass's folder is held, so that the caller can say what a failure kept.
 nlohmann::json RunSfmRoot(const SfmOptions& o, const Processes& ps, std::unique_ptr<FrameCheckpoint>& checkpoint) {

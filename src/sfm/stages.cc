@@ -31,6 +31,12 @@ void RunLog::Warn(const std::string& message) {
   warnings.push_back(message);
 }
 
+void Stages::Done(const std::string& name, Timer* t) {
+  json_[name] = t->Seconds();
+  GTH_LOG(kInfo) << "[" << name << "] " << t->Seconds() << " s";
+  t->Restart();
+}
+
 std::string Gb(int64_t bytes) {
   char buf[32];
   if (bytes < 100000000)

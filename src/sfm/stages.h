@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "colmap_plugin/reconstruction.h"
+#include "core/timer.h"
 #include "hunt/plan.h"
 #include "image/list.h"
 #include "image/preprocess.h"
@@ -29,6 +30,14 @@ namespace gth::sfm {
 struct RunLog {
   std::vector<std::string> warnings;
   void Warn(const std::string& message);
+};
+
+// Stage timings in order of execution, for the log and the report.
+class Stages {
+ public:
+  // Records and logs `name`'s seconds on *t, then restarts it for the next stage.
+  void Done(const std::string& name, Timer* t);
+  nlohmann::json json_ = nlohmann::json::object();
 };
 
 // Sizes in the log: GB, or MB below 0.1 GB (so a small anchor cache does not read "0.0 GB").

@@ -196,6 +196,11 @@ TEST_F(GthSfmImport, BadInputIsOneLineNamingTheArray) {
                        &out),
             1);
   EXPECT_NE(out.find("none.npz: cannot open"), std::string::npos) << out;
+  EXPECT_EQ(RunCommand(BinPath("gth-sfm") + " import " + (dir / "images/frame_00.bmp").string() + " --images " +
+                           (dir / "images").string() + " -o " + (dir / "out").string(),
+                       &out),
+            1);
+  EXPECT_NE(out.find("frame_00.bmp: not a predictions file (.npz, .npy or .safetensors)"), std::string::npos) << out;
   EXPECT_FALSE(fs::exists(dir / "out"));
   ExpectRefused(dir, "--mode crop --target-size 504", {"maps are 518x518", "crop mode at 504 gives 504x504"});
 }
