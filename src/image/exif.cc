@@ -1,6 +1,7 @@
 #include "image/exif.h"
 
 #include <cstring>
+#include <string>
 
 namespace gth::image {
 namespace {
@@ -20,20 +21,26 @@ bool StartsWith(const uint8_t* data, size_t size, const char* prefix, size_t n) 
   return size >= n && std::memcmp(data, prefix, n) == 0;
 }
 
+// A TIFF block inside a file (empty when there is none).
+struct Block {
+  const uint8_t* data = nullptr;
+  size_t size = 0;
+};
+
 // An EXIF payload is a TIFF block, usually preceded by "Exif\0\0" (always in JPEG APP1,
 // sometimes in PNG eXIf and WebP EXIF chunks written by older tools).
-int ParseExifPayload(const uint8_t* p, size_t n) {
+Block ExifPayload(const uint8_t* p, size_t n) {
   if (StartsWith(p, n, "Exif\0\0", 6)) {
     p += 6;
     n -= 6;
   }
-  return ParseTiffOrientation(p, n);
+  return {p, n};
 }
 
-int FromJpeg(const uint8_t* data, size_t size) {
+Block FromJpeg(const uint8_t* data, size_t size) {
   size_t pos = 2;  // after SOI
   while (pos + 4 <= size) {
-    if (data[pos] != 0xFF) return 1;  // not a marker where one must be: give up
+    if (data[pos] != 0xFF) return {};  // not a marker where one must be: give up
     uint8_t marker = data[pos + 1];
     if (marker == 0xFF) {  // fill byte
       ++pos;
@@ -43,48 +50,54 @@ int FromJpeg(const uint8_t* data, size_t size) {
       pos += 2;  // markers without a length field
       continue;
     }
-    if (marker == 0xDA || marker == 0xD9) return 1;  // image data begins: EXIF comes before it
+    if (marker == 0xDA || marker == 0xD9) return {};  // image data begins: EXIF comes before it
     size_t length = Be16(data + pos + 2);            // includes the two length bytes
-    if (length < 2 || pos + 2 + length > size) return 1;
+    if (length < 2 || pos + 2 + length > size) return {};
     if (marker == 0xE1 && StartsWith(data + pos + 4, length - 2, "Exif\0\0", 6)) {
-      return ParseExifPayload(data + pos + 4, length - 2);
+      return ExifPayload(data + pos + 4, length - 2);
     }
     pos += 2 + length;
   }
-  return 1;
+  return {};
 }
 
-int FromPng(const uint8_t* data, size_t size) {
+Block FromPng(const uint8_t* data, size_t size) {
   size_t pos = 8;  // after the signature
   while (pos + 12 <= size) {
     size_t length = Be32(data + pos);
     const uint8_t* type = data + pos + 4;
-    if (length > size - pos - 12) return 1;
-    if (std::memcmp(type, "eXIf", 4) == 0) return ParseExifPayload(data + pos + 8, length);
-    if (std::memcmp(type, "IEND", 4) == 0) return 1;
+    if (length > size - pos - 12) return {};
+    if (std::memcmp(type, "eXIf", 4) == 0) return ExifPayload(data + pos + 8, length);
+    if (std::memcmp(type, "IEND", 4) == 0) return {};
     pos += 12 + length;
   }
-  return 1;
+  return {};
 }
 
-int FromWebp(const uint8_t* data, size_t size) {
+Block FromWebp(const uint8_t* data, size_t size) {
   size_t pos = 12;  // after "RIFF" <size> "WEBP"
   while (pos + 8 <= size) {
     size_t length = Le32(data + pos + 4);
-    if (length > size - pos - 8) return 1;
-    if (std::memcmp(data + pos, "EXIF", 4) == 0) return ParseExifPayload(data + pos + 8, length);
+    if (length > size - pos - 8) return {};
+    if (std::memcmp(data + pos, "EXIF", 4) == 0) return ExifPayload(data + pos + 8, length);
     pos += 8 + length + (length & 1);  // chunks are padded to an even size
   }
-  return 1;
+  return {};
 }
 
 }  // namespace
 
 namespace {
 
-// Looks up `tag` in IFD0 of a classic TIFF block; true with the first value when it is a SHORT
-// entry of `count` values or fewer (so the values are inline).
-bool FindIfd0Short(const uint8_t* tiff, size_t size, uint16_t tag, uint32_t max_count, int* value) {
+// Looks up `tag` in IFD0 of a classic TIFF block: its type, value count and the offset of its
+// value field (where values of 4 bytes or fewer are inline, else the offset of the values).
+struct Entry {
+  uint16_t type = 0;
+  uint32_t count = 0;
+  size_t value_at = 0;
+  bool little = true;
+};
+bool FindIfd0Entry(const uint8_t* tiff, size_t size, uint16_t tag, Entry* found) {
   if (tiff == nullptr || size < 8) return false;
   bool little;
   if (tiff[0] == 'I' && tiff[1] == 'I') {
@@ -106,12 +119,49 @@ bool FindIfd0Short(const uint8_t* tiff, size_t size, uint16_t tag, uint32_t max_
   for (size_t i = 0; i < count; ++i) {
     size_t entry = ifd + 2 + 12 * i;
     if (u16(entry) != tag) continue;
-    const uint32_t n = u32(entry + 4);
-    if (u16(entry + 2) != kTypeShort || n < 1 || n > max_count) return false;
-    *value = u16(entry + 8);  // inline SHORTs start at the value field
+    *found = {u16(entry + 2), u32(entry + 4), entry + 8, little};
     return true;
   }
   return false;
+}
+
+// The first value of `tag` when it is a SHORT entry of `max_count` values or fewer (inline).
+bool FindIfd0Short(const uint8_t* tiff, size_t size, uint16_t tag, uint32_t max_count, int* value) {
+  Entry e;
+  if (!FindIfd0Entry(tiff, size, tag, &e)) return false;
+  if (e.type != kTypeShort || e.count < 1 || e.count > max_count) return false;
+  *value = e.little ? (tiff[e.value_at] | (tiff[e.value_at + 1] << 8)) : Be16(tiff + e.value_at);
+  return true;
+}
+
+// An ASCII entry's text (up to its first NUL, trailing spaces removed); empty when absent.
+std::string FindIfd0Ascii(const uint8_t* tiff, size_t size, uint16_t tag) {
+  constexpr uint16_t kTypeAscii = 2;
+  Entry e;
+  if (!FindIfd0Entry(tiff, size, tag, &e) || e.type != kTypeAscii || e.count == 0) return {};
+  size_t at = e.value_at;
+  if (e.count > 4) at = e.little ? Le32(tiff + e.value_at) : Be32(tiff + e.value_at);
+  if (at > size || e.count > size - at) return {};
+  std::string text(reinterpret_cast<const char*>(tiff + at), e.count);
+  text = text.substr(0, text.find('\0'));
+  while (!text.empty() && text.back() == ' ') text.pop_back();
+  return text;
+}
+
+Block FindExif(const uint8_t* data, size_t size) {
+  switch (SniffContainer(data, size)) {
+    case Container::kJpeg:
+      return FromJpeg(data, size);
+    case Container::kPng:
+      return FromPng(data, size);
+    case Container::kWebp:
+      return FromWebp(data, size);
+    case Container::kTiff:
+      return {data, size};
+    case Container::kOther:
+      break;
+  }
+  return {};
 }
 
 }  // namespace
@@ -143,19 +193,15 @@ Container SniffContainer(const uint8_t* data, size_t size) {
 }
 
 int ReadExifOrientation(const uint8_t* data, size_t size) {
-  switch (SniffContainer(data, size)) {
-    case Container::kJpeg:
-      return FromJpeg(data, size);
-    case Container::kPng:
-      return FromPng(data, size);
-    case Container::kWebp:
-      return FromWebp(data, size);
-    case Container::kTiff:
-      return ParseTiffOrientation(data, size);
-    case Container::kOther:
-      break;
-  }
-  return 1;
+  const Block exif = FindExif(data, size);
+  return ParseTiffOrientation(exif.data, exif.size);
+}
+
+std::string ReadExifCamera(const uint8_t* data, size_t size) {
+  const Block exif = FindExif(data, size);
+  const std::string make = FindIfd0Ascii(exif.data, exif.size, 0x010F);
+  const std::string model = FindIfd0Ascii(exif.data, exif.size, 0x0110);
+  return make.empty() || model.empty() ? make + model : make + " " + model;
 }
 
 bool JpegHasEndOfImage(const uint8_t* data, size_t size) {

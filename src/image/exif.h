@@ -10,6 +10,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <string>
 
 namespace gth::image {
 
@@ -21,6 +22,10 @@ Container SniffContainer(const uint8_t* data, size_t size);
 // (IFD0) file; 1 when there is none, the container is another one, or the value is not 1..8.
 // Never reads outside [data, data + size).
 int ReadExifOrientation(const uint8_t* data, size_t size);
+
+// The camera's EXIF Make and Model (tags 0x010F, 0x0110 of IFD0) as "make model", trailing spaces
+// removed; empty when the file has neither. Never reads outside [data, data + size).
+std::string ReadExifCamera(const uint8_t* data, size_t size);
 
 // The orientation in a TIFF-structured block ("II*\0" / "MM\0*" header, as inside EXIF); 1 if
 // absent or invalid.

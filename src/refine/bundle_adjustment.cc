@@ -239,6 +239,34 @@ void Restore(const Backup& b, colmap::Reconstruction* rec) {
   for (auto& [id, point] : rec->points3D) point.xyz = b.points.at(id);
 }
 
+// The prior residuals of the images and cameras in the problem (trivial loss: a prior is not an
+// outlier).
+void AddPriors(const AdjustmentPriors& priors, const std::set<image_t>& images,
+               const std::set<camera_t>& cameras, bool refine_focal_length,
+               ceres::Problem* problem, colmap::Reconstruction* rec) {
+  for (image_t id : images) {
+    auto prior = priors.cam_from_world.find(id);
+    if (prior == priors.cam_from_world.end()) continue;
+    colmap::Rigid3d& pose = rec->images.at(id).cam_from_world;
+    problem->AddResidualBlock(
+        PosePriorError::Create(prior->second.rotation, CameraCenter(prior->second),
+                               priors.rotation_sigma_deg * M_PI / 180, priors.position_sigma),
+        nullptr, pose.rotation.coeffs().data(), pose.translation.data());
+  }
+  if (!refine_focal_length) return;
+  for (camera_t id : cameras) {
+    auto prior = priors.focal.find(id);
+    if (prior == priors.focal.end() || !(prior->second > 0)) continue;
+    colmap::Camera& camera = rec->cameras.at(id);
+    const CameraModelInfo info = GetCameraModelInfo(camera.model_id);
+    for (int i : info.focal_idx) {
+      problem->AddResidualBlock(
+          new FocalPriorError(info.num_params, i, prior->second, priors.focal_sigma), nullptr,
+          camera.params.data());
+    }
+  }
+}
+
 }  // namespace
 
 void QuietCeresLogging() {
@@ -309,8 +337,13 @@ ReprojectionStats ComputeReprojectionStats(const colmap::Reconstruction& rec) {
 
 BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
                                      colmap::Reconstruction* rec,
-                                     const std::set<image_t>& constant_poses) {
+                                     const std::set<image_t>& constant_poses,
+                                     const AdjustmentPriors* priors) {
   options.Check();
+  if (priors) {
+    GTH_CHECK(priors->rotation_sigma_deg > 0 && priors->position_sigma > 0 &&
+              priors->focal_sigma > 0);
+  }
   QuietCeresLogging();
   Timer timer;
   BundleAdjustmentSummary summary;
@@ -375,7 +408,9 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
       }
     }
     summary.gauge.clear();
-    for (const std::vector<image_t>& component : ImageComponents(*rec, images)) {
+    if (priors) AddPriors(*priors, images, cameras, options.refine_focal_length, &problem, rec);
+    for (const std::vector<image_t>& component :
+         priors ? std::vector<std::vector<image_t>>() : ImageComponents(*rec, images)) {
       const GaugeChoice gauge = ChooseGauge(*rec, component, constant_poses, observations);
       colmap::Image& anchor = rec->images.at(gauge.anchor);
       problem.SetParameterBlockConstant(anchor.cam_from_world.rotation.coeffs().data());

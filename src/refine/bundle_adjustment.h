@@ -44,17 +44,31 @@ struct BundleAdjustmentSummary {
   double seconds = 0;
 };
 
+// Soft priors from the initial model (a feed-forward prediction). With priors, each adjusted pose
+// is tied to its prior pose and each refined focal length to its prior focal: a weakly matched
+// frame stays near where the initial model put it, and the priors fix the gauge (no pose is held,
+// the solution cannot turn or rescale away from the initial model).
+struct AdjustmentPriors {
+  std::map<colmap::image_t, colmap::Rigid3d> cam_from_world;  // images without one: no prior
+  std::map<colmap::camera_t, double> focal;                   // cameras without one: no prior
+  double rotation_sigma_deg = 3;  // > 0
+  double position_sigma = 1;      // camera centre, model units, > 0
+  double focal_sigma = 0.05;      // relative (of log f), > 0
+};
+
 // Adjusts `rec` in place. Every image with at least one observation takes part; poses of
 // `constant_poses` are held fixed (and count towards the gauge). Points with fewer than two
 // observations (e.g. a feed-forward model's single-image tracks), observations behind their
 // camera and the outliers of each round are deleted, clearing the corresponding
 // points2D[].point3D_id so tracks stay consistent. Cameras are shared exactly as
-// the images' camera_id say. Never throws on degenerate geometry (no points, one image,
+// the images' camera_id say. `priors` (may be null) adds the prior residuals and replaces the
+// gauge fixing (constant poses stay constant either way). Never throws on degenerate geometry (no points, one image,
 // co-located cameras): the summary says what happened. Throws gth::Error for invalid options or
 // unsupported camera models.
 BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
                                      colmap::Reconstruction* rec,
-                                     const std::set<colmap::image_t>& constant_poses = {});
+                                     const std::set<colmap::image_t>& constant_poses = {},
+                                     const AdjustmentPriors* priors = nullptr);
 
 // Reprojection errors of all observations of rec's points with tracks of >= 2 observations.
 struct ReprojectionStats {

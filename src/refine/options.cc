@@ -103,6 +103,71 @@ void BundleAdjustmentOptions::Check() const {
                    parameter_tolerance);
 }
 
+void PriorOptions::Check() const {
+  GTH_CHECK_OPTION(rotation_sigma_deg > 0, "priors.rotation_sigma_deg", rotation_sigma_deg);
+  GTH_CHECK_OPTION(position_sigma > 0, "priors.position_sigma", position_sigma);
+  GTH_CHECK_OPTION(focal_sigma > 0, "priors.focal_sigma", focal_sigma);
+}
+
+void AcceptanceOptions::Check() const {
+  GTH_CHECK_OPTION(min_observations >= 1, "acceptance.min_observations", min_observations);
+  GTH_CHECK_OPTION(min_anchored_observations >= 0, "acceptance.min_anchored_observations",
+                   min_anchored_observations);
+  GTH_CHECK_OPTION(max_rms_px > 0, "acceptance.max_rms_px", max_rms_px);
+  GTH_CHECK_OPTION(rms_factor >= 1, "acceptance.rms_factor", rms_factor);
+  GTH_CHECK_OPTION(max_rotation_change_deg > 0, "acceptance.max_rotation_change_deg",
+                   max_rotation_change_deg);
+  GTH_CHECK_OPTION(max_position_change > 0, "acceptance.max_position_change",
+                   max_position_change);
+  GTH_CHECK_OPTION(warn_rotation_change_deg > 0, "acceptance.warn_rotation_change_deg",
+                   warn_rotation_change_deg);
+}
+
+void GuidedMatchingOptions::Check() const {
+  GTH_CHECK_OPTION(max_epipolar_px > 0, "guided_matching.max_epipolar_px", max_epipolar_px);
+  GTH_CHECK_OPTION(depth_margin >= 1, "guided_matching.depth_margin", depth_margin);
+  GTH_CHECK_OPTION(max_ratio > 0 && max_ratio <= 1, "guided_matching.max_ratio", max_ratio);
+  GTH_CHECK_OPTION(num_pose_neighbors >= 0, "guided_matching.num_pose_neighbors",
+                   num_pose_neighbors);
+  GTH_CHECK_OPTION(num_rounds >= 1, "guided_matching.num_rounds", num_rounds);
+}
+
+const char* CameraSharingName(CameraSharing sharing) {
+  switch (sharing) {
+    case CameraSharing::kShared:
+      return "shared";
+    case CameraSharing::kPerImage:
+      return "per-image";
+    default:
+      return "auto";
+  }
+}
+
+CameraSharing ParseCameraSharing(const std::string& name) {
+  for (CameraSharing s : {CameraSharing::kAuto, CameraSharing::kShared, CameraSharing::kPerImage}) {
+    if (name == CameraSharingName(s)) return s;
+  }
+  GTH_FAIL() << "refine: unknown camera sharing '" << name << "' (use auto, shared or per-image)";
+}
+
+const char* RadialRuleName(RadialRule rule) {
+  switch (rule) {
+    case RadialRule::kOn:
+      return "on";
+    case RadialRule::kOff:
+      return "off";
+    default:
+      return "auto";
+  }
+}
+
+RadialRule ParseRadialRule(const std::string& name) {
+  for (RadialRule r : {RadialRule::kAuto, RadialRule::kOn, RadialRule::kOff}) {
+    if (name == RadialRuleName(r)) return r;
+  }
+  GTH_FAIL() << "refine: unknown radial rule '" << name << "' (use auto, on or off)";
+}
+
 void RefineOptions::Check() const {
   pairs.Check();
   sift.Check();
@@ -110,8 +175,13 @@ void RefineOptions::Check() const {
   verification.Check();
   triangulation.Check();
   bundle_adjustment.Check();
-  GTH_CHECK_OPTION(min_observations_per_image >= 1, "min_observations_per_image",
-                   min_observations_per_image);
+  priors.Check();
+  acceptance.Check();
+  guided_matching.Check();
+  GTH_CHECK_OPTION(radial_min_gain >= 0 && radial_min_gain < 1, "radial_min_gain",
+                   radial_min_gain);
+  GTH_CHECK_OPTION(radial_max_focal_change > 0, "radial_max_focal_change",
+                   radial_max_focal_change);
 }
 
 #undef GTH_CHECK_OPTION

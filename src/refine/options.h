@@ -120,24 +120,104 @@ struct BundleAdjustmentOptions {
   void Check() const;
 };
 
+// Soft priors of the initial model in every adjustment (see AdjustmentPriors). The defaults
+// are robust ones for a feed-forward model, a few degrees and percent off: tight enough to hold
+// a weakly matched frame and the gauge, loose enough that a frame with tens of matches is
+// placed by them (one degree of rotation moves every observation by about f / 57 px).
+struct PriorOptions {
+  bool enabled = true;
+  double rotation_sigma_deg = 3;  // > 0
+  double position_sigma = 0.05;   // camera centre, times the scene scale (RMS distance of the
+                                  // initial centres from their centroid), > 0
+  double focal_sigma = 0.05;      // relative, > 0
+  void Check() const;
+};
+
+// Which refined frames are accepted. A frame is held at its prior pose (the initial pose carried
+// into the refined model's frame by the similarity of the accepted cameras) and marked with the
+// reason when, after the adjustment, it has fewer than min_observations inlier observations or
+// fewer than min_anchored_observations of them on points two other frames see ("few_matches"),
+// an RMS reprojection error over
+//   max(max_rms_px, rms_factor * median RMS of the frames) ("high_error"),
+// or its rotation moved by more than max_rotation_change_deg or its centre by more than
+// max_position_change times the scene scale from the initial pose ("unsupported_change": a
+// feed-forward model is degrees off, a change of tens of degrees is a wrong match, e.g. a flip).
+// The global check warns when the median rotation change of the accepted frames exceeds
+// warn_rotation_change_deg.
+struct AcceptanceOptions {
+  int min_observations = 20;             // >= 1
+  // Observations of points that two other adjusted frames also see: a frame whose points are
+  // seen by one neighbour only forms a two-view model with it, free to turn with it.
+  int min_anchored_observations = 30;    // >= 0
+  double max_rms_px = 2.0;               // > 0
+  double rms_factor = 3.0;               // >= 1
+  double max_rotation_change_deg = 20;   // > 0
+  double max_position_change = 0.5;      // > 0
+  double warn_rotation_change_deg = 10;  // > 0
+  void Check() const;
+};
+
+// Matching guided by the adjusted geometry, after the first adjustment: for every selected pair,
+// a keypoint's match is searched among the keypoints of the other image within
+// `max_epipolar_px` of its epipolar line, on the segment between the depths the scene's points
+// have in that camera (times 1/depth_margin and depth_margin); the nearest descriptor is kept
+// when it passes the ratio test against the second nearest inside that window and the match is
+// mutual. Repeated structure far away along the image no longer competes, so textureless and
+// repetitive scenes keep correct matches the global ratio test rejected.
+struct GuidedMatchingOptions {
+  bool enabled = true;
+  double max_epipolar_px = 3.0;  // > 0
+  double depth_margin = 1.5;     // >= 1
+  double max_ratio = 0.75;       // (0, 1]
+  // Pairs: each image with its num_pose_neighbors nearest adjusted cameras (as PairSelection,
+  // more of them: longer tracks tie the model together) plus the first selection's pairs.
+  int num_pose_neighbors = 8;   // >= 0
+  int num_rounds = 2;           // match, triangulate, adjust; >= 1
+  void Check() const;
+};
+
+// One camera for several images (ShareIntrinsics).
+enum class CameraSharing {
+  kAuto,      // images of the same size and camera model with the same EXIF make and model
+              // (or none) share one camera
+  kShared,    // every image of the same size and camera model
+  kPerImage,  // the model's own camera assignment is kept
+};
+// Radial distortion; when added to an undistorted camera: SIMPLE_PINHOLE -> SIMPLE_RADIAL (k),
+// PINHOLE -> OPENCV (k1, k2 refined, p1 = p2 = 0 held).
+enum class RadialRule {
+  kAuto,  // terms a camera has are refined; undistorted cameras get one when the adjustment
+          // with it lowers the median reprojection error by at least
+          // RefineOptions::radial_min_gain and moves no focal length by more than
+          // radial_max_focal_change (a radial term trades against the focal when every view
+          // looks at one point): otherwise the distortion-free model is kept
+  kOn,    // refined (added to undistorted cameras)
+  kOff,   // the cameras' own distortion terms are held; none is added
+};
+const char* CameraSharingName(CameraSharing sharing);
+CameraSharing ParseCameraSharing(const std::string& name);  // auto, shared, per-image
+const char* RadialRuleName(RadialRule rule);
+RadialRule ParseRadialRule(const std::string& name);  // auto, on, off
+
 struct RefineOptions {
   PairSelectionOptions pairs;
   SiftOptions sift;
   MatchingOptions matching;
   VerificationOptions verification;
   TriangulationOptions triangulation;
-  BundleAdjustmentOptions bundle_adjustment;
+  BundleAdjustmentOptions bundle_adjustment;  // refine_radial_distortion: set from `radial`
+  PriorOptions priors;
+  AcceptanceOptions acceptance;
+  GuidedMatchingOptions guided_matching;
 
-  // All cameras with the same model and size become one shared camera (parameters averaged)
-  // before the adjustment; otherwise the model's own camera assignment is kept (one camera per
-  // image gives per-image intrinsics).
-  bool shared_intrinsics = false;
-  // Cameras without a distortion term get one (starting at zero) when
-  // bundle_adjustment.refine_radial_distortion is set: SIMPLE_PINHOLE -> SIMPLE_RADIAL,
-  // PINHOLE -> OPENCV (k1, k2 refined, p1 = p2 = 0 held).
-  bool add_radial_distortion = true;
-  // A frame with fewer triangulated observations is not adjusted and keeps its initial pose.
-  int min_observations_per_image = 20;  // >= 1
+  CameraSharing camera_sharing = CameraSharing::kAuto;
+  // A PINHOLE camera whose fx and fy differ by at most this fraction (a feed-forward model's:
+  // square pixels) is refined with one focal length (SIMPLE_PINHOLE): two free focals add an
+  // aspect-ratio freedom that the usual ring of views does not constrain. < 0 keeps PINHOLE.
+  double square_pixel_tolerance = 0.01;
+  RadialRule radial = RadialRule::kAuto;
+  double radial_min_gain = 0.1;          // [0, 1)
+  double radial_max_focal_change = 0.05;  // relative, > 0
   // After the first adjustment, all tracks are triangulated again from the refined poses with
   // the final thresholds and adjusted once more (recovers tracks the initial poses rejected).
   bool retriangulate = true;

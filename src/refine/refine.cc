@@ -5,14 +5,20 @@
 #include <iomanip>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <filesystem>
 #include <set>
 #include <sstream>
 
 #include "core/check.h"
 #include "core/log.h"
+#include "core/fs.h"
+#include "core/geometry.h"
+#include "core/stats.h"
 #include "core/timer.h"
+#include "image/exif.h"
 #include "refine/camera_models.h"
 #include "refine/features.h"
+#include "refine/guided_matching.h"
 #include "refine/matching.h"
 #include "refine/pairs.h"
 #include "refine/tracks.h"
@@ -20,6 +26,7 @@
 
 namespace gth::refine {
 
+namespace fs = std::filesystem;
 using colmap::camera_t;
 using colmap::image_t;
 
@@ -29,26 +36,33 @@ const char* FrameStatusName(FrameStatus status) {
       return "few_matches";
     case FrameStatus::kUnmatched:
       return "unmatched";
+    case FrameStatus::kHighError:
+      return "high_error";
+    case FrameStatus::kUnsupportedChange:
+      return "unsupported_change";
     default:
       return "ok";
   }
 }
 
-int ShareIntrinsics(colmap::Reconstruction* rec) {
-  // Group the cameras that images use by (model, width, height).
-  std::map<std::tuple<int, uint64_t, uint64_t>, std::vector<camera_t>> groups;
-  std::set<camera_t> used;
-  for (const auto& [id, image] : rec->images) used.insert(image.camera_id);
-  for (camera_t id : used) {
+int ShareIntrinsics(const std::map<image_t, std::string>& group, colmap::Reconstruction* rec) {
+  // Cameras of images with the same (model, width, height, group key).
+  std::map<std::tuple<int, uint64_t, uint64_t, std::string>, std::vector<camera_t>> groups;
+  std::map<camera_t, std::string> key_of;
+  for (const auto& [id, image] : rec->images) {
+    auto g = group.find(id);
+    key_of.emplace(image.camera_id, g == group.end() ? std::string() : g->second);
+  }
+  for (const auto& [id, key] : key_of) {
     auto it = rec->cameras.find(id);
     if (it == rec->cameras.end()) continue;
     const colmap::Camera& c = it->second;
-    groups[{static_cast<int>(c.model_id), c.width, c.height}].push_back(id);
+    groups[{static_cast<int>(c.model_id), c.width, c.height, key}].push_back(id);
   }
   int removed = 0;
   for (auto& [key, ids] : groups) {
     if (ids.size() < 2) continue;
-    colmap::Camera& keep = rec->cameras.at(ids.front());  // smallest id (set order)
+    colmap::Camera& keep = rec->cameras.at(ids.front());  // smallest id (map order)
     std::vector<double> mean(keep.params.size(), 0.0);
     for (camera_t id : ids) {
       const std::vector<double>& p = rec->cameras.at(id).params;
@@ -68,6 +82,19 @@ int ShareIntrinsics(colmap::Reconstruction* rec) {
   return removed;
 }
 
+int UseSquarePixels(double tolerance, colmap::Reconstruction* rec) {
+  int changed = 0;
+  for (auto& [id, camera] : rec->cameras) {
+    if (camera.model_id != colmap::CameraModelId::kPinhole || camera.params.size() != 4) continue;
+    const double fx = camera.params[0], fy = camera.params[1];
+    if (!(std::abs(fx / fy - 1) <= tolerance)) continue;
+    camera.model_id = colmap::CameraModelId::kSimplePinhole;
+    camera.params = {0.5 * (fx + fy), camera.params[2], camera.params[3]};
+    ++changed;
+  }
+  return changed;
+}
+
 void AddRadialDistortion(colmap::Reconstruction* rec) {
   for (auto& [id, camera] : rec->cameras) {
     if (camera.model_id == colmap::CameraModelId::kSimplePinhole && camera.params.size() == 3) {
@@ -82,17 +109,30 @@ void AddRadialDistortion(colmap::Reconstruction* rec) {
 
 namespace {
 
-double RotationAngleDeg(const Eigen::Quaterniond& a, const Eigen::Quaterniond& b) {
-  return a.normalized().angularDistance(b.normalized()) * 180.0 / M_PI;
+double RotationAngleDeg(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) {
+  return Eigen::AngleAxisd(a * b.transpose()).angle() * 180.0 / M_PI;
 }
 
-// Images whose triangulated observations are below the minimum: excluded from the adjustment
-// (their observations removed), initial pose restored, status set.
-void ExcludeWeakFrames(const RefineOptions& options,
-                       const std::map<image_t, colmap::Rigid3d>& initial_poses,
-                       std::map<image_t, FrameReport*>& frames,
-                       std::set<image_t>* excluded,
-                       colmap::Reconstruction* rec) {
+bool HasDistortion(const colmap::Camera& camera) {
+  return !GetCameraModelInfo(camera.model_id).radial_idx.empty();
+}
+
+// The EXIF camera (make and model) of every image, for CameraSharing::kAuto.
+std::map<image_t, std::string> ExifCameras(const std::string& image_dir,
+                                           const colmap::Reconstruction& rec) {
+  std::map<image_t, std::string> cameras;
+  for (const auto& [id, image] : rec.images) {
+    const std::string bytes = ReadTextFile((fs::path(image_dir) / image.name).string());
+    cameras[id] = image::ReadExifCamera(reinterpret_cast<const uint8_t*>(bytes.data()),
+                                        bytes.size());
+  }
+  return cameras;
+}
+
+// Images whose triangulated observations are below the minimum: their observations removed,
+// status set (their pose is set from the prior at the end).
+void ExcludeWeakFrames(int min_observations, std::map<image_t, FrameReport*>& frames,
+                       std::set<image_t>* excluded, colmap::Reconstruction* rec) {
   // Removing one frame can push another below the limit; repeat until stable.
   for (bool changed = true; changed;) {
     changed = false;
@@ -103,18 +143,84 @@ void ExcludeWeakFrames(const RefineOptions& options,
     for (auto& [image_id, frame] : frames) {
       if (excluded->count(image_id)) continue;
       const int n = counts.count(image_id) ? counts.at(image_id) : 0;
-      if (n >= options.min_observations_per_image) continue;
+      if (n >= min_observations) continue;
       excluded->insert(image_id);
       RemoveImageObservations(image_id, rec);
-      rec->images.at(image_id).cam_from_world = initial_poses.at(image_id);
-      frame->kept_initial_pose = true;
       if (frame->status == FrameStatus::kOk) {
         frame->status =
             frame->num_verified_pairs > 0 ? FrameStatus::kFewMatches : FrameStatus::kUnmatched;
+        std::ostringstream reason;
+        reason << n << " inlier observations (at least " << min_observations << " needed)";
+        frame->reason = reason.str();
       }
       changed = true;
     }
   }
+}
+
+// Per image, its observations of points with at least two other observations.
+std::map<image_t, int> AnchoredObservations(const colmap::Reconstruction& rec) {
+  std::map<image_t, int> counts;
+  for (const auto& [id, point] : rec.points3D) {
+    if (point.track.size() < 3) continue;
+    for (const auto& el : point.track) ++counts[el.image_id];
+  }
+  return counts;
+}
+
+// The similarity from the initial cameras onto the refined ones over `images` (camera centres);
+// identity when they do not determine one.
+Sim3d InitialToRefined(const std::map<image_t, colmap::Rigid3d>& initial,
+                       const colmap::Reconstruction& rec, const std::set<image_t>& images) {
+  std::vector<Eigen::Vector3d> src, dst;
+  for (image_t id : images) {
+    src.push_back(CameraCenter(initial.at(id)));
+    dst.push_back(CameraCenter(rec.images.at(id).cam_from_world));
+  }
+  return EstimateSim3Umeyama(src, dst).value_or(Sim3d());
+}
+
+// Rotation (degrees) and centre change (model units of rec) of each image against its initial
+// pose carried by `sim`.
+std::pair<double, double> PoseChange(const Sim3d& sim, const colmap::Rigid3d& initial,
+                                     const colmap::Rigid3d& refined) {
+  const Eigen::Matrix3d carried = initial.rotation.toRotationMatrix() * sim.rotation.transpose();
+  return {RotationAngleDeg(refined.rotation.toRotationMatrix(), carried),
+          (CameraCenter(refined) - sim * CameraCenter(initial)).norm()};
+}
+
+// Guided matching in rec's geometry over the first selection's pairs and each image's nearest
+// adjusted cameras (frames in `excluded` left out); replaces *tracks when it found any.
+bool MatchGuided(const RefineOptions& options, const std::vector<ImagePair>& first_pairs,
+                 const FeatureMap& features, const std::set<image_t>& excluded,
+                 const colmap::Reconstruction& rec, RefineReport* report,
+                 std::vector<Track>* tracks) {
+  PairSelectionOptions near = options.pairs;
+  near.num_pose_neighbors = options.guided_matching.num_pose_neighbors;
+  near.num_similar_images = 0;
+  std::set<std::pair<image_t, image_t>> seen;
+  std::vector<ImagePair> pairs;
+  for (const std::vector<ImagePair>& list : {first_pairs, SelectPairs(near, rec, features)}) {
+    for (const ImagePair& p : list) {
+      if (excluded.count(p.image_id1) || excluded.count(p.image_id2)) continue;
+      if (seen.insert({p.image_id1, p.image_id2}).second) pairs.push_back(p);
+    }
+  }
+  const std::vector<VerifiedPair> guided = GuidedMatches(
+      options.guided_matching, options.verification.min_num_inliers, rec, features, pairs);
+  report->num_pairs_guided = 0;
+  report->num_guided_matches = 0;
+  for (const VerifiedPair& v : guided) {
+    if (v.method == VerificationMethod::kRejected) continue;
+    ++report->num_pairs_guided;
+    report->num_guided_matches += static_cast<int>(v.inliers.size());
+  }
+  GTH_LOG(kInfo) << "refine: guided matching: " << report->num_guided_matches << " matches in "
+                 << report->num_pairs_guided << " of " << pairs.size() << " pairs";
+  if (report->num_pairs_guided == 0) return false;
+  *tracks = BuildTracks(guided, options.triangulation.min_track_length);
+  report->num_tracks = static_cast<int>(tracks->size());
+  return true;
 }
 
 }  // namespace
@@ -127,6 +233,8 @@ RefineReport RefineReconstruction(const RefineOptions& options,
   Timer total;
   RefineReport report;
   report.num_images = static_cast<int>(rec->images.size());
+  report.num_input_cameras = static_cast<int>(rec->cameras.size());
+  report.camera_sharing = CameraSharingName(options.camera_sharing);
 
   // Validate the input before any work: image files, cameras.
   CheckImagesExist(image_dir, *rec);
@@ -160,6 +268,43 @@ RefineReport RefineReconstruction(const RefineOptions& options,
     report.seconds.total = total.Seconds();
     return report;
   }
+
+  // Cameras as the adjustment wants them.
+  if (options.camera_sharing != CameraSharing::kPerImage) {
+    ShareIntrinsics(options.camera_sharing == CameraSharing::kAuto
+                        ? ExifCameras(image_dir, *rec)
+                        : std::map<image_t, std::string>(),
+                    rec);
+  }
+  if (options.square_pixel_tolerance >= 0) UseSquarePixels(options.square_pixel_tolerance, rec);
+  if (options.radial == RadialRule::kOn) AddRadialDistortion(rec);
+  // Distortion terms a camera has are refined unless the rule is off (a camera without any has
+  // nothing to refine; the auto rule may add one below).
+  BundleAdjustmentOptions ba_options = options.bundle_adjustment;
+  ba_options.refine_radial_distortion = options.radial != RadialRule::kOff;
+  std::map<camera_t, double> initial_focal;
+  for (const auto& [id, camera] : rec->cameras) initial_focal[id] = MeanFocalLength(camera);
+
+  // Priors: the initial poses and focal lengths, the position sigma in scene-scale units.
+  std::vector<Eigen::Vector3d> centers;
+  for (const auto& [id, pose] : initial_poses) centers.push_back(CameraCenter(pose));
+  {
+    Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+    for (const auto& c : centers) mean += c / centers.size();
+    double sum = 0;
+    for (const auto& c : centers) sum += (c - mean).squaredNorm();
+    report.scene_scale = std::sqrt(sum / centers.size());
+  }
+  // All cameras at one point (a rotation-only model): centres have no scale; one model unit.
+  const double scale = report.scene_scale > 0 ? report.scene_scale : 1.0;
+  AdjustmentPriors priors;
+  priors.cam_from_world = initial_poses;
+  priors.focal = initial_focal;
+  priors.rotation_sigma_deg = options.priors.rotation_sigma_deg;
+  priors.position_sigma = options.priors.position_sigma * scale;
+  priors.focal_sigma = options.priors.focal_sigma;
+  report.priors = options.priors.enabled;
+  const AdjustmentPriors* use_priors = options.priors.enabled ? &priors : nullptr;
 
   // 1-5: correspondences.
   Timer timer;
@@ -204,51 +349,143 @@ RefineReport RefineReconstruction(const RefineOptions& options,
                  << report.num_pairs_ransac << " by RANSAC)";
 
   timer.Restart();
-  const std::vector<Track> tracks = BuildTracks(verified, options.triangulation.min_track_length);
+  std::vector<Track> tracks = BuildTracks(verified, options.triangulation.min_track_length);
   report.seconds.tracks = timer.Seconds();
   report.num_tracks = static_cast<int>(tracks.size());
 
-  // 6: cameras as the adjustment wants them, keypoints as points2D, points from the initial poses.
-  if (options.shared_intrinsics) ShareIntrinsics(rec);
-  if (options.bundle_adjustment.refine_radial_distortion && options.add_radial_distortion) {
-    AddRadialDistortion(rec);
-  }
+  // 6: keypoints as points2D, points from the initial poses.
   SetKeypoints(features, rec);
   std::set<image_t> excluded;
   for (auto& [id, frame] : frames) {
-    if (frame->num_verified_pairs == 0) frame->status = FrameStatus::kUnmatched;
+    if (frame->num_verified_pairs == 0) {
+      frame->status = FrameStatus::kUnmatched;
+      frame->reason = "no verified image pair";
+    }
   }
   timer.Restart();
   report.initial_triangulation = Triangulate(options.triangulation, tracks, rec, {}, &features);
   report.seconds.triangulation = timer.Seconds();
-  ExcludeWeakFrames(options, initial_poses, frames, &excluded, rec);
+  const int min_observations = options.acceptance.min_observations;
+  ExcludeWeakFrames(min_observations, frames, &excluded, rec);
   {
     const ReprojectionStats initial = ComputeReprojectionStats(*rec);
     report.initial_rms_px = initial.rms_px;
     for (auto& [id, rms] : initial.image_rms_px) frames.at(id)->initial_rms_px = rms;
   }
 
-  // 7: adjust; then triangulate all tracks again from the refined poses and adjust once more.
+  // 7-8: adjust; match again in the adjusted geometry (or just triangulate again), adjust once
+  // more; then the radial rule.
   timer.Restart();
-  double retriangulation_seconds = 0;
+  double other_seconds = 0;  // triangulation and guided matching inside this stage
+  auto adjust = [&](const BundleAdjustmentOptions& o, colmap::Reconstruction* r) {
+    report.adjustments.push_back(BundleAdjust(o, r, {}, use_priors));
+  };
+  TriangulationOptions final_triangulation = options.triangulation;
+  final_triangulation.max_reproj_error_px = options.bundle_adjustment.max_reproj_error_px;
   if (!rec->points3D.empty()) {
-    report.adjustments.push_back(BundleAdjust(options.bundle_adjustment, rec));
-    ExcludeWeakFrames(options, initial_poses, frames, &excluded, rec);
-    if (options.retriangulate && !rec->points3D.empty()) {
-      TriangulationOptions final_triangulation = options.triangulation;
-      final_triangulation.max_reproj_error_px = options.bundle_adjustment.max_reproj_error_px;
-      Timer tri_timer;
+    adjust(ba_options, rec);
+    ExcludeWeakFrames(min_observations, frames, &excluded, rec);
+    const int rounds = options.guided_matching.enabled ? options.guided_matching.num_rounds : 1;
+    for (int round = 0; round < rounds && !rec->points3D.empty(); ++round) {
+      Timer stage;
+      bool guided_tracks = false;
+      if (options.guided_matching.enabled) {
+        guided_tracks = MatchGuided(options, pairs, features, excluded, *rec, &report, &tracks);
+      }
+      if (!options.retriangulate && !guided_tracks) break;
       Triangulate(final_triangulation, tracks, rec, excluded, &features);
-      retriangulation_seconds = tri_timer.Seconds();
-      report.seconds.triangulation += retriangulation_seconds;
-      ExcludeWeakFrames(options, initial_poses, frames, &excluded, rec);
+      other_seconds += stage.Seconds();
+      ExcludeWeakFrames(min_observations, frames, &excluded, rec);
       if (!rec->points3D.empty()) {
-        report.adjustments.push_back(BundleAdjust(options.bundle_adjustment, rec));
-        ExcludeWeakFrames(options, initial_poses, frames, &excluded, rec);
+        adjust(ba_options, rec);
+        ExcludeWeakFrames(min_observations, frames, &excluded, rec);
       }
     }
   }
-  report.seconds.bundle_adjustment = timer.Seconds() - retriangulation_seconds;
+  bool any_undistorted = false;
+  for (const auto& [id, camera] : rec->cameras) any_undistorted |= !HasDistortion(camera);
+  if (options.radial == RadialRule::kAuto && any_undistorted && !rec->points3D.empty()) {
+    colmap::Reconstruction with_radial = *rec;
+    AddRadialDistortion(&with_radial);
+    BundleAdjustmentOptions radial_options = ba_options;
+    radial_options.refine_radial_distortion = true;
+    const BundleAdjustmentSummary summary =
+        BundleAdjust(radial_options, &with_radial, {}, use_priors);
+    const double before = ComputeReprojectionStats(*rec).median_px;
+    const double after = ComputeReprojectionStats(with_radial).median_px;
+    double focal_change = 0;
+    for (const auto& [id, camera] : with_radial.cameras) {
+      focal_change = std::max(
+          focal_change, std::abs(MeanFocalLength(camera) / MeanFocalLength(rec->cameras.at(id)) - 1));
+    }
+    std::ostringstream decision;
+    decision << std::setprecision(3) << "median error " << before << " px without, " << after
+             << " px with a radial term, focal " << (focal_change >= 0 ? "changed by " : "")
+             << 100 * focal_change << "%";
+    const bool keep = summary.usable && after <= (1 - options.radial_min_gain) * before &&
+                      focal_change <= options.radial_max_focal_change;
+    report.radial_decision = (keep ? "added: " : "not added: ") + decision.str();
+    if (keep) {
+      *rec = std::move(with_radial);
+      report.adjustments.push_back(summary);
+      ExcludeWeakFrames(min_observations, frames, &excluded, rec);
+    }
+  } else {
+    report.radial_decision = std::string("rule ") + RadialRuleName(options.radial) +
+                             (any_undistorted ? "" : " (the cameras have distortion terms)");
+  }
+
+  // 9: acceptance. A rejected frame's observations go, the rest is adjusted again without it.
+  for (int pass = 0; pass < 3 && !rec->points3D.empty(); ++pass) {
+    std::set<image_t> accepted;
+    for (const auto& [id, frame] : frames) {
+      if (!excluded.count(id)) accepted.insert(id);
+    }
+    const ReprojectionStats stats = ComputeReprojectionStats(*rec);
+    std::vector<double> frame_rms;
+    for (const auto& [id, rms] : stats.image_rms_px) frame_rms.push_back(rms);
+    const double max_rms =
+        std::max(options.acceptance.max_rms_px, options.acceptance.rms_factor * UpperMedian(frame_rms));
+    const Sim3d sim = InitialToRefined(initial_poses, *rec, accepted);
+    const std::map<image_t, int> anchored_counts = AnchoredObservations(*rec);
+    bool rejected = false;
+    for (image_t id : accepted) {
+      FrameReport* frame = frames.at(id);
+      const double rms = stats.image_rms_px.count(id) ? stats.image_rms_px.at(id) : 0;
+      const auto [rotation, center] =
+          PoseChange(sim, initial_poses.at(id), rec->images.at(id).cam_from_world);
+      std::ostringstream reason;
+      reason << std::setprecision(3);
+      const int anchored = anchored_counts.count(id) ? anchored_counts.at(id) : 0;
+      if (anchored < options.acceptance.min_anchored_observations) {
+        frame->status = FrameStatus::kFewMatches;
+        reason << anchored << " observations of points two other frames see (at least "
+               << options.acceptance.min_anchored_observations << " needed)";
+      } else if (rms > max_rms) {
+        frame->status = FrameStatus::kHighError;
+        reason << "RMS reprojection error " << rms << " px (at most " << max_rms << " px)";
+      } else if (rotation > options.acceptance.max_rotation_change_deg ||
+                 center > options.acceptance.max_position_change * scale * sim.scale) {
+        frame->status = FrameStatus::kUnsupportedChange;
+        reason << "moved " << rotation << " deg and " << center / (scale * sim.scale)
+               << " scene scales from its initial pose (at most "
+               << options.acceptance.max_rotation_change_deg << " deg, "
+               << options.acceptance.max_position_change << ")";
+      } else {
+        continue;
+      }
+      frame->reason = reason.str();
+      excluded.insert(id);
+      RemoveImageObservations(id, rec);
+      rejected = true;
+    }
+    if (!rejected) break;
+    ExcludeWeakFrames(min_observations, frames, &excluded, rec);
+    if (!rec->points3D.empty()) adjust(ba_options, rec);
+    ExcludeWeakFrames(min_observations, frames, &excluded, rec);
+  }
+  report.seconds.bundle_adjustment = timer.Seconds() - other_seconds;
+  report.seconds.triangulation += other_seconds;
   for (const BundleAdjustmentSummary& s : report.adjustments) {
     report.num_iterations += s.num_iterations;
     report.num_solves += static_cast<int>(s.rounds.size());
@@ -260,27 +497,70 @@ RefineReport RefineReconstruction(const RefineOptions& options,
     GTH_LOG(kWarning) << "refine: " << report.warnings.back();
   }
 
+  // Prior-held poses: the initial pose carried by the similarity of the accepted cameras.
+  std::set<image_t> accepted;
+  for (const auto& [id, frame] : frames) {
+    if (!excluded.count(id)) accepted.insert(id);
+  }
+  // The initial pose carried by the similarity of the adjusted cameras' centres (when three or
+  // more determine one): where the initial model put the frame relative to the others, in the
+  // refined model's frame (with priors that similarity stays near the identity).
+  const bool carried = accepted.size() >= 3;
+  const Sim3d sim = carried ? InitialToRefined(initial_poses, *rec, accepted) : Sim3d();
+  for (image_t id : excluded) {
+    const colmap::Rigid3d& initial = initial_poses.at(id);
+    colmap::Rigid3d& pose = rec->images.at(id).cam_from_world;
+    pose = initial;
+    if (carried) {
+      pose.rotation =
+          Eigen::Quaterniond(initial.rotation.toRotationMatrix() * sim.rotation.transpose());
+      pose.translation = -(pose.rotation * (sim * CameraCenter(initial)));
+    }
+    frames.at(id)->prior_held_pose = true;
+  }
+  report.alignment_scale = sim.scale;
+  report.alignment_rotation_deg = Eigen::AngleAxisd(sim.rotation).angle() * 180 / M_PI;
+
   // Final numbers.
   const ReprojectionStats final_stats = ComputeReprojectionStats(*rec);
   report.final_rms_px = final_stats.rms_px;
   report.num_observations = final_stats.num_observations;
   report.num_points = static_cast<int>(rec->points3D.size());
+  std::vector<double> changes;
+  const std::map<image_t, int> anchored_counts = AnchoredObservations(*rec);
   for (auto& [id, frame] : frames) {
-    const colmap::Image& image = rec->images.at(id);
+    frame->num_anchored_observations = anchored_counts.count(id) ? anchored_counts.at(id) : 0;
     frame->num_observations =
         final_stats.image_observations.count(id) ? final_stats.image_observations.at(id) : 0;
     frame->final_rms_px = final_stats.image_rms_px.count(id) ? final_stats.image_rms_px.at(id) : 0;
-    frame->rotation_change_deg =
-        RotationAngleDeg(image.cam_from_world.rotation, initial_poses.at(id).rotation);
-    frame->center_change =
-        (CameraCenter(image.cam_from_world) - CameraCenter(initial_poses.at(id))).norm();
+    const auto [rotation, center] =
+        PoseChange(sim, initial_poses.at(id), rec->images.at(id).cam_from_world);
+    frame->rotation_change_deg = rotation;
+    frame->center_change = center / (scale * sim.scale);
+    if (frame->status == FrameStatus::kOk) changes.push_back(rotation);
     report.num_frames_ok += frame->status == FrameStatus::kOk;
     if (frame->status != FrameStatus::kOk) {
       GTH_LOG(kWarning) << "refine: image " << id << " '" << frame->name
-                        << "': " << FrameStatusName(frame->status) << " ("
-                        << frame->num_verified_pairs << " verified pairs, "
-                        << frame->num_verified_matches << " matches); it keeps its initial pose";
+                        << "': " << FrameStatusName(frame->status) << " (" << frame->reason
+                        << "); it keeps its prior pose";
     }
+  }
+  report.median_rotation_change_deg = UpperMedian(changes);
+  if (report.median_rotation_change_deg > options.acceptance.warn_rotation_change_deg) {
+    std::ostringstream w;
+    w << std::setprecision(3) << "the refined cameras differ from the initial ones by "
+      << report.median_rotation_change_deg << " deg (median over the adjusted frames, more than "
+      << options.acceptance.warn_rotation_change_deg
+      << "): the initial model or the matches are wrong";
+    report.warnings.push_back(w.str());
+    GTH_LOG(kWarning) << "refine: " << report.warnings.back();
+  }
+  std::map<camera_t, int> users;
+  for (const auto& [id, image] : rec->images) ++users[image.camera_id];
+  for (const auto& [id, camera] : rec->cameras) {
+    report.cameras.push_back({id, colmap::CameraModelName(camera.model_id), users[id],
+                              initial_focal.count(id) ? initial_focal.at(id) : 0,
+                              MeanFocalLength(camera), camera.params});
   }
   report.seconds.total = total.Seconds();
   return report;
@@ -297,6 +577,8 @@ std::string RefineReport::ToJson() const {
   j["num_pairs_initial_pose"] = num_pairs_initial_pose;
   j["num_pairs_refined_pose"] = num_pairs_refined_pose;
   j["num_pairs_ransac"] = num_pairs_ransac;
+  j["num_pairs_guided"] = num_pairs_guided;
+  j["num_guided_matches"] = num_guided_matches;
   j["num_tracks"] = num_tracks;
   j["num_points"] = num_points;
   j["num_observations"] = num_observations;
@@ -344,6 +626,24 @@ std::string RefineReport::ToJson() const {
                       {"rounds", rounds}});
   }
   j["bundle_adjustment"] = passes;
+  json camera_list = json::array();
+  for (const CameraReport& c : cameras) {
+    camera_list.push_back({{"camera_id", c.camera_id},
+                           {"model", c.model},
+                           {"num_images", c.num_images},
+                           {"initial_focal", c.initial_focal},
+                           {"final_focal", c.final_focal},
+                           {"params", c.params}});
+  }
+  j["cameras"] = {{"sharing", camera_sharing},
+                  {"num_input_cameras", num_input_cameras},
+                  {"radial", radial_decision},
+                  {"cameras", camera_list}};
+  j["priors"] = priors;
+  j["scene_scale"] = scene_scale;
+  j["alignment"] = {{"scale", alignment_scale},
+                    {"rotation_deg", alignment_rotation_deg},
+                    {"median_rotation_change_deg", median_rotation_change_deg}};
   j["seconds"] = {{"features", seconds.features},
                   {"pairs", seconds.pairs},
                   {"matching", seconds.matching},
@@ -357,12 +657,14 @@ std::string RefineReport::ToJson() const {
     frame_list.push_back({{"image_id", f.image_id},
                           {"name", f.name},
                           {"status", FrameStatusName(f.status)},
-                          {"kept_initial_pose", f.kept_initial_pose},
+                          {"prior_held_pose", f.prior_held_pose},
+                          {"reason", f.reason},
                           {"num_features", f.num_features},
                           {"num_pairs", f.num_pairs},
                           {"num_verified_pairs", f.num_verified_pairs},
                           {"num_verified_matches", f.num_verified_matches},
                           {"num_observations", f.num_observations},
+                          {"num_anchored_observations", f.num_anchored_observations},
                           {"initial_rms_px", f.initial_rms_px},
                           {"final_rms_px", f.final_rms_px},
                           {"rotation_change_deg", f.rotation_change_deg},
@@ -381,7 +683,15 @@ std::string RefineReport::Summary() const {
       << " points, " << num_observations << " observations\n";
   out << "refine: pairs " << num_pairs_selected << " selected, " << num_pairs_verified
       << " verified (" << num_pairs_initial_pose << " initial pose, " << num_pairs_refined_pose
-      << " re-estimated pose, " << num_pairs_ransac << " RANSAC)\n";
+      << " re-estimated pose, " << num_pairs_ransac << " RANSAC), " << num_pairs_guided
+      << " with guided matches\n";
+  for (const CameraReport& c : cameras) {
+    out << "refine: camera " << c.camera_id << " " << c.model << " (" << c.num_images
+        << " images): focal " << std::setprecision(1) << c.initial_focal << " -> " << c.final_focal
+        << " px\n";
+  }
+  out << std::setprecision(3);
+  if (!radial_decision.empty()) out << "refine: radial distortion " << radial_decision << "\n";
   out << "refine: RMS reprojection error " << initial_rms_px << " px -> " << final_rms_px << " px, "
       << num_iterations << " iterations in " << num_solves << " solves\n";
   out << std::setprecision(2) << "refine: time " << seconds.total << " s (features "
@@ -391,7 +701,7 @@ std::string RefineReport::Summary() const {
   for (const FrameReport& f : frames) {
     if (f.status == FrameStatus::kOk) continue;
     out << "refine: image " << f.image_id << " '" << f.name << "': " << FrameStatusName(f.status)
-        << ", kept its initial pose\n";
+        << " (" << f.reason << "), holds its prior pose\n";
   }
   for (const std::string& w : warnings) out << "refine: warning: " << w << "\n";
   return out.str();

@@ -6,15 +6,22 @@
 //   4. VerifyMatches     initial relative pose, RANSAC fallback              verification.h
 //   5. BuildTracks       union-find over verified matches                    tracks.h
 //   6. Triangulate       from the initial poses, reprojection + angle checks triangulation.h
-//   7. BundleAdjust      Ceres, robust loss, rounds with outlier removal     bundle_adjustment.h
-//      (then, by default, triangulate again from the refined poses and adjust once more)
+//   7. BundleAdjust      Ceres, robust loss, rounds with outlier removal,     bundle_adjustment.h
+//                        soft priors on the initial poses and focal lengths
+//   8. GuidedMatches     matches again in the adjusted geometry's windows,   guided_matching.h
+//                        triangulate, adjust again (radial term when it pays)
+//   9. Acceptance        frames not supported by their tracks are held at their prior pose
 //
-// The model's own points2D / points3D are discarded: the refined model's points2D are the SIFT
-// keypoints of each image and its points3D the adjusted tracks, consistent both ways.
-// A frame that matches nothing, or keeps fewer than options.min_observations_per_image
-// observations, is not adjusted: it keeps its initial pose and is marked in the report.
+// Before 1, the cameras are prepared: images of one camera share one (CameraSharing), square-
+// pixel PINHOLE cameras get one focal length (SIMPLE_PINHOLE). The model's own points2D /
+// points3D are discarded: the refined model's points2D are the SIFT keypoints of each image and
+// its points3D the adjusted tracks, consistent both ways. A frame that matches nothing, keeps
+// too few observations, keeps a high error or moved further than a feed-forward error can
+// explain is not adjusted: it takes its prior pose (the initial pose carried by the similarity
+// between the initial and refined cameras) and is marked in the report with the reason.
 #pragma once
 
+#include <map>
 #include <string>
 #include <vector>
 
@@ -26,26 +33,41 @@
 namespace gth::refine {
 
 enum class FrameStatus {
-  kOk,          // adjusted
-  kFewMatches,  // verified matches, but too few triangulated observations: initial pose kept
-  kUnmatched,   // no verified pair at all (or no features): initial pose kept
+  kOk,                 // adjusted
+  kFewMatches,         // verified matches, but too few inlier observations
+  kUnmatched,          // no verified pair at all (or no features)
+  kHighError,          // its RMS reprojection error stayed high
+  kUnsupportedChange,  // its pose moved further than a feed-forward error explains
 };
-const char* FrameStatusName(FrameStatus status);  // "ok", "few_matches", "unmatched"
+// "ok", "few_matches", "unmatched", "high_error", "unsupported_change".
+const char* FrameStatusName(FrameStatus status);
 
 struct FrameReport {
   colmap::image_t image_id = 0;
   std::string name;
   FrameStatus status = FrameStatus::kOk;
-  bool kept_initial_pose = false;
+  bool prior_held_pose = false;  // status != kOk: the pose is the prior, not adjusted
+  std::string reason;            // why, in words (empty when adjusted)
   int num_features = 0;
   int num_pairs = 0;  // selected pairs with this image
   int num_verified_pairs = 0;
   int num_verified_matches = 0;    // inlier matches over its verified pairs
   int num_observations = 0;        // in the refined model
+  int num_anchored_observations = 0;  // of points that two other adjusted frames see too
   double initial_rms_px = 0;       // over its observations before the adjustment (0: none)
   double final_rms_px = 0;         // after (0: none)
-  double rotation_change_deg = 0;  // refined vs initial pose, in the model's frame
-  double center_change = 0;        // refined vs initial camera centre, model units
+  // Refined vs initial pose after the similarity that maps the initial cameras onto the refined
+  // ones (see RefineReport::alignment_*): rotation in degrees, centre in scene-scale units.
+  double rotation_change_deg = 0;
+  double center_change = 0;
+};
+
+struct CameraReport {
+  colmap::camera_t camera_id = 0;
+  std::string model;  // final COLMAP model name
+  int num_images = 0;
+  double initial_focal = 0, final_focal = 0;  // mean focal length, pixels
+  std::vector<double> params;                 // final parameters
 };
 
 struct StageSeconds {
@@ -63,6 +85,8 @@ struct RefineReport {
   int num_pairs_initial_pose = 0;  // verified by the initial relative pose
   int num_pairs_refined_pose = 0;  // by the relative pose re-estimated from the initial one
   int num_pairs_ransac = 0;        // verified by the RANSAC fallback
+  int num_pairs_guided = 0;        // with guided matches (0: guided matching off)
+  int num_guided_matches = 0;
   int num_tracks = 0;
   int num_points = 0;  // in the refined model
   int num_observations = 0;
@@ -72,6 +96,17 @@ struct RefineReport {
   int num_iterations = 0;     // Ceres iterations over all solves
   int num_solves = 0;
   TriangulationStats initial_triangulation;
+  // Cameras: how they were shared and which radial model the rule chose.
+  std::string camera_sharing;  // the option's name
+  int num_input_cameras = 0;
+  std::vector<CameraReport> cameras;
+  std::string radial_decision;   // e.g. "added: median error 0.52 -> 0.41 px"
+  double scene_scale = 0;        // RMS distance of the initial centres from their centroid
+  bool priors = false;           // soft priors used
+  // Similarity from the initial cameras onto the refined accepted ones (camera centres): how far
+  // the whole model moved (with priors it stays near the identity).
+  double alignment_scale = 1, alignment_rotation_deg = 0;
+  double median_rotation_change_deg = 0;  // accepted frames, after the alignment
   std::vector<BundleAdjustmentSummary> adjustments;  // one per pass
   StageSeconds seconds;
   std::vector<std::string> warnings;  // model-level problems (no images, no points, ...)
@@ -89,10 +124,15 @@ RefineReport RefineReconstruction(const RefineOptions& options,
                                   const std::string& image_dir,
                                   colmap::Reconstruction* rec);
 
-// Parts of the preparation, exposed for tests: merge cameras of equal model and size into one
-// (parameters averaged; returns the number of cameras removed), and give undistorted cameras a
-// radial term (SIMPLE_PINHOLE -> SIMPLE_RADIAL, PINHOLE -> OPENCV, new terms zero).
-int ShareIntrinsics(colmap::Reconstruction* rec);
+// Parts of the preparation, exposed for tests. ShareIntrinsics merges the cameras of images with
+// equal camera model, size and `group` key (image id -> key; images missing from it: key "") into
+// one (parameters averaged; returns the number of cameras removed). UseSquarePixels turns PINHOLE
+// cameras whose fx and fy differ by at most `tolerance` (relative) into SIMPLE_PINHOLE with their
+// mean (returns how many). AddRadialDistortion gives undistorted cameras a radial term
+// (SIMPLE_PINHOLE -> SIMPLE_RADIAL, PINHOLE -> OPENCV, new terms zero).
+int ShareIntrinsics(const std::map<colmap::image_t, std::string>& group,
+                    colmap::Reconstruction* rec);
+int UseSquarePixels(double tolerance, colmap::Reconstruction* rec);
 void AddRadialDistortion(colmap::Reconstruction* rec);
 
 }  // namespace gth::refine

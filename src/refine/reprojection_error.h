@@ -11,10 +11,12 @@
 #pragma once
 
 #include <ceres/autodiff_cost_function.h>
+#include <ceres/rotation.h>
 #include <ceres/cost_function.h>
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <cmath>
 
 #include "core/check.h"
 #include "refine/camera_models.h"
@@ -91,5 +93,73 @@ inline ceres::CostFunction* CreateReprojectionError(colmap::CameraModelId model,
   GTH_CHECK(false) << "no reprojection cost for camera model id " << static_cast<int>(model);
   return nullptr;
 }
+
+// Soft prior of a pose on the initial model: the rotation's angle-axis difference divided by
+// `rotation_sigma_rad` and the camera centre's difference divided by `position_sigma` (model
+// units); 6 residuals over the rotation (x, y, z, w) and translation blocks. Priors on the centre
+// rather than on the translation, so that a rotation change does not move the camera.
+class PosePriorError {
+ public:
+  PosePriorError(const Eigen::Quaterniond& rotation, const Eigen::Vector3d& center,
+                 double rotation_sigma_rad, double position_sigma)
+      : rotation_(rotation.normalized()),
+        center_(center),
+        rotation_weight_(1 / rotation_sigma_rad),
+        position_weight_(1 / position_sigma) {}
+
+  template <typename T>
+  bool operator()(const T* const rotation, const T* const translation, T* residuals) const {
+    const Eigen::Map<const Eigen::Quaternion<T>> q(rotation);
+    const Eigen::Map<const Eigen::Matrix<T, 3, 1>> t(translation);
+    const Eigen::Quaternion<T> delta = q * rotation_.conjugate().cast<T>();
+    const T wxyz[4] = {delta.w(), delta.x(), delta.y(), delta.z()};
+    ceres::QuaternionToAngleAxis(wxyz, residuals);
+    const Eigen::Matrix<T, 3, 1> center = -(q.conjugate() * t);
+    for (int i = 0; i < 3; ++i) {
+      residuals[i] *= T(rotation_weight_);
+      residuals[3 + i] = T(position_weight_) * (center[i] - T(center_[i]));
+    }
+    return true;
+  }
+
+  static ceres::CostFunction* Create(const Eigen::Quaterniond& rotation,
+                                     const Eigen::Vector3d& center, double rotation_sigma_rad,
+                                     double position_sigma) {
+    return new ceres::AutoDiffCostFunction<PosePriorError, 6, 4, 3>(
+        new PosePriorError(rotation, center, rotation_sigma_rad, position_sigma));
+  }
+
+ private:
+  Eigen::Quaterniond rotation_;
+  Eigen::Vector3d center_;
+  double rotation_weight_, position_weight_;
+};
+
+// Soft prior of one focal-length parameter: log(f / prior) / relative_sigma (a relative error,
+// the same for a zoom in as for a zoom out). One residual over the camera block; `index` is the
+// focal parameter's position in it.
+class FocalPriorError : public ceres::CostFunction {
+ public:
+  FocalPriorError(int num_params, int index, double prior, double relative_sigma)
+      : index_(index), log_prior_(std::log(prior)), weight_(1 / relative_sigma) {
+    set_num_residuals(1);
+    mutable_parameter_block_sizes()->push_back(num_params);
+  }
+  bool Evaluate(double const* const* parameters, double* residuals,
+                double** jacobians) const override {
+    const double f = parameters[0][index_];
+    if (!(f > 0)) return false;
+    residuals[0] = weight_ * (std::log(f) - log_prior_);
+    if (jacobians && jacobians[0]) {
+      for (int i = 0; i < parameter_block_sizes()[0]; ++i) jacobians[0][i] = 0;
+      jacobians[0][index_] = weight_ / f;
+    }
+    return true;
+  }
+
+ private:
+  int index_;
+  double log_prior_, weight_;
+};
 
 }  // namespace gth::refine

@@ -50,7 +50,8 @@ struct PairMatches {
   std::vector<FeatureMatch> matches;
 };
 
-enum class VerificationMethod { kRejected, kInitialPose, kRefinedPose, kRansac };
+// kGuided: found by guided matching in the adjusted geometry (guided_matching.h).
+enum class VerificationMethod { kRejected, kInitialPose, kRefinedPose, kRansac, kGuided };
 const char* VerificationMethodName(VerificationMethod method);
 
 struct VerifiedPair {

@@ -137,6 +137,8 @@ const char* VerificationMethodName(VerificationMethod method) {
       return "refined_pose";
     case VerificationMethod::kRansac:
       return "ransac";
+    case VerificationMethod::kGuided:
+      return "guided";
     default:
       return "rejected";
   }

@@ -433,6 +433,41 @@ TEST(ExifParser, IgnoresMalformedBlocks) {
   EXPECT_EQ(ReadExifOrientation(nullptr, 0), 1);
 }
 
+TEST(ExifParser, ReadsTheCameraMakeAndModel) {
+  // The fixture block's Make is "gth" (inline, 4 bytes); no Model.
+  const Bytes plain = Encode(".png", RandomMat(5, 7, CV_8UC3, 9));
+  const Bytes png = testing::InsertPngChunk(plain, "eXIf", testing::ExifTiffBlock(1, false));
+  EXPECT_EQ(ReadExifCamera(png.data(), png.size()), "gth");
+  EXPECT_EQ(ReadExifCamera(plain.data(), plain.size()), "");
+  // A big-endian block whose Make and Model are longer than 4 bytes (stored at an offset).
+  const std::string make = "Canon  ", model = "Canon EOS 5D";  // trailing spaces are dropped
+  Bytes t = {'M', 'M', 0, 42, 0, 0, 0, 8, 0, 2};
+  const uint32_t values = 8 + 2 + 2 * 12 + 4;
+  auto entry = [&](uint16_t tag, const std::string& text, uint32_t offset) {
+    const uint32_t count = static_cast<uint32_t>(text.size() + 1);
+    t.insert(t.end(), {static_cast<uint8_t>(tag >> 8), static_cast<uint8_t>(tag), 0, 2});
+    for (uint32_t v : {count, offset}) {
+      t.insert(t.end(), {static_cast<uint8_t>(v >> 24), static_cast<uint8_t>(v >> 16),
+                         static_cast<uint8_t>(v >> 8), static_cast<uint8_t>(v)});
+    }
+  };
+  entry(0x010F, make, values);
+  entry(0x0110, model, values + static_cast<uint32_t>(make.size() + 1));
+  t.insert(t.end(), {0, 0, 0, 0});
+  for (const std::string& text : {make, model}) {
+    t.insert(t.end(), text.begin(), text.end());
+    t.push_back(0);
+  }
+  const Bytes tagged = testing::InsertPngChunk(plain, "eXIf", t);
+  EXPECT_EQ(ReadExifCamera(tagged.data(), tagged.size()), "Canon Canon EOS 5D");
+  // Every truncation of the block is read safely (the model needs all of it).
+  for (size_t n = 0; n < t.size(); ++n) {
+    const std::string got = ReadExifCamera(t.data(), n);
+    EXPECT_TRUE(got.empty() || got == "Canon") << n << " " << got;
+  }
+  EXPECT_EQ(ReadExifCamera(t.data(), t.size()), "Canon Canon EOS 5D");
+}
+
 // -------------------------------------------------------------------------------- bad input
 
 void ExpectErrorNaming(const std::function<void()>& f,

@@ -6,7 +6,7 @@ target_link_libraries(gth_refine_test_util PUBLIC gth_refine gth_colmap PRIVATE 
 gth_add_test(NAME refine/camera_models_test SRCS camera_models_test.cc
   LIBS gth_refine Ceres::ceres)
 gth_add_test(NAME refine/bundle_adjustment_test SRCS bundle_adjustment_test.cc
-  LIBS gth_refine gth_refine_test_util)
+  LIBS gth_refine gth_refine_test_util Ceres::ceres)
 gth_add_test(NAME refine/geometry_test SRCS geometry_test.cc
   LIBS gth_refine gth_refine_test_util)
 gth_add_test(NAME refine/pairs_test SRCS pairs_test.cc LIBS gth_refine gth_refine_test_util)
@@ -17,4 +17,7 @@ gth_add_test(NAME refine/cli_test SRCS cli_test.cc
 add_dependencies(gth_refine_cli_test gth-refine)
 # The issue's real-scene comparison (minutes, needs ../shared/data and the colmap binary).
 gth_add_test(NAME refine/real_scenes_test SRCS real_scenes_test.cc
+  LIBS gth_refine gth_refine_test_util gth_colmap LABELS slow)
+# Feed-forward-like initial models made from the real scenes' ground truth (minutes).
+gth_add_test(NAME refine/initial_models_test SRCS initial_models_test.cc
   LIBS gth_refine gth_refine_test_util gth_colmap LABELS slow)

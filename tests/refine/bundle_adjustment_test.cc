@@ -5,12 +5,15 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <memory>
 #include <random>
 
 #include "colmap_plugin/reconstruction.h"
 #include "core/check.h"
 #include "refine/camera_models.h"
+#include "refine/reprojection_error.h"
 #include "synthetic_scene.h"
 #include "test_util.h"
 
@@ -71,6 +74,130 @@ TEST(BundleAdjust, NoisyObservationsGiveSubTenthDegreeErrors) {
   const testing::PoseErrors errors = ComparePoses(rec, gt);
   EXPECT_LT(errors.max_rotation_deg, 0.1);
   EXPECT_LT(errors.max_position, 0.01 * testing::SceneScale(gt));
+  EXPECT_NEAR(rec.cameras.at(1).params[0], ring.focal, 0.005 * ring.focal);
+}
+
+// The default ring with one shared camera and 400 points observed with 0.5 px noise.
+colmap::Reconstruction SharedRingWithNoisyPoints(uint64_t seed) {
+  RingOptions ring;
+  ring.shared_camera = true;
+  colmap::Reconstruction gt = MakeRing(ring);
+  testing::AddProjectedPoints(400, 1.0, 0.5, seed, &gt);
+  return gt;
+}
+
+AdjustmentPriors PriorsOf(const colmap::Reconstruction& rec, double scale) {
+  AdjustmentPriors priors;
+  for (const auto& [id, image] : rec.images) priors.cam_from_world[id] = image.cam_from_world;
+  for (const auto& [id, camera] : rec.cameras) priors.focal[id] = MeanFocalLength(camera);
+  priors.position_sigma = 0.05 * scale;
+  return priors;
+}
+
+TEST(PriorResiduals, AreTheAngleAndCentreOffsetInSigmas) {
+  // A pose 6 degrees about z and 0.2 along x away from its prior, sigmas 3 degrees and 0.1:
+  // residuals (0, 0, 2) and (2, 0, 0).
+  const Eigen::Quaterniond prior(Eigen::AngleAxisd(0.4, Eigen::Vector3d(1, 2, 3).normalized()));
+  const Eigen::Vector3d prior_center(1, -2, 0.5);
+  std::unique_ptr<ceres::CostFunction> cost(
+      PosePriorError::Create(prior, prior_center, 3 * M_PI / 180, 0.1));
+  const Eigen::Quaterniond q =
+      (Eigen::Quaterniond(Eigen::AngleAxisd(6 * M_PI / 180, Eigen::Vector3d::UnitZ())) * prior);
+  const Eigen::Vector3d t = -(q * (prior_center + Eigen::Vector3d(0.2, 0, 0)));
+  const double* blocks[2] = {q.coeffs().data(), t.data()};
+  double r[6];
+  ASSERT_TRUE(cost->Evaluate(blocks, r, nullptr));
+  const double expected[6] = {0, 0, 2, 2, 0, 0};
+  for (int i = 0; i < 6; ++i) EXPECT_NEAR(r[i], expected[i], 1e-9) << i;
+  // The focal prior is relative: 10% above with sigma 5% is log(1.1) / 0.05, and its derivative
+  // 1 / (0.05 f) sits at the focal's index.
+  FocalPriorError focal(4, 0, 1000, 0.05);
+  const double params[4] = {1100, 0.5, 0.5, 0};
+  const double* pblock[1] = {params};
+  double jacobian[4];
+  double* jacobians[1] = {jacobian};
+  ASSERT_TRUE(focal.Evaluate(pblock, r, jacobians));
+  EXPECT_NEAR(r[0], std::log(1.1) / 0.05, 1e-12);
+  EXPECT_NEAR(jacobian[0], 1 / (0.05 * 1100), 1e-12);
+  EXPECT_EQ(jacobian[1], 0);
+}
+
+TEST(BundleAdjust, PriorsHoldTheGaugeWithoutBiasingWellObservedPoses) {
+  // Without priors one pose is held: the model sits in that (perturbed) camera's frame, 3
+  // degrees off the truth. With priors the model stays where the perturbed poses are on
+  // average (close to the truth without any alignment), and the aligned errors are as small.
+  const RingOptions ring;
+  const colmap::Reconstruction gt = SharedRingWithNoisyPoints(4);
+  colmap::Reconstruction initial = gt;
+  PerturbPoses(3.0, 0.1 * testing::MedianBaseline(gt), 5, &initial);
+  PerturbPoints(0.02, 6, &initial);
+  const AdjustmentPriors priors = PriorsOf(initial, testing::SceneScale(initial));
+  auto raw_rotation_error = [&](const colmap::Reconstruction& rec) {
+    double mean = 0;
+    for (const auto& [id, image] : rec.images) {
+      mean += image.cam_from_world.rotation.angularDistance(gt.images.at(id).cam_from_world.rotation) *
+              180 / M_PI / rec.images.size();
+    }
+    return mean;
+  };
+  colmap::Reconstruction with = initial, without = initial;
+  const BundleAdjustmentSummary summary = BundleAdjust(BundleAdjustmentOptions(), &with, {}, &priors);
+  BundleAdjust(BundleAdjustmentOptions(), &without);
+  ASSERT_TRUE(summary.usable);
+  EXPECT_TRUE(summary.gauge.empty());  // nothing held
+  EXPECT_LT(ComparePoses(with, gt).max_rotation_deg, 0.1);
+  EXPECT_LT(ComparePoses(with, gt).max_position, 0.01 * testing::SceneScale(gt));
+  EXPECT_LT(raw_rotation_error(with), 1.5);
+  EXPECT_GT(raw_rotation_error(without), 2.5);
+  EXPECT_NEAR(with.cameras.at(1).params[0], ring.focal, 0.005 * ring.focal);
+}
+
+TEST(BundleAdjust, APriorHoldsAPoseTheObservationsLeaveFree) {
+  // Image 2 keeps 3 observations: its pose is not determined by them (6 unknowns, 6 equations
+  // with noise). The prior keeps it within the prior's sigma; the others are unaffected.
+  const RingOptions ring;
+  const colmap::Reconstruction gt = SharedRingWithNoisyPoints(7);
+  colmap::Reconstruction rec = gt;
+  PerturbPoses(2.0, 0.05 * testing::MedianBaseline(gt), 8, &rec);
+  int kept = 0;
+  std::vector<colmap::point3D_t> drop;
+  for (auto& [pid, point] : rec.points3D) {
+    for (const colmap::TrackElement& el : point.track) {
+      if (el.image_id == 2 && ++kept > 3) drop.push_back(pid);
+    }
+  }
+  for (colmap::point3D_t pid : drop) {
+    auto& track = rec.points3D.at(pid).track;
+    for (const auto& el : track) {
+      if (el.image_id == 2) rec.images.at(2).points2D.at(el.point2D_idx).point3D_id = colmap::kInvalidPoint3DId;
+    }
+    track.erase(std::remove_if(track.begin(), track.end(),
+                               [](const colmap::TrackElement& el) { return el.image_id == 2; }),
+                track.end());
+  }
+  const colmap::Rigid3d initial = rec.images.at(2).cam_from_world;
+  const AdjustmentPriors priors = PriorsOf(rec, testing::SceneScale(rec));
+  BundleAdjustmentOptions options;
+  options.refine_focal_length = false;
+  BundleAdjust(options, &rec, {}, &priors);
+  const double moved = rec.images.at(2).cam_from_world.rotation.angularDistance(initial.rotation) * 180 / M_PI;
+  EXPECT_LT(moved, 3 * priors.rotation_sigma_deg);
+  colmap::Reconstruction others = rec, gt_others = gt;
+  others.images.erase(2);
+  EXPECT_LT(ComparePoses(others, gt).max_rotation_deg, 0.1);
+}
+
+TEST(BundleAdjust, TheFocalPriorIsSoftWhereTheGeometryDeterminesTheFocal) {
+  // Started 5% high (a sigma of the prior), the shared focal comes back to the truth: the prior
+  // only decides where the observations do not.
+  const RingOptions ring;
+  const colmap::Reconstruction gt = SharedRingWithNoisyPoints(9);
+  colmap::Reconstruction rec = gt;
+  rec.cameras.at(1).params[0] *= 1.05;
+  rec.cameras.at(1).params[1] *= 1.05;
+  PerturbPoses(2.0, 0.05 * testing::MedianBaseline(gt), 10, &rec);
+  const AdjustmentPriors priors = PriorsOf(rec, testing::SceneScale(rec));
+  BundleAdjust(BundleAdjustmentOptions(), &rec, {}, &priors);
   EXPECT_NEAR(rec.cameras.at(1).params[0], ring.focal, 0.005 * ring.focal);
 }
 

@@ -85,8 +85,27 @@ TEST_F(RefineCli, TextOutputQuietAndOverwrite) {
   EXPECT_FALSE(fs::exists(out + "/sparse/0/cameras.bin"));
   const colmap::Reconstruction rec = colmap::ReadReconstruction(out + "/sparse/0");
   ASSERT_EQ(rec.cameras.size(), 1u);
-  // --radial turned the PINHOLE camera into OPENCV.
-  EXPECT_EQ(rec.cameras.begin()->second.model_id, colmap::CameraModelId::kOpenCV);
+  // --radial gave the square-pixel PINHOLE camera (one focal: SIMPLE_PINHOLE) a radial term.
+  EXPECT_EQ(rec.cameras.begin()->second.model_id, colmap::CameraModelId::kSimpleRadial);
+}
+
+TEST_F(RefineCli, OptionValuesAreChecked) {
+  int rc = -1;
+  const std::string base = Path("model") + " --images " + Path("images") + " -o " + Path("v");
+  std::string log = Run(base + " --camera sometimes", &rc);
+  EXPECT_EQ(rc, 2);
+  EXPECT_NE(log.find("unknown camera sharing 'sometimes' (use auto, shared or per-image)"),
+            std::string::npos)
+      << log;
+  log = Run(base + " --prior-rotation-deg -1", &rc);
+  EXPECT_EQ(rc, 2);
+  EXPECT_NE(log.find("--prior-rotation-deg: expected a positive number, got '-1'"),
+            std::string::npos)
+      << log;
+  log = Run(base + " --prior-focal", &rc);
+  EXPECT_EQ(rc, 2);
+  EXPECT_NE(log.find("--prior-focal: missing value"), std::string::npos) << log;
+  EXPECT_FALSE(fs::exists(Path("v")));
 }
 
 TEST_F(RefineCli, ErrorsAreOneLineWithTheProgramNameAndNonZeroStatus) {
@@ -122,7 +141,8 @@ TEST_F(RefineCli, HelpDocumentsEveryFlag) {
   for (const char* flag :
        {"<model_dir>", "--images", "-o, --output", "--overwrite", "--text", "--shared-intrinsics",
         "--refine-principal-point", "--radial", "--fixed-focal", "--loss", "--max-features",
-        "--threads", "--quiet", "--help"}) {
+        "--threads", "--quiet", "--help", "--camera", "--no-priors", "--prior-rotation-deg",
+        "--prior-position", "--prior-focal", "--no-guided-matching"}) {
     EXPECT_NE(help.find(flag), std::string::npos) << flag;
   }
 }

@@ -26,12 +26,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string SharedData() {
-  const char* env = std::getenv("GTH_SHARED_DATA");
-  if (env && *env) return env;
-  return gth::testing::SourcePath("../shared/data");
-}
-
 std::vector<std::string> Scenes() {
   const char* env = std::getenv("GTH_REFINE_SCENES");
   std::istringstream in(env && *env ? env : "templeSparseRing lego");
@@ -86,7 +80,7 @@ std::string Table(const std::vector<Row>& rows) {
 
 // perturb: 0 refines COLMAP's model as it is.
 Row RunScene(const std::string& scene, uint64_t seed, bool perturb = true) {
-  const std::string root = SharedData() + "/" + scene;
+  const std::string root = testing::SharedDataDir() + "/" + scene;
   Row row;
   row.scene = scene;
   row.seed = seed;
@@ -103,7 +97,7 @@ Row RunScene(const std::string& scene, uint64_t seed, bool perturb = true) {
   // Ours: same camera model as COLMAP's (one SIMPLE_RADIAL camera), focal and k refined.
   colmap::Reconstruction refined = perturbed;
   RefineOptions options;
-  options.bundle_adjustment.refine_radial_distortion = true;
+  options.radial = RadialRule::kOn;
   Timer timer;
   const RefineReport report = RefineReconstruction(options, root + "/images", &refined);
   row.refine_seconds = timer.Seconds();
@@ -143,8 +137,8 @@ void ExpectWithinTenPercentOfColmap(const Row& r) {
 }
 
 TEST(RealScenes, RefinedErrorsAreWithinTenPercentOfColmapsOwn) {
-  if (!fs::exists(SharedData() + "/templeSparseRing/colmap_baseline")) {
-    GTEST_SKIP() << "no real scenes under " << SharedData() << " (set GTH_SHARED_DATA)";
+  if (!fs::exists(testing::SharedDataDir() + "/templeSparseRing/colmap_baseline")) {
+    GTEST_SKIP() << "no real scenes under " << testing::SharedDataDir() << " (set GTH_SHARED_DATA)";
   }
   SetLogLevel(LogLevel::kWarning);
   std::vector<Row> rows;
@@ -166,8 +160,8 @@ TEST(RealScenes, RefinedErrorsAreWithinTenPercentOfColmapsOwn) {
 // can fit a spurious relative pose (which put the temple at 9 degrees before the cheirality
 // check of the re-fitted pose).
 TEST(RealScenes, AnAccurateModelStaysAccurate) {
-  if (!fs::exists(SharedData() + "/templeSparseRing/colmap_baseline")) {
-    GTEST_SKIP() << "no real scenes under " << SharedData() << " (set GTH_SHARED_DATA)";
+  if (!fs::exists(testing::SharedDataDir() + "/templeSparseRing/colmap_baseline")) {
+    GTEST_SKIP() << "no real scenes under " << testing::SharedDataDir() << " (set GTH_SHARED_DATA)";
   }
   SetLogLevel(LogLevel::kWarning);
   std::vector<Row> rows;

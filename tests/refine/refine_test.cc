@@ -17,8 +17,11 @@
 #include "core/timer.h"
 #include "refine/camera_models.h"
 #include "refine/features.h"
+#include "refine/guided_matching.h"
 #include "refine/matching.h"
 #include "refine/pairs.h"
+#include "refine/tracks.h"
+#include "refine/triangulation.h"
 #include "refine/verification.h"
 #include "synthetic_scene.h"
 
@@ -44,6 +47,8 @@ class RingScene : public ::testing::Test {
     delete gt_;
     delete dir_;
   }
+  static std::pair<int, int> TrueMatches(const std::vector<VerifiedPair>& verified,
+                                         const FeatureMap& features);
   static TempDirectory* dir_;
   static colmap::Reconstruction* gt_;
   static testing::TexturedScene* scene_;
@@ -82,17 +87,21 @@ TEST_F(RingScene, RecoversPosesFromThreeDegreesAndTenPercentOfTheBaseline) {
   int moved = 0;
   for (const FrameReport& f : report.frames) {
     EXPECT_EQ(f.status, FrameStatus::kOk) << f.name;
-    EXPECT_FALSE(f.kept_initial_pose);
+    EXPECT_FALSE(f.prior_held_pose);
     EXPECT_GT(f.num_observations, 100) << f.name;
     moved += f.rotation_change_deg > 1.0;
   }
-  EXPECT_EQ(moved, 15);  // all but the gauge's held pose
+  EXPECT_EQ(moved, 16);  // the priors hold the gauge: no pose is held fixed
+  EXPECT_TRUE(report.warnings.empty());  // 3 degrees of change is under the global check's 10
+  // Undistorted images: the radial rule adds no term; fx = fy: one focal length.
+  EXPECT_EQ(report.radial_decision.rfind("not added", 0), 0u) << report.radial_decision;
   EXPECT_GT(report.initial_rms_px, 3.0);
   EXPECT_LT(report.final_rms_px, 0.7);
   EXPECT_GT(report.num_iterations, 0);
   EXPECT_GT(report.num_points, 2000);
   // The shared focal length stays within 0.5%.
   ASSERT_EQ(rec.cameras.size(), 1u);
+  EXPECT_EQ(rec.cameras.begin()->second.model_id, colmap::CameraModelId::kSimplePinhole);
   EXPECT_NEAR(rec.cameras.begin()->second.params[0], 420, 2.1);
   // The model is consistent (tracks <-> points2D) and survives a write/read round trip.
   EXPECT_TRUE(colmap::ValidateReconstruction(rec).empty());
@@ -108,21 +117,13 @@ TEST_F(RingScene, RecoversPosesFromThreeDegreesAndTenPercentOfTheBaseline) {
   EXPECT_EQ(j["num_frames_ok"], 16);
 }
 
-TEST_F(RingScene, VerifiedMatchesAgreeWithTheTrueGeometry) {
-  // Stages one by one from the true poses, on 6 neighbouring images of the ring: nearly every
-  // verified match must be a true correspondence (its keypoint, cast onto the scene in one
-  // image, projects onto the other).
-  colmap::Reconstruction part = *gt_;
-  while (part.images.size() > 6) part.images.erase(std::prev(part.images.end()));
-  const FeatureMap features = ExtractFeatures(SiftOptions(), dir_->path().string(), part);
-  const std::vector<ImagePair> pairs = SelectPairs(PairSelectionOptions(), part, features);
-  const std::vector<PairMatches> matches = MatchPairs(MatchingOptions(), pairs, features);
-  const std::vector<VerifiedPair> verified =
-      VerifyMatches(VerificationOptions(), part, features, matches);
-  int good = 0, total = 0, by_initial = 0;
+// Of the accepted pairs' matches, how many are true correspondences (the keypoint cast onto the
+// scene in one image projects within 3 px of its match in the other), and how many were checked.
+std::pair<int, int> RingScene::TrueMatches(const std::vector<VerifiedPair>& verified,
+                                           const FeatureMap& features) {
+  int good = 0, total = 0;
   for (const VerifiedPair& v : verified) {
     if (v.method == VerificationMethod::kRejected) continue;
-    by_initial += v.method == VerificationMethod::kInitialPose;
     const colmap::Image& im1 = gt_->images.at(v.pair.image_id1);
     const colmap::Image& im2 = gt_->images.at(v.pair.image_id2);
     const colmap::Camera& camera = gt_->cameras.at(1);
@@ -138,10 +139,120 @@ TEST_F(RingScene, VerifiedMatchesAgreeWithTheTrueGeometry) {
       good += (projected - features.at(v.pair.image_id2).keypoints[m.idx2]).norm() < 3.0;
     }
   }
+  return {good, total};
+}
+
+TEST_F(RingScene, VerifiedMatchesAgreeWithTheTrueGeometry) {
+  // Stages one by one from the true poses, on 6 neighbouring images of the ring: nearly every
+  // verified match must be a true correspondence (its keypoint, cast onto the scene in one
+  // image, projects onto the other).
+  colmap::Reconstruction part = *gt_;
+  while (part.images.size() > 6) part.images.erase(std::prev(part.images.end()));
+  const FeatureMap features = ExtractFeatures(SiftOptions(), dir_->path().string(), part);
+  const std::vector<ImagePair> pairs = SelectPairs(PairSelectionOptions(), part, features);
+  const std::vector<PairMatches> matches = MatchPairs(MatchingOptions(), pairs, features);
+  const std::vector<VerifiedPair> verified =
+      VerifyMatches(VerificationOptions(), part, features, matches);
+  int by_initial = 0;
+  for (const VerifiedPair& v : verified) by_initial += v.method == VerificationMethod::kInitialPose;
+  const auto [good, total] = TrueMatches(verified, features);
   EXPECT_GT(total, 2000);
   EXPECT_GT(good, 0.95 * total) << good << " of " << total;
   // With exact poses the initial-pose check verifies most pairs itself.
   EXPECT_GT(by_initial, 0);
+}
+
+TEST_F(RingScene, GuidedMatchesAgreeWithTheTrueGeometry) {
+  // From the true poses and points triangulated from the verified tracks: the windows find more
+  // matches than the global ratio test kept, and nearly all of them are true.
+  colmap::Reconstruction part = *gt_;
+  while (part.images.size() > 6) part.images.erase(std::prev(part.images.end()));
+  const FeatureMap features = ExtractFeatures(SiftOptions(), dir_->path().string(), part);
+  const std::vector<ImagePair> pairs = SelectPairs(PairSelectionOptions(), part, features);
+  const std::vector<VerifiedPair> verified = VerifyMatches(
+      VerificationOptions(), part, features, MatchPairs(MatchingOptions(), pairs, features));
+  SetKeypoints(features, &part);
+  Triangulate(TriangulationOptions(), BuildTracks(verified, 2), &part);
+  ASSERT_GT(part.points3D.size(), 500u);
+  const std::vector<VerifiedPair> guided =
+      GuidedMatches(GuidedMatchingOptions(), 15, part, features, pairs);
+  const auto [good, total] = TrueMatches(guided, features);
+  const auto [verified_good, verified_total] = TrueMatches(verified, features);
+  std::printf("guided matches: %d of %d true; verified matches: %d of %d true\n", good, total,
+              verified_good, verified_total);
+  EXPECT_GT(good, verified_good);
+  EXPECT_GT(good, 0.97 * total) << good << " of " << total;
+  for (const VerifiedPair& v : guided) {
+    if (v.method == VerificationMethod::kRejected) continue;
+    EXPECT_EQ(v.method, VerificationMethod::kGuided);
+    EXPECT_EQ(v.num_matches, static_cast<int>(v.inliers.size()));
+  }
+}
+
+TEST_F(RingScene, AFrameShowingAnotherViewIsHeldAtItsPriorPose) {
+  // Image 5 shows what camera 13 (across the ring) sees: its tracks would pull it 180 degrees
+  // round. It must come out at its prior pose, marked, and the rest refined as usual.
+  TempDirectory dir("refine_wrong_view");
+  for (const auto& [id, image] : gt_->images) {
+    const image_t source = id == 5 ? 13 : id;
+    fs::copy_file(dir_->path() / gt_->images.at(source).name, dir.path() / image.name);
+  }
+  colmap::Reconstruction rec = *gt_;
+  testing::PerturbPoses(3.0, 0.1 * testing::MedianBaseline(*gt_), 8, &rec);
+  // The global check, with its threshold under the 3 degrees every frame moves: it warns.
+  RefineOptions options;
+  options.acceptance.warn_rotation_change_deg = 1.0;
+  const RefineReport report = RefineReconstruction(options, dir.path().string(), &rec);
+  std::printf("%s", report.Summary().c_str());
+  ASSERT_EQ(report.warnings.size(), 1u);
+  EXPECT_NE(report.warnings[0].find("the refined cameras differ from the initial ones by"),
+            std::string::npos)
+      << report.warnings[0];
+  EXPECT_GT(report.median_rotation_change_deg, 2.0);
+  const FrameReport& wrong = report.frames.at(4);
+  ASSERT_EQ(wrong.image_id, 5u);
+  EXPECT_NE(wrong.status, FrameStatus::kOk);
+  EXPECT_TRUE(wrong.prior_held_pose);
+  EXPECT_FALSE(wrong.reason.empty());
+  // Its prior pose: the initial pose carried by the similarity of the others.
+  EXPECT_LT(wrong.rotation_change_deg, 1e-9);
+  EXPECT_LT(wrong.center_change, 1e-9);
+  EXPECT_LT(report.alignment_rotation_deg, 1.0);  // the model did not turn (centre fit noise)
+  EXPECT_EQ(report.num_frames_ok, 15);
+  colmap::Reconstruction others = rec;
+  others.images.erase(5);
+  EXPECT_LT(testing::ComparePoses(others, *gt_).max_rotation_deg, 0.1);
+  EXPECT_TRUE(colmap::ValidateReconstruction(rec).empty());
+}
+
+TEST(RefineRadial, TheRuleAddsDistortionWhenTheImagesHaveIt) {
+  // Rendered through SIMPLE_RADIAL k = -0.12; the initial model is undistorted PINHOLE, as a
+  // feed-forward model's. RingScene's main test checks the other half: undistorted images get
+  // no radial term.
+  TempDirectory dir("refine_radial");
+  testing::RingOptions ring;
+  ring.num_images = 12;
+  ring.width = 480;
+  ring.height_px = 360;
+  ring.focal = 320;
+  ring.shared_camera = true;
+  ring.model = colmap::CameraModelId::kSimpleRadial;
+  colmap::Reconstruction gt = testing::MakeRing(ring);
+  gt.cameras.at(1).params[3] = -0.12;
+  testing::RenderTexturedScene(testing::MakeTexturedScene(6), gt, dir.path().string());
+  colmap::Reconstruction rec = gt;
+  rec.cameras.at(1).model_id = colmap::CameraModelId::kPinhole;
+  rec.cameras.at(1).params = {320, 320, 240, 180};
+  testing::PerturbPoses(2.0, 0.05 * testing::MedianBaseline(gt), 9, &rec);
+  const RefineReport report = RefineReconstruction(RefineOptions(), dir.path().string(), &rec);
+  std::printf("%s", report.Summary().c_str());
+  EXPECT_EQ(report.radial_decision.rfind("added", 0), 0u) << report.radial_decision;
+  ASSERT_EQ(rec.cameras.size(), 1u);
+  const colmap::Camera& camera = rec.cameras.begin()->second;
+  EXPECT_EQ(camera.model_id, colmap::CameraModelId::kSimpleRadial);
+  EXPECT_NEAR(camera.params[3], -0.12, 0.02);
+  EXPECT_NEAR(camera.params[0], 320, 3.2);
+  EXPECT_LT(testing::ComparePoses(rec, gt).max_rotation_deg, 0.25);
 }
 
 // A small scene (6 cameras on a 50-degree arc, 480x360) for the degenerate cases.
@@ -172,11 +283,16 @@ TEST(RefineDegenerate, AFrameThatMatchesNothingKeepsItsInitialPose) {
   const FrameReport& bad = report.frames.at(3);
   ASSERT_EQ(bad.image_id, 4u);
   EXPECT_EQ(bad.status, FrameStatus::kUnmatched);
-  EXPECT_TRUE(bad.kept_initial_pose);
+  EXPECT_TRUE(bad.prior_held_pose);
   EXPECT_EQ(bad.num_features, 0);
   EXPECT_EQ(bad.num_observations, 0);
-  EXPECT_EQ(rec.images.at(4).cam_from_world.rotation.coeffs(), initial.rotation.coeffs());
-  EXPECT_EQ(rec.images.at(4).cam_from_world.translation, initial.translation);
+  // Its prior pose: the initial pose carried by the similarity between the initial and refined
+  // centres of the other frames (on this short arc of noisy centres, a couple of degrees).
+  EXPECT_LT(bad.rotation_change_deg, 1e-9);
+  EXPECT_LT(bad.center_change, 1e-9);
+  EXPECT_LT(rec.images.at(4).cam_from_world.rotation.angularDistance(initial.rotation) * 180 / M_PI,
+            report.alignment_rotation_deg + 1e-6);
+  EXPECT_FALSE(bad.reason.empty());
   EXPECT_EQ(report.num_frames_ok, 5);
   // The others are refined (relative to each other: frame 4 stays out of the alignment). Five
   // small images on a 40-degree arc are a weak configuration; the bound only shows they moved
@@ -189,7 +305,7 @@ TEST(RefineDegenerate, AFrameThatMatchesNothingKeepsItsInitialPose) {
   EXPECT_TRUE(colmap::ValidateReconstruction(rec).empty());
   const nlohmann::json j = nlohmann::json::parse(report.ToJson());
   EXPECT_EQ(j["frames"][3]["status"], "unmatched");
-  EXPECT_EQ(j["frames"][3]["kept_initial_pose"], true);
+  EXPECT_EQ(j["frames"][3]["prior_held_pose"], true);
 }
 
 TEST(RefineDegenerate, TooFewMatchesAreReportedPerFrame) {
@@ -201,7 +317,7 @@ TEST(RefineDegenerate, TooFewMatchesAreReportedPerFrame) {
   EXPECT_EQ(report.num_frames_ok, 0);
   for (const FrameReport& f : report.frames) {
     EXPECT_NE(f.status, FrameStatus::kOk) << f.name;
-    EXPECT_TRUE(f.kept_initial_pose);
+    EXPECT_TRUE(f.prior_held_pose);
     EXPECT_EQ(rec.images.at(f.image_id).cam_from_world.translation,
               s.gt.images.at(f.image_id).cam_from_world.translation);
   }
@@ -234,7 +350,7 @@ TEST(RefineDegenerate, AllCamerasAtOnePointTriangulateNothingAndKeepTheirPoses) 
   EXPECT_EQ(report.num_points, 0);
   EXPECT_EQ(report.num_frames_ok, 0);
   for (const FrameReport& f : report.frames) {
-    EXPECT_TRUE(f.kept_initial_pose) << f.name;
+    EXPECT_TRUE(f.prior_held_pose) << f.name;
     EXPECT_EQ(rec.images.at(f.image_id).cam_from_world.translation,
               initial.images.at(f.image_id).cam_from_world.translation);
   }
@@ -293,14 +409,34 @@ TEST(RefinePreparation, SharedIntrinsicsAndRadialUpgrade) {
   colmap::Reconstruction rec = testing::MakeRing(ring);  // one PINHOLE camera per image
   rec.cameras.at(2).params[0] = 440;
   rec.cameras.at(2).params[1] = 440;
-  EXPECT_EQ(ShareIntrinsics(&rec), 3);
+  // Image 4 has another EXIF camera: it keeps its own.
+  const colmap::Reconstruction per_image = rec;
+  colmap::Reconstruction by_exif = rec;
+  EXPECT_EQ(ShareIntrinsics({{1, "Canon X"}, {2, "Canon X"}, {3, "Canon X"}, {4, "Nikon Y"}}, &by_exif), 2);
+  EXPECT_EQ(by_exif.cameras.size(), 2u);
+  EXPECT_EQ(by_exif.images.at(4).camera_id, 4u);
+  EXPECT_EQ(by_exif.images.at(3).camera_id, 1u);
+  EXPECT_EQ(ShareIntrinsics({}, &rec), 3);
   ASSERT_EQ(rec.cameras.size(), 1u);
   EXPECT_DOUBLE_EQ(rec.cameras.at(1).params[0], (3 * 420 + 440) / 4.0);
   for (const auto& [id, image] : rec.images) EXPECT_EQ(image.camera_id, 1u);
+  colmap::Reconstruction distorted = rec;
+  AddRadialDistortion(&distorted);
+  EXPECT_EQ(distorted.cameras.at(1).model_id, colmap::CameraModelId::kOpenCV);
+  EXPECT_EQ(distorted.cameras.at(1).params.size(), 8u);
+  EXPECT_EQ(distorted.cameras.at(1).params[4], 0.0);
+  // fx = fy: one focal; then a radial term is SIMPLE_RADIAL's k.
+  EXPECT_EQ(UseSquarePixels(0.01, &rec), 1);
+  EXPECT_EQ(rec.cameras.at(1).model_id, colmap::CameraModelId::kSimplePinhole);
+  EXPECT_DOUBLE_EQ(rec.cameras.at(1).params[0], (3 * 420 + 440) / 4.0);
   AddRadialDistortion(&rec);
-  EXPECT_EQ(rec.cameras.at(1).model_id, colmap::CameraModelId::kOpenCV);
-  EXPECT_EQ(rec.cameras.at(1).params.size(), 8u);
-  EXPECT_EQ(rec.cameras.at(1).params[4], 0.0);
+  EXPECT_EQ(rec.cameras.at(1).model_id, colmap::CameraModelId::kSimpleRadial);
+  EXPECT_EQ(rec.cameras.at(1).params.size(), 4u);
+  // 2% apart: not square pixels.
+  colmap::Reconstruction oblong = per_image;
+  oblong.cameras.at(1).params[1] = 420 * 1.02;
+  EXPECT_EQ(UseSquarePixels(0.01, &oblong), 3);
+  EXPECT_EQ(oblong.cameras.at(1).model_id, colmap::CameraModelId::kPinhole);
 }
 
 }  // namespace

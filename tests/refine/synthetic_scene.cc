@@ -8,6 +8,7 @@
 #include <map>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <cstdlib>
 #include <random>
 
 #include "core/check.h"
@@ -309,6 +310,12 @@ void PerturbPoses(double rotation_deg,
     const Eigen::Vector3d moved = center + translation * RandomUnit(rng);
     image.cam_from_world.translation = -(image.cam_from_world.rotation * moved);
   }
+}
+
+std::string SharedDataDir() {
+  const char* env = std::getenv("GTH_SHARED_DATA");
+  if (env && *env) return env;
+  return gth::testing::SourcePath("../shared/data");
 }
 
 PoseErrors ComparePoses(const colmap::Reconstruction& est, const colmap::Reconstruction& gt) {

@@ -79,6 +79,9 @@ void PerturbPoses(double rotation_deg,
                   uint64_t seed,
                   colmap::Reconstruction* rec);
 
+// The real scenes with ground truth: $GTH_SHARED_DATA, else ../shared/data beside the sources.
+std::string SharedDataDir();
+
 struct PoseErrors {
   int num_images = 0;  // matched by name
   double scale = 1;    // of the fitted Sim(3) est -> gt

@@ -1,5 +1,6 @@
 #include "refine_command.h"
 
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -38,12 +39,21 @@ arguments:
 options:
   --overwrite                 replace DIR if it exists (otherwise that is an error)
   --text                      write the model as .txt instead of .bin
-  --shared-intrinsics         one camera for all images of the same model and size
-                              (parameters averaged, then refined together)
+  --camera auto|shared|per-image
+                              which images share one camera (default auto: same size,
+                              camera model and EXIF make/model); parameters averaged
+  --shared-intrinsics         the same as --camera shared
   --refine-principal-point    refine cx, cy too (default: held)
-  --radial                    refine radial distortion; undistorted cameras get a term
-                              (SIMPLE_PINHOLE -> SIMPLE_RADIAL, PINHOLE -> OPENCV)
+  --radial auto|on|off        radial distortion (SIMPLE_PINHOLE -> SIMPLE_RADIAL,
+                              PINHOLE -> OPENCV): auto (default) adds it when it lowers the
+                              median reprojection error by 10%% without moving the focal by
+                              more than 5%%; --radial alone means on
   --fixed-focal               hold the focal lengths (default: refined)
+  --no-priors                 no soft priors on the initial poses and focal lengths
+  --prior-rotation-deg X      rotation prior sigma (default 3)
+  --prior-position X          camera-centre prior sigma, in scene scales (default 0.05)
+  --prior-focal X             focal prior sigma, relative (default 0.05)
+  --no-guided-matching        no second matching in the adjusted geometry
   --loss NAME                 robust loss: cauchy (default), huber or trivial
   --max-features N            SIFT features per image (default 8192)
   --threads N                 worker threads (default: all cores)
@@ -64,6 +74,14 @@ int ParseInt(const std::string& flag, const std::string& value) {
   GTH_USER_CHECK(!value.empty() && end && *end == '\0' && v > 0 && v < (1 << 30))
       << flag << ": expected a positive integer, got '" << value << "'";
   return static_cast<int>(v);
+}
+
+double ParsePositive(const std::string& flag, const std::string& value) {
+  char* end = nullptr;
+  const double v = std::strtod(value.c_str(), &end);
+  GTH_USER_CHECK(!value.empty() && end && *end == '\0' && v > 0 && std::isfinite(v))
+      << flag << ": expected a positive number, got '" << value << "'";
+  return v;
 }
 
 // Returns false when --help was given.
@@ -87,11 +105,27 @@ bool Parse(int argc, char** argv, Args* args) {
     else if (a == "--quiet")
       args->quiet = true;
     else if (a == "--shared-intrinsics")
-      args->options.shared_intrinsics = true;
+      args->options.camera_sharing = CameraSharing::kShared;
+    else if (a == "--camera")
+      args->options.camera_sharing = ParseCameraSharing(value());
+    else if (a == "--no-priors")
+      args->options.priors.enabled = false;
+    else if (a == "--prior-rotation-deg")
+      args->options.priors.rotation_sigma_deg = ParsePositive(a, value());
+    else if (a == "--prior-position")
+      args->options.priors.position_sigma = ParsePositive(a, value());
+    else if (a == "--prior-focal")
+      args->options.priors.focal_sigma = ParsePositive(a, value());
+    else if (a == "--no-guided-matching")
+      args->options.guided_matching.enabled = false;
     else if (a == "--refine-principal-point")
       args->options.bundle_adjustment.refine_principal_point = true;
-    else if (a == "--radial")
-      args->options.bundle_adjustment.refine_radial_distortion = true;
+    else if (a == "--radial") {
+      // An optional value: "--radial" alone is "on".
+      const std::string next = i + 1 < argc ? argv[i + 1] : "";
+      const bool has_value = next == "auto" || next == "on" || next == "off";
+      args->options.radial = has_value ? ParseRadialRule(value()) : RadialRule::kOn;
+    }
     else if (a == "--fixed-focal")
       args->options.bundle_adjustment.refine_focal_length = false;
     else if (a == "--loss")

@@ -22,7 +22,8 @@ void SharedFlags::AddModel(CLI::App& app, sfm::SfmOptions* o) {
   app.add_option("--min-track-length", o->model.min_track_length, "Points seen in fewer views stay out of sparse/0 (points.ply keeps them)");
   app.add_option("--track-depth-tolerance", o->model.track_depth_tolerance, "Relative depth agreement required for a track view");
   app.add_flag("--refine", o->refine, "Refine the model by bundle adjustment (Ceres) on SIFT tracks between related frames");
-  app.add_flag("--refine-radial", refine_radial, "With --refine: add and refine radial distortion");
+  app.add_flag("--refine-radial", refine_radial, "With --refine: always add and refine radial distortion (default: only when it lowers the median error by 10%)");
+  app.add_flag("--refine-no-radial", refine_no_radial, "With --refine: never add radial distortion")->excludes("--refine-radial");
 }
 
 void SharedFlags::AddRun(CLI::App& app) {
@@ -37,8 +38,10 @@ void SharedFlags::Apply(sfm::SfmOptions* o) const {
   o->model.camera_model = camera_model == "PINHOLE" ? sfm::CameraModel::kPinhole : sfm::CameraModel::kSimplePinhole;
   o->model.points = points == "depth" ? sfm::PointSource::kDepth : sfm::PointSource::kPointMap;
   o->model.subsample = subsample == "voxel" ? sfm::Subsample::kVoxel : sfm::Subsample::kUniform;
-  o->refine_options.shared_intrinsics = o->model.shared_camera;
-  o->refine_options.bundle_adjustment.refine_radial_distortion = refine_radial;
+  // Refinement shares one camera among images of one size and EXIF camera unless told to.
+  if (o->model.shared_camera) o->refine_options.camera_sharing = refine::CameraSharing::kShared;
+  o->refine_options.radial =
+      refine_radial ? refine::RadialRule::kOn : refine_no_radial ? refine::RadialRule::kOff : refine::RadialRule::kAuto;
 }
 
 }  // namespace gth::tools

@@ -1,0 +1,320 @@
+// Refinement of feed-forward-like initial models (label "slow"): the ground truth of each real
+// scene in ../shared/data with EVERY frame, one PINHOLE camera per image as gth-sfm writes them
+// (fx = fy = the true mean focal times 1 + focal error, principal point at the image centre),
+// every rotation turned by exactly r degrees and every centre moved by exactly c times the scene
+// scale (RMS distance of the centres from their centroid), in random directions. Refined with the
+// defaults (priors, shared camera, acceptance), then compared with the ground truth after a Sim(3)
+// alignment of the camera centres.
+//
+// Environment: GTH_REFINE_SCENES (default "templeSparseRing lego dinoSparseRing"),
+// GTH_REFINE_CASES (default the CI subset; "r:c:f" = rotation degrees, centre percent, focal
+// percent), GTH_REFINE_SEEDS (default "1"), GTH_REFINE_COLMAP=1 adds COLMAP's runs on the same
+// initial models, GTH_REFINE_BENCH_OUT=<file> writes the table as Markdown.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <map>
+#include <sstream>
+
+#include "colmap_plugin/database.h"
+#include "colmap_plugin/reconstruction_io.h"
+#include "core/check.h"
+#include "core/fs.h"
+#include "core/log.h"
+#include "core/timer.h"
+#include "refine/refine.h"
+#include "synthetic_scene.h"
+#include "test_util.h"
+
+namespace gth::refine {
+namespace {
+
+namespace fs = std::filesystem;
+
+std::vector<std::string> Words(const char* name, const char* fallback) {
+  const char* env = std::getenv(name);
+  std::istringstream in(env && *env ? env : fallback);
+  std::vector<std::string> words;
+  for (std::string s; in >> s;) words.push_back(s);
+  return words;
+}
+
+struct Case {
+  double rotation_deg = 0, center_percent = 0, focal_percent = 0;
+  std::string Name() const {
+    char s[64];
+    std::snprintf(s, sizeof(s), "%g deg, %g%%, focal %+g%%", rotation_deg, center_percent,
+                  focal_percent);
+    return s;
+  }
+};
+
+Case ParseCase(const std::string& word) {
+  Case c;
+  GTH_CHECK(std::sscanf(word.c_str(), "%lf:%lf:%lf", &c.rotation_deg, &c.center_percent,
+                        &c.focal_percent) == 3)
+      << word;
+  return c;
+}
+
+double MeanFocal(const colmap::Reconstruction& rec) {
+  double sum = 0;
+  for (const auto& [id, image] : rec.images) {
+    const colmap::Camera& camera = rec.cameras.at(image.camera_id);
+    sum += camera.params.size() == 4 ? 0.5 * (camera.params[0] + camera.params[1])
+                                     : camera.params[0];
+  }
+  return sum / rec.images.size();
+}
+
+// The ground truth as a feed-forward model would give it (see the file comment).
+colmap::Reconstruction MakeInitialModel(const colmap::Reconstruction& gt, const Case& c,
+                                        uint64_t seed) {
+  colmap::Reconstruction rec;
+  const double focal = MeanFocal(gt) * (1 + c.focal_percent / 100);
+  colmap::camera_t next = 1;
+  for (const auto& [id, gt_image] : gt.images) {
+    const colmap::Camera& gt_camera = gt.cameras.at(gt_image.camera_id);
+    colmap::Camera camera;
+    camera.camera_id = next++;
+    camera.model_id = colmap::CameraModelId::kPinhole;
+    camera.width = gt_camera.width;
+    camera.height = gt_camera.height;
+    camera.params = {focal, focal, gt_camera.width / 2.0, gt_camera.height / 2.0};
+    rec.cameras[camera.camera_id] = camera;
+    colmap::Image image;
+    image.image_id = id;
+    image.name = gt_image.name;
+    image.camera_id = camera.camera_id;
+    image.cam_from_world = gt_image.cam_from_world;
+    rec.images[id] = image;
+  }
+  testing::PerturbPoses(c.rotation_deg, c.center_percent / 100 * testing::SceneScale(gt), seed,
+                        &rec);
+  return rec;
+}
+
+struct Row {
+  std::string scene, method;
+  Case c;
+  uint64_t seed = 0;
+  testing::PoseErrors errors;
+  double focal_error_percent = 0;
+  double seconds = -1;
+  int frames_ok = -1, frames = 0;
+};
+
+double FocalErrorPercent(const colmap::Reconstruction& est, const colmap::Reconstruction& gt) {
+  return 100 * (MeanFocal(est) / MeanFocal(gt) - 1);
+}
+
+std::string Table(const std::vector<Row>& rows) {
+  std::ostringstream out;
+  char line[512];
+  out << "| scene | initial model | seed | method | rotation mean / max (deg) | ATE | focal error "
+         "| frames adjusted | time s |\n|---|---|---|---|---|---|---|---|---|\n";
+  for (const Row& r : rows) {
+    std::snprintf(line, sizeof(line), "| %s | %s | %llu | %s | %.3f / %.3f | %.5f | %+.2f%% | %s | %s |\n",
+                  r.scene.c_str(), r.c.Name().c_str(), static_cast<unsigned long long>(r.seed),
+                  r.method.c_str(), r.errors.mean_rotation_deg, r.errors.max_rotation_deg,
+                  r.errors.ate_rmse, r.focal_error_percent,
+                  r.frames_ok >= 0 ? (std::to_string(r.frames_ok) + "/" + std::to_string(r.frames)).c_str() : "",
+                  r.seconds >= 0 ? std::to_string(r.seconds).substr(0, 5).c_str() : "");
+    out << line;
+  }
+  return out.str();
+}
+
+struct SceneRuns {
+  Row initial, refined, fixed_focal, colmap_known_poses;
+  bool has_colmap = false;
+  RefineReport report;
+};
+
+// COLMAP's own SIFT features and exhaustive matches of a scene, made once per scene and process.
+const std::string& ColmapDatabase(const std::string& scene) {
+  static std::map<std::string, std::string> databases;
+  static TempDirectory* dir = new TempDirectory("initial_models_colmap");
+  auto it = databases.find(scene);
+  if (it != databases.end()) return it->second;
+  const std::string db = (dir->path() / (scene + ".db")).string();
+  const std::string images = testing::SharedDataDir() + "/" + scene + "/images";
+  std::string output;
+  EXPECT_EQ(gth::testing::RunCommand("colmap feature_extractor --database_path " + db +
+                                         " --image_path " + images +
+                                         " --ImageReader.single_camera 1"
+                                         " --ImageReader.camera_model PINHOLE"
+                                         " --SiftExtraction.use_gpu 0",
+                                     &output),
+            0)
+      << output;
+  EXPECT_EQ(gth::testing::RunCommand("colmap exhaustive_matcher --database_path " + db +
+                                         " --SiftMatching.use_gpu 0",
+                                     &output),
+            0)
+      << output;
+  return databases[scene] = db;
+}
+
+// COLMAP's known-poses workflow on the initial model: point_triangulator (poses and intrinsics
+// held) on COLMAP's own matches, then bundle_adjuster (focal refined, COLMAP's defaults).
+Row RunColmapKnownPoses(const std::string& scene, const colmap::Reconstruction& initial,
+                        const colmap::Reconstruction& gt, const Case& c, uint64_t seed) {
+  const std::string db_path = ColmapDatabase(scene);
+  const colmap::Database db = colmap::ReadDatabase(db_path);
+  // The model with the database's ids: one camera (single_camera), images matched by name.
+  colmap::Reconstruction model;
+  colmap::Camera camera = initial.cameras.begin()->second;
+  camera.camera_id = db.cameras.begin()->first;
+  model.cameras[camera.camera_id] = camera;
+  std::map<std::string, const colmap::Image*> by_name;
+  for (const auto& [id, image] : initial.images) by_name[image.name] = &image;
+  for (const auto& [id, db_image] : db.images) {
+    colmap::Image image;
+    image.image_id = id;
+    image.name = db_image.name;
+    image.camera_id = camera.camera_id;
+    image.cam_from_world = by_name.at(db_image.name)->cam_from_world;
+    model.images[id] = image;
+  }
+  TempDirectory dir("initial_models_run");
+  const fs::path in = dir.path() / "in", tri = dir.path() / "tri", ba = dir.path() / "ba";
+  fs::create_directories(tri);
+  fs::create_directories(ba);
+  colmap::WriteReconstruction(in.string(), model, colmap::Format::kText);
+  std::string output;
+  Timer timer;
+  // COLMAP failing (no points triangulated, no model written) is a result, not a test failure.
+  const bool ok =
+      gth::testing::RunCommand("colmap point_triangulator --database_path " + db_path +
+                                   " --image_path " + testing::SharedDataDir() + "/" + scene +
+                                   "/images --input_path " + in.string() + " --output_path " +
+                                   tri.string(),
+                               &output) == 0 &&
+      gth::testing::RunCommand("colmap bundle_adjuster --input_path " + tri.string() +
+                                   " --output_path " + ba.string(),
+                               &output) == 0 &&
+      fs::exists(ba / "images.bin");
+  const double seconds = timer.Seconds();
+  if (!ok) {
+    return {scene, "colmap point_triangulator + bundle_adjuster: no model", c, seed, {}, 0,
+            seconds, -1, static_cast<int>(gt.images.size())};
+  }
+  const colmap::Reconstruction adjusted = colmap::ReadReconstruction(ba.string());
+  return {scene, "colmap point_triangulator + bundle_adjuster", c, seed,
+          testing::ComparePoses(adjusted, gt), FocalErrorPercent(adjusted, gt), seconds, -1,
+          static_cast<int>(gt.images.size())};
+}
+
+SceneRuns RunCase(const std::string& scene, const Case& c, uint64_t seed, bool with_fixed_focal) {
+  const std::string root = testing::SharedDataDir() + "/" + scene;
+  const colmap::Reconstruction gt = colmap::ReadReconstruction(root + "/gt");
+  const colmap::Reconstruction initial = MakeInitialModel(gt, c, seed);
+  SceneRuns runs;
+  runs.initial = {scene, "initial model", c, seed, testing::ComparePoses(initial, gt),
+                  FocalErrorPercent(initial, gt), -1, -1, static_cast<int>(gt.images.size())};
+  auto refine = [&](const RefineOptions& options, const std::string& method, RefineReport* report) {
+    colmap::Reconstruction rec = initial;
+    Timer timer;
+    *report = RefineReconstruction(options, root + "/images", &rec);
+    EXPECT_TRUE(colmap::ValidateReconstruction(rec).empty()) << scene;
+    return Row{scene, method, c, seed, testing::ComparePoses(rec, gt), FocalErrorPercent(rec, gt),
+               timer.Seconds(), report->num_frames_ok, report->num_images};
+  };
+  RefineOptions base;
+  runs.refined = refine(base, "**gth refine**", &runs.report);
+  if (with_fixed_focal) {
+    RefineOptions fixed = base;
+    fixed.bundle_adjustment.refine_focal_length = false;
+    RefineReport report;
+    runs.fixed_focal = refine(fixed, "gth refine --fixed-focal", &report);
+  }
+  const char* with_colmap = std::getenv("GTH_REFINE_COLMAP");
+  if (with_colmap && std::string(with_colmap) == "1") {
+    runs.colmap_known_poses = RunColmapKnownPoses(scene, initial, gt, c, seed);
+    runs.has_colmap = true;
+  }
+  return runs;
+}
+
+// "Enough verified matches" for the per-frame figure on lego: the frames whose initial matching
+// verified at least this many inliers over their pairs.
+constexpr int kStrongFrameMatches = 150;
+
+TEST(InitialModels, RefinementNeverMakesAFrameWorse) {
+  if (!fs::exists(testing::SharedDataDir() + "/templeSparseRing/gt")) {
+    GTEST_SKIP() << "no real scenes under " << testing::SharedDataDir() << " (set GTH_SHARED_DATA)";
+  }
+  SetLogLevel(std::getenv("GTH_REFINE_VERBOSE") ? LogLevel::kInfo : LogLevel::kWarning);
+  std::vector<Row> rows;
+  for (const std::string& scene : Words("GTH_REFINE_SCENES", "templeSparseRing lego dinoSparseRing")) {
+    for (const std::string& word : Words("GTH_REFINE_CASES", "5:6:0")) {
+      const Case c = ParseCase(word);
+      for (const std::string& seed_word : Words("GTH_REFINE_SEEDS", "1")) {
+        const uint64_t seed = std::stoull(seed_word);
+        const bool exact_focal = c.focal_percent == 0;
+        SceneRuns runs = RunCase(scene, c, seed, exact_focal);
+        const std::string what = scene + ", " + c.Name() + ", seed " + seed_word;
+        std::map<std::string, double> before;
+        for (const auto& e : runs.initial.errors.per_image) before[e.name] = e.rotation_deg;
+        std::map<std::string, const FrameReport*> frame_of;
+        for (const FrameReport& f : runs.report.frames) frame_of[f.name] = &f;
+        for (const auto& e : runs.refined.errors.per_image) {
+          const FrameReport& f = *frame_of.at(e.name);
+          EXPECT_LE(e.rotation_deg, before.at(e.name) + 0.1)
+              << what << ": " << e.name << " (" << FrameStatusName(f.status) << ", "
+              << f.num_observations << " observations)";
+          if (std::getenv("GTH_REFINE_VERBOSE")) {
+            std::printf("  %-18s %6.3f -> %6.3f deg  %-18s %5d obs %5d anchored %5d verified matches\n",
+                        e.name.c_str(), before.at(e.name), e.rotation_deg,
+                        FrameStatusName(f.status), f.num_observations, f.num_anchored_observations, f.num_verified_matches);
+          }
+        }
+        // --fixed-focal with the exact focal: no frame worse than before either, and on temple
+        // (where the adjustment determines the poses) at least as good as the free focal.
+        if (exact_focal) {
+          for (const auto& e : runs.fixed_focal.errors.per_image) {
+            EXPECT_LE(e.rotation_deg, before.at(e.name) + 0.1) << what << " --fixed-focal: " << e.name;
+          }
+        }
+        if (scene == "templeSparseRing") {
+          EXPECT_LE(runs.refined.errors.mean_rotation_deg, 0.85) << what;
+          EXPECT_LE(std::abs(runs.refined.focal_error_percent), 2.0) << what;
+          EXPECT_EQ(runs.refined.errors.num_images, 16) << what;
+          if (exact_focal) {
+            EXPECT_LE(runs.fixed_focal.errors.mean_rotation_deg,
+                      runs.refined.errors.mean_rotation_deg + 0.02)
+                << what;
+          }
+        }
+        // Frames with many matches (the threshold the README's table uses) and their errors.
+        int strong = 0;
+        double strong_max = 0;
+        for (const auto& e : runs.refined.errors.per_image) {
+          if (frame_of.at(e.name)->num_verified_matches < kStrongFrameMatches) continue;
+          ++strong;
+          strong_max = std::max(strong_max, e.rotation_deg);
+        }
+        std::printf("%s: %d frames with >= %d verified matches, at most %.3f deg\n", what.c_str(),
+                    strong, kStrongFrameMatches, strong_max);
+        std::printf("%s: %s\n", what.c_str(), runs.report.Summary().c_str());
+        rows.push_back(runs.initial);
+        rows.push_back(runs.refined);
+        if (exact_focal) rows.push_back(runs.fixed_focal);
+        if (runs.has_colmap) rows.push_back(runs.colmap_known_poses);
+        std::printf("%s\n", Table({runs.initial, runs.refined}).c_str());
+        std::fflush(stdout);
+      }
+    }
+  }
+  const std::string table = Table(rows);
+  std::printf("\n%s\n", table.c_str());
+  if (const char* path = std::getenv("GTH_REFINE_BENCH_OUT")) WriteTextFileAtomic(path, table);
+}
+
+}  // namespace
+}  // namespace gth::refine
