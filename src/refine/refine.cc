@@ -420,8 +420,7 @@ RefineReport RefineReconstruction(const RefineOptions& options,
     }
     std::ostringstream decision;
     decision << std::setprecision(3) << "median error " << before << " px without, " << after
-             << " px with a radial term, focal " << (focal_change >= 0 ? "changed by " : "")
-             << 100 * focal_change << "%";
+             << " px with a radial term, focal changed by " << 100 * focal_change << "%";
     const bool keep = summary.usable && after <= (1 - options.radial_min_gain) * before &&
                       focal_change <= options.radial_max_focal_change;
     report.radial_decision = (keep ? "added: " : "not added: ") + decision.str();

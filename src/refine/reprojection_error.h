@@ -55,19 +55,20 @@ class ReprojectionError {
   Eigen::Vector2d observed_;
 };
 
-// Number of COLMAP parameters of each supported model (compile-time, for the auto-diff sizes).
+// Number of COLMAP parameters of each supported model (compile-time, for the auto-diff sizes;
+// inline: the header is included by more than one translation unit).
 template <colmap::CameraModelId kModel>
-constexpr int kNumCameraParams = 0;
+inline constexpr int kNumCameraParams = 0;
 template <>
-constexpr int kNumCameraParams<colmap::CameraModelId::kSimplePinhole> = 3;
+inline constexpr int kNumCameraParams<colmap::CameraModelId::kSimplePinhole> = 3;
 template <>
-constexpr int kNumCameraParams<colmap::CameraModelId::kPinhole> = 4;
+inline constexpr int kNumCameraParams<colmap::CameraModelId::kPinhole> = 4;
 template <>
-constexpr int kNumCameraParams<colmap::CameraModelId::kSimpleRadial> = 4;
+inline constexpr int kNumCameraParams<colmap::CameraModelId::kSimpleRadial> = 4;
 template <>
-constexpr int kNumCameraParams<colmap::CameraModelId::kRadial> = 5;
+inline constexpr int kNumCameraParams<colmap::CameraModelId::kRadial> = 5;
 template <>
-constexpr int kNumCameraParams<colmap::CameraModelId::kOpenCV> = 8;
+inline constexpr int kNumCameraParams<colmap::CameraModelId::kOpenCV> = 8;
 
 // The cost function for an observation in a camera of `model`; the caller owns it (or hands it to
 // a ceres::Problem). Unsupported models are a programmer error here (CheckCameraSupported runs
