@@ -191,7 +191,7 @@ std::pair<double, double> PoseChange(const Sim3d& sim, const colmap::Rigid3d& in
 
 // Guided matching in rec's geometry over the first selection's pairs and each image's nearest
 // adjusted cameras (frames in `excluded` left out); replaces *tracks when it found any.
-bool MatchGuided(const RefineOptions& options, const std::vector<ImagePair>& first_pairs,
+bool MatchGuided(const RefineOptions& options, int round, const std::vector<ImagePair>& first_pairs,
                  const FeatureMap& features, const std::set<image_t>& excluded,
                  const colmap::Reconstruction& rec, RefineReport* report,
                  std::vector<Track>* tracks) {
@@ -215,7 +215,9 @@ bool MatchGuided(const RefineOptions& options, const std::vector<ImagePair>& fir
     ++report->num_pairs_guided;
     report->num_guided_matches += static_cast<int>(v.inliers.size());
   }
-  GTH_LOG(kInfo) << "refine: guided matching: " << report->num_guided_matches << " matches in "
+  GTH_LOG(kInfo) << "refine: guided matching " << round + 1 << "/"
+                 << options.guided_matching.num_rounds << ": " << report->num_guided_matches
+                 << " matches in "
                  << report->num_pairs_guided << " of " << pairs.size() << " pairs";
   if (report->num_pairs_guided == 0) return false;
   *tracks = BuildTracks(guided, options.triangulation.min_track_length);
@@ -390,7 +392,7 @@ RefineReport RefineReconstruction(const RefineOptions& options,
       Timer stage;
       bool guided_tracks = false;
       if (options.guided_matching.enabled) {
-        guided_tracks = MatchGuided(options, pairs, features, excluded, *rec, &report, &tracks);
+        guided_tracks = MatchGuided(options, round, pairs, features, excluded, *rec, &report, &tracks);
       }
       if (!options.retriangulate && !guided_tracks) break;
       Triangulate(final_triangulation, tracks, rec, excluded, &features);

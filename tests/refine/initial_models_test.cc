@@ -26,6 +26,7 @@
 #include "core/fs.h"
 #include "core/log.h"
 #include "core/timer.h"
+#include "refine/camera_models.h"
 #include "refine/refine.h"
 #include "synthetic_scene.h"
 #include "test_util.h"
@@ -34,14 +35,6 @@ namespace gth::refine {
 namespace {
 
 namespace fs = std::filesystem;
-
-std::vector<std::string> Words(const char* name, const char* fallback) {
-  const char* env = std::getenv(name);
-  std::istringstream in(env && *env ? env : fallback);
-  std::vector<std::string> words;
-  for (std::string s; in >> s;) words.push_back(s);
-  return words;
-}
 
 struct Case {
   double rotation_deg = 0, center_percent = 0, focal_percent = 0;
@@ -61,12 +54,11 @@ Case ParseCase(const std::string& word) {
   return c;
 }
 
+// Mean over images of their camera's focal length (any model refinement supports).
 double MeanFocal(const colmap::Reconstruction& rec) {
   double sum = 0;
   for (const auto& [id, image] : rec.images) {
-    const colmap::Camera& camera = rec.cameras.at(image.camera_id);
-    sum += camera.params.size() == 4 ? 0.5 * (camera.params[0] + camera.params[1])
-                                     : camera.params[0];
+    sum += MeanFocalLength(rec.cameras.at(image.camera_id));
   }
   return sum / rec.images.size();
 }
@@ -251,10 +243,10 @@ TEST(InitialModels, RefinementNeverMakesAFrameWorse) {
   }
   SetLogLevel(std::getenv("GTH_REFINE_VERBOSE") ? LogLevel::kInfo : LogLevel::kWarning);
   std::vector<Row> rows;
-  for (const std::string& scene : Words("GTH_REFINE_SCENES", "templeSparseRing lego dinoSparseRing")) {
-    for (const std::string& word : Words("GTH_REFINE_CASES", "5:6:0")) {
+  for (const std::string& scene : testing::EnvWords("GTH_REFINE_SCENES", "templeSparseRing lego dinoSparseRing")) {
+    for (const std::string& word : testing::EnvWords("GTH_REFINE_CASES", "5:6:0")) {
       const Case c = ParseCase(word);
-      for (const std::string& seed_word : Words("GTH_REFINE_SEEDS", "1")) {
+      for (const std::string& seed_word : testing::EnvWords("GTH_REFINE_SEEDS", "1")) {
         const uint64_t seed = std::stoull(seed_word);
         const bool exact_focal = c.focal_percent == 0;
         SceneRuns runs = RunCase(scene, c, seed, exact_focal);

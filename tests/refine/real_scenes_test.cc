@@ -26,22 +26,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::vector<std::string> Scenes() {
-  const char* env = std::getenv("GTH_REFINE_SCENES");
-  std::istringstream in(env && *env ? env : "templeSparseRing lego");
-  std::vector<std::string> scenes;
-  for (std::string s; in >> s;) scenes.push_back(s);
-  return scenes;
-}
-
-std::vector<uint64_t> Seeds() {
-  const char* env = std::getenv("GTH_REFINE_SEEDS");
-  std::istringstream in(env && *env ? env : "42");
-  std::vector<uint64_t> seeds;
-  for (uint64_t s; in >> s;) seeds.push_back(s);
-  return seeds;
-}
-
 struct Row {
   std::string scene;
   uint64_t seed = 0;
@@ -142,9 +126,9 @@ TEST(RealScenes, RefinedErrorsAreWithinTenPercentOfColmapsOwn) {
   }
   SetLogLevel(LogLevel::kWarning);
   std::vector<Row> rows;
-  for (const std::string& scene : Scenes()) {
-    for (uint64_t seed : Seeds()) {
-      rows.push_back(RunScene(scene, seed));
+  for (const std::string& scene : testing::EnvWords("GTH_REFINE_SCENES", "templeSparseRing lego")) {
+    for (const std::string& seed : testing::EnvWords("GTH_REFINE_SEEDS", "42")) {
+      rows.push_back(RunScene(scene, std::stoull(seed)));
       const Row& r = rows.back();
       ExpectWithinTenPercentOfColmap(r);
     }
@@ -165,7 +149,7 @@ TEST(RealScenes, AnAccurateModelStaysAccurate) {
   }
   SetLogLevel(LogLevel::kWarning);
   std::vector<Row> rows;
-  for (const std::string& scene : Scenes()) {
+  for (const std::string& scene : testing::EnvWords("GTH_REFINE_SCENES", "templeSparseRing lego")) {
     rows.push_back(RunScene(scene, 0, /*perturb=*/false));
     ExpectWithinTenPercentOfColmap(rows.back());
   }

@@ -10,6 +10,7 @@
 #include <opencv2/imgproc.hpp>
 #include <cstdlib>
 #include <random>
+#include <sstream>
 
 #include "core/check.h"
 #include "core/parallel.h"
@@ -316,6 +317,14 @@ std::string SharedDataDir() {
   const char* env = std::getenv("GTH_SHARED_DATA");
   if (env && *env) return env;
   return gth::testing::SourcePath("../shared/data");
+}
+
+std::vector<std::string> EnvWords(const char* name, const char* fallback) {
+  const char* env = std::getenv(name);
+  std::istringstream in(env && *env ? env : fallback);
+  std::vector<std::string> words;
+  for (std::string w; in >> w;) words.push_back(w);
+  return words;
 }
 
 PoseErrors ComparePoses(const colmap::Reconstruction& est, const colmap::Reconstruction& gt) {

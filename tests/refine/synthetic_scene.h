@@ -81,6 +81,8 @@ void PerturbPoses(double rotation_deg,
 
 // The real scenes with ground truth: $GTH_SHARED_DATA, else ../shared/data beside the sources.
 std::string SharedDataDir();
+// The words of environment variable `name` (whitespace-separated), or of `fallback` when unset.
+std::vector<std::string> EnvWords(const char* name, const char* fallback);
 
 struct PoseErrors {
   int num_images = 0;  // matched by name
