@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
-# Reproduces the README's "Performance" table: every gth-bench subcommand with 2 threads at
-# 518x392, the VGGT-1B runs under both OPENBLAS_CORETYPE settings. Writes one log per bench to
-# OUT_DIR (default bench-results/). Takes about 30 minutes on the 2-core reference machine; the
-# full-width S=100 memory run (another ~60 minutes) only with --with-s100.
+# Reproduces the README's "Performance" tables: every gth-bench subcommand with 2 threads at
+# 518x392 (OPENBLAS_CORETYPE=Haswell as in the tests; the products are oneDNN's, which ignores
+# it), the 1-thread whole model, and with --with-s100 the full-width N=100 streamed runs in
+# float32 and bf16 (seconds per frame and memory). Writes one log per bench to OUT_DIR (default
+# bench-results/). About 20 minutes on the 2-core reference machine, another 20 with --with-s100.
 set -euo pipefail
 out=bench-results
 with_s100=0
@@ -17,24 +18,26 @@ bench="$(dirname "$0")/../build/bin/gth-bench"
 [[ -x "$bench" ]] || { echo "run-benchmarks: $bench not found; build first (tools/setup.sh)" >&2; exit 1; }
 mkdir -p "$out"
 run() {  # run NAME CORETYPE ARGS...
-  local name="$1" core="$2"; shift 2
-  echo "== $name (OPENBLAS_CORETYPE=${core:-unset})" >&2
-  if [[ -n "$core" ]]; then OPENBLAS_CORETYPE="$core" "$bench" --threads 2 "$@"; else
-    env -u OPENBLAS_CORETYPE "$bench" --threads 2 "$@"; fi > "$out/$name.txt" 2>&1
+  local name="$1" core="$2" threads=2; shift 2
+  if [[ "$1" == --threads ]]; then threads="$2"; shift 2; fi
+  echo "== $name (OPENBLAS_CORETYPE=${core:-unset}, $threads threads)" >&2
+  if [[ -n "$core" ]]; then OPENBLAS_CORETYPE="$core" "$bench" --threads "$threads" "$@"; else
+    env -u OPENBLAS_CORETYPE "$bench" --threads "$threads" "$@"; fi > "$out/$name.txt" 2>&1
   tail -n 3 "$out/$name.txt" >&2
 }
-run gemm_haswell Haswell gemm
-run gemm_unset "" gemm
+run gemm Haswell gemm
 run attention Haswell attention
-run vggt_f32_haswell Haswell vggt --frames 1,2
-run vggt_f32_unset "" vggt --frames 1,2
-run vggt_bf16_haswell Haswell vggt --frames 1,2 --bf16
-run vggt_bf16_unset "" vggt --frames 1,2 --bf16
+run dpt Haswell dpt --frames 1,2
+run vggt_f32 Haswell vggt --frames 1,2
+run vggt_bf16 Haswell vggt --frames 1,2 --bf16
 run pi3_f32_haswell Haswell pi3 --frames 1,2
 run megaloc_haswell Haswell megaloc
 run global_block Haswell global-block --frames 25,50,100,200 --dense-max 50
 run scaling_w256 Haswell vggt --config "$(dirname "$0")/gth-bench/configs/vggt_w256.json" --frames 25,100 --hunt
+run vggt_f32_1thread Haswell --threads 1 vggt --frames 1
+run dpt_1thread Haswell --threads 1 dpt --frames 1
 if [[ "$with_s100" == 1 ]]; then
-  run vggt_s100_hunt Haswell vggt --frames 100 --hunt
+  run vggt_s100_hunt_f32 Haswell vggt --frames 100 --hunt
+  run vggt_s100_hunt_bf16 Haswell vggt --frames 100 --hunt --bf16
 fi
 echo "run-benchmarks: logs in $out/" >&2

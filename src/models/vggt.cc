@@ -1,5 +1,7 @@
 #include "models/vggt.h"
 
+#include <malloc.h>  // malloc_trim (glibc)
+
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -110,6 +112,9 @@ VggtModel VggtModel::Load(VggtConfig config, const WeightSource& source, bool bf
   }
   if (source.synthetic()) m.parameter_count_ = b.synthetic_numel();
   m.weight_bytes_ = 4 * m.parameter_count_ - 2 * bf16_parameters;
+  // The released float32 blocks leave holes between the bf16 copies on the heap: give their
+  // pages back (measured: 0.35 GB at S=1 otherwise stayed resident for the whole run).
+  if (bf16) malloc_trim(0);
   return m;
 }
 
@@ -317,6 +322,7 @@ VggtOutputs RunVggt(const VggtModel& model, const Tensor& images, const VggtRunO
     Tensor* values;
     Tensor* conf;
   };
+  nn::Workspace head_workspace;  // shared by the two heads
   for (const DptRun& d : {DptRun{options.run_depth && c.enable_depth, "depth_head", model.depth_head(), c.depth_head,
                                  &out.depth, &out.depth_conf},
                           DptRun{options.run_point && c.enable_point, "point_head", model.point_head(), c.point_head,
@@ -324,7 +330,7 @@ VggtOutputs RunVggt(const VggtModel& model, const Tensor& images, const VggtRunO
     if (!d.run) continue;
     timer.Restart();
     f0 = nn::FlopCount();
-    ActivateDpt(RunDptHead(d.weights, c, dpt_inputs, g, h, w), d.head, d.values, d.conf);
+    ActivateDpt(RunDptHead(d.weights, c, dpt_inputs, g, h, w, &head_workspace), d.head, d.values, d.conf);
     stage(d.stage, timer, f0);
   }
   for (int layer : options.keep_layers) out.aggregated[layer] = store.Whole(layer);

@@ -18,6 +18,7 @@
 #include "hunt/token_grid.h"
 #include "models/layer_store.h"
 #include "models/vggt_config.h"
+#include "nn/workspace.h"
 #include "models/weights.h"
 #include "nn/transformer.h"
 
@@ -192,8 +193,11 @@ std::set<int> LayersToKeep(const VggtConfig& config, std::set<int> extra, bool c
 std::vector<int32_t> TokenPositions(const TokenGrid& grid);
 // The aggregated tokens [P, 2C] of one frame at DPT level `level` (0..3).
 using DptFrameInput = std::function<Tensor(int level, int64_t frame)>;
-// DPT head -> [S, out_dim, H, W] before activation; frames are processed one at a time.
+// DPT head -> [S, out_dim, H, W] before activation; frames are processed one at a time. Its maps
+// live in `workspace` (a local one when null): pass the run's to reuse them across calls.
 Tensor RunDptHead(const DptHeadWeights& w, const VggtConfig& config, const DptFrameInput& input,
-                  const TokenGrid& grid, int64_t image_h, int64_t image_w);
+                  const TokenGrid& grid, int64_t image_h, int64_t image_w, nn::Workspace* workspace = nullptr);
+// Bytes of the DPT head's workspace for images of image_h x image_w (both heads share one).
+int64_t DptWorkspaceBytes(const VggtConfig& config, int64_t image_h, int64_t image_w);
 
 }  // namespace gth::models

@@ -1,6 +1,9 @@
 #include "models/vggt_heads.h"
 
+#include <algorithm>
+#include <array>
 #include <cmath>
+#include <numeric>
 #include <cstring>
 
 #include "core/check.h"
@@ -8,6 +11,7 @@
 #include "nn/conv.h"
 #include "nn/gemm.h"
 #include "nn/ops.h"
+#include "nn/workspace.h"
 
 namespace gth::models {
 
@@ -117,7 +121,7 @@ std::vector<Tensor> RunCameraHead(const CameraHeadWeights& w, const VggtConfig& 
 }
 
 void AddDptPositionEmbedding(Tensor* x, double aspect) {
-  const int64_t c = x->dim(0), h = x->dim(1), w = x->dim(2);
+  const int64_t h = x->dim(0), w = x->dim(1), c = x->dim(2);
   GTH_CHECK(c % 4 == 0) << "DPT position embedding needs channels divisible by 4";
   const double diag = std::sqrt(aspect * aspect + 1.0);
   const double sx = aspect / diag, sy = 1.0 / diag;
@@ -131,18 +135,30 @@ void AddDptPositionEmbedding(Tensor* x, double aspect) {
   const int64_t q = c / 4;
   std::vector<double> omega(q);
   for (int64_t k = 0; k < q; ++k) omega[k] = 1.0 / std::pow(100.0, static_cast<double>(k) / q);
+  // The x terms depend on (column, k) only and the y terms on (row, k): tabulated once.
+  std::vector<float> col_sin(w * q), col_cos(w * q), row_sin(h * q), row_cos(h * q);
+  for (int64_t k = 0; k < q; ++k) {
+    for (int64_t j = 0; j < w; ++j) {
+      const double v = coord(j, w, sx) * omega[k];
+      col_sin[j * q + k] = 0.1f * static_cast<float>(std::sin(v));
+      col_cos[j * q + k] = 0.1f * static_cast<float>(std::cos(v));
+    }
+    for (int64_t i = 0; i < h; ++i) {
+      const double v = coord(i, h, sy) * omega[k];
+      row_sin[i * q + k] = 0.1f * static_cast<float>(std::sin(v));
+      row_cos[i * q + k] = 0.1f * static_cast<float>(std::cos(v));
+    }
+  }
   float* d = x->data();
-  ParallelFor(q, 1, [&](int64_t k0, int64_t k1) {
-    for (int64_t k = k0; k < k1; ++k)
-      for (int64_t i = 0; i < h; ++i) {
-        const double yv = coord(i, h, sy) * omega[k];
-        for (int64_t j = 0; j < w; ++j) {
-          const double xv = coord(j, w, sx) * omega[k];
-          const int64_t px = i * w + j;
-          d[(k)*h * w + px] += 0.1f * static_cast<float>(std::sin(xv));
-          d[(q + k) * h * w + px] += 0.1f * static_cast<float>(std::cos(xv));
-          d[(2 * q + k) * h * w + px] += 0.1f * static_cast<float>(std::sin(yv));
-          d[(3 * q + k) * h * w + px] += 0.1f * static_cast<float>(std::cos(yv));
+  ParallelFor(h, 1, [&](int64_t i0, int64_t i1) {
+    for (int64_t i = i0; i < i1; ++i)
+      for (int64_t j = 0; j < w; ++j) {
+        float* px = d + (i * w + j) * c;
+        for (int64_t k = 0; k < q; ++k) {
+          px[k] += col_sin[j * q + k];
+          px[q + k] += col_cos[j * q + k];
+          px[2 * q + k] += row_sin[i * q + k];
+          px[3 * q + k] += row_cos[i * q + k];
         }
       }
   });
@@ -150,70 +166,139 @@ void AddDptPositionEmbedding(Tensor* x, double aspect) {
 
 namespace {
 
-// ResidualConvUnit with the checkpoint's in-place ReLU quirk: the skip adds relu(x), not x.
-Tensor Rcu(const DptHeadWeights::Rcu& u, Tensor x) {
-  nn::ReluInPlace(&x);
-  Tensor y = nn::Conv2d(x, u.conv1.w, u.conv1.b, 1, 1);
-  nn::ReluInPlace(&y);
-  y = nn::Conv2d(y, u.conv2.w, u.conv2.b, 1, 1);
-  nn::AddInPlace(&y, x);
-  return y;
+// Workspace slots of the DPT head's maps (all channels-last); each grows to its largest use and
+// is reused by every later level, frame and call.
+enum Slot : int { kTokens, kProjected, kResized, kFeature0, kFeature1, kFeature2, kFeature3, kHidden, kUpsampled,
+                  kFused, kOutConv1, kFullRes, kOutConv2, kNumSlots };
+
+// Floats each slot needs for an image of h x w: the largest map it holds (level l's feature map
+// is 4, 2, 1 and 1/2 times the patch grid per side; the fusions upsample to 8x).
+std::array<int64_t, kNumSlots> SlotFloats(const VggtConfig& c, int64_t h, int64_t w) {
+  const int64_t hp = h / c.patch_size, wp = w / c.patch_size, np = hp * wp;
+  const int64_t f = c.dpt.features, hw = h * w;
+  const auto& oc = c.dpt.out_channels;
+  const int64_t half = nn::ConvOutputSize(hp, 3, 2, 1) * nn::ConvOutputSize(wp, 3, 2, 1);
+  std::array<int64_t, kNumSlots> n{};
+  n[kTokens] = np * 2 * c.aggregator.embed_dim;
+  n[kProjected] = np * *std::max_element(oc.begin(), oc.end());
+  n[kResized] = std::max({16 * np * oc[0], 4 * np * oc[1], half * oc[3]});
+  n[kFeature0] = 16 * np * f;
+  n[kFeature1] = 4 * np * f;
+  n[kFeature2] = np * f;
+  n[kFeature3] = half * f;
+  n[kHidden] = 16 * np * f;
+  n[kUpsampled] = n[kFused] = 64 * np * f;
+  n[kOutConv1] = 64 * np * (f / 2);
+  n[kFullRes] = hw * (f / 2);
+  n[kOutConv2] = hw * 32;
+  return n;
 }
 
-// FeatureFusionBlock: out_conv(upsample(RCU2(a + RCU1(b)))) (b optional).
-Tensor Fuse(const DptHeadWeights::Fusion& f, const Tensor& a, const Tensor* b, int64_t out_h, int64_t out_w) {
-  Tensor x = a.Clone();
-  if (b) nn::AddInPlace(&x, Rcu(f.rcu1, b->Clone()));
-  x = Rcu(f.rcu2, x);
-  x = nn::ResizeBilinearAlignCorners(x, static_cast<int>(out_h), static_cast<int>(out_w));
-  return nn::Conv2d(x, f.out_conv.w, f.out_conv.b, 1, 0);
+Tensor Map(nn::Workspace* ws, int slot, int64_t h, int64_t w, int64_t c) {
+  return Tensor::View(ws->Get(slot, h * w * c), {h, w, c}, nullptr);
+}
+
+// ResidualConvUnit in place on x, with the checkpoint's in-place ReLU quirk: the skip adds
+// relu(x), not x. `also_add` (may be null) joins the skip, so the fusion block's sum costs no
+// extra pass.
+void Rcu(const DptHeadWeights::Rcu& u, Tensor* x, const Tensor* also_add, nn::Workspace* ws) {
+  nn::ReluInPlace(x);
+  Tensor hidden = Map(ws, kHidden, x->dim(0), x->dim(1), u.conv1.w.dim(0));
+  nn::ConvEpilogue relu;
+  relu.relu = true;
+  nn::Conv2d(*x, u.conv1.w, u.conv1.b, 1, 1, relu, &hidden);
+  if (also_add) nn::AddInPlace(x, *also_add);
+  nn::ConvEpilogue skip;
+  skip.accumulate = true;
+  nn::Conv2d(hidden, u.conv2.w, u.conv2.b, 1, 1, skip, x);
+}
+
+// FeatureFusionBlock: out_conv(upsample(RCU2(a + RCU1(b)))) -> the kFused slot. Works in place on
+// `b`'s map (or on `a`'s when there is no b); `a` may be the kFused slot itself, read before it
+// is overwritten.
+Tensor Fuse(const DptHeadWeights::Fusion& f, Tensor a, Tensor* b, int64_t out_h, int64_t out_w, nn::Workspace* ws) {
+  Tensor x = a;
+  if (b) {
+    Rcu(f.rcu1, b, &a, ws);
+    x = *b;
+  }
+  Rcu(f.rcu2, &x, nullptr, ws);
+  Tensor up = Map(ws, kUpsampled, out_h, out_w, x.dim(2));
+  nn::ResizeBilinearAlignCorners(x, &up);
+  Tensor fused = Map(ws, kFused, out_h, out_w, f.out_conv.w.dim(0));
+  nn::Conv2d(up, f.out_conv.w, f.out_conv.b, 1, 0, {}, &fused);
+  return fused;
 }
 
 }  // namespace
 
+int64_t DptWorkspaceBytes(const VggtConfig& config, int64_t image_h, int64_t image_w) {
+  const std::array<int64_t, kNumSlots> floats = SlotFloats(config, image_h, image_w);
+  return 4 * std::accumulate(floats.begin(), floats.end(), int64_t{0});
+}
+
 Tensor RunDptHead(const DptHeadWeights& w, const VggtConfig& c, const DptFrameInput& input, const TokenGrid& grid,
-                  int64_t image_h, int64_t image_w) {
+                  int64_t image_h, int64_t image_w, nn::Workspace* workspace) {
+  nn::Workspace local;
+  nn::Workspace* ws = workspace ? workspace : &local;
+  const std::array<int64_t, kNumSlots> floats = SlotFloats(c, image_h, image_w);
+  for (int slot = 0; slot < kNumSlots; ++slot) ws->Get(slot, floats[slot]);  // once: no map grows later
   const int64_t s = grid.frames, p = grid.tokens_per_frame(), hp = grid.patch_h, wp = grid.patch_w;
   const int64_t np = hp * wp, din = 2 * c.aggregator.embed_dim;
   const double aspect = static_cast<double>(image_w) / image_h;
-  const int64_t out_dim = w.output_conv2b.w.dim(0);
+  const Conv& last = w.output_conv2b;
+  const int64_t out_dim = last.w.dim(0), last_in = last.w.dim(1), hw = image_h * image_w;
   Tensor out = Tensor::Empty({s, out_dim, image_h, image_w});
+  // Maps are channels-last [h, w, C] throughout (nn/conv.h); the output is [S, D, H, W].
   for (int64_t f = 0; f < s; ++f) {
     Tensor feats[4];
     for (int l = 0; l < 4; ++l) {
-      // Patch tokens of this frame, normalised by the shared norm, as a [din, hp, wp] map.
+      // Patch tokens of this frame, normalised by the shared norm: already a [hp, wp, din] map.
       const Tensor frame = input(l, f);
       GTH_CHECK(frame.shape() == (Shape{p, din}));
-      Tensor z = Tensor::Empty({np, din});
+      Tensor z = Tensor::View(ws->Get(kTokens, np * din), {np, din}, nullptr);
       std::memcpy(z.data(), frame.data() + grid.patch_start * din, sizeof(float) * np * din);
       nn::LayerNormInPlace(&z, w.norm_w, w.norm_b, 1e-5f);
-      const int64_t oc = w.projects[l].w.dim(0);
-      Tensor proj = Tensor::Empty({oc, hp, wp});
-      for (int64_t o = 0; o < oc; ++o)
-        std::fill(proj.data() + o * np, proj.data() + (o + 1) * np, w.projects[l].b[o]);
-      // proj[oc, np] = W [oc, din] * z^T
-      nn::Gemm(false, true, oc, np, din, 1.0f, w.projects[l].w.data(), din, z.data(), din, 1.0f, proj.data(), np);
+      const Conv& project = w.projects[l];
+      const int64_t oc = project.w.dim(0);
+      Tensor proj = Map(ws, kProjected, hp, wp, oc);
+      for (int64_t t = 0; t < np; ++t) std::memcpy(proj.data() + t * oc, project.b.data(), sizeof(float) * oc);
+      // proj[np, oc] = z [np, din] * W^T
+      nn::Gemm(false, true, np, oc, din, 1.0f, z.data(), din, project.w.data(), din, 1.0f, proj.data(), oc);
       AddDptPositionEmbedding(&proj, aspect);
-      Tensor r;
-      switch (l) {
-        case 0: r = nn::ConvTranspose2d(proj, w.resize0.w, w.resize0.b, 4, 0); break;
-        case 1: r = nn::ConvTranspose2d(proj, w.resize1.w, w.resize1.b, 2, 0); break;
-        case 2: r = proj; break;
-        default: r = nn::Conv2d(proj, w.resize3.w, w.resize3.b, 2, 1); break;
+      Tensor r = proj;
+      if (l != 2) {
+        const Conv& rs = l == 0 ? w.resize0 : l == 1 ? w.resize1 : w.resize3;
+        const int64_t k = rs.w.dim(2);
+        if (l < 2) {  // transposed convolutions, kernel = stride (4, 2)
+          r = Map(ws, kResized, nn::ConvTransposeOutputSize(hp, k, static_cast<int>(k), 0),
+                  nn::ConvTransposeOutputSize(wp, k, static_cast<int>(k), 0), rs.w.dim(1));
+          nn::ConvTranspose2d(proj, rs.w, rs.b, static_cast<int>(k), 0, &r);
+        } else {  // 3x3, stride 2, padding 1
+          r = Map(ws, kResized, nn::ConvOutputSize(hp, k, 2, 1), nn::ConvOutputSize(wp, k, 2, 1), rs.w.dim(0));
+          nn::Conv2d(proj, rs.w, rs.b, 2, 1, {}, &r);
+        }
       }
-      feats[l] = nn::Conv2d(r, w.layer_rn[l].w, Tensor(), 1, 1);
+      feats[l] = Map(ws, kFeature0 + l, r.dim(0), r.dim(1), w.layer_rn[l].w.dim(0));
+      nn::Conv2d(r, w.layer_rn[l].w, Tensor(), 1, 1, {}, &feats[l]);
     }
-    Tensor o = Fuse(w.refinenet[3], feats[3], nullptr, feats[2].dim(1), feats[2].dim(2));
-    o = Fuse(w.refinenet[2], o, &feats[2], feats[1].dim(1), feats[1].dim(2));
-    o = Fuse(w.refinenet[1], o, &feats[1], feats[0].dim(1), feats[0].dim(2));
-    o = Fuse(w.refinenet[0], o, &feats[0], 2 * feats[0].dim(1), 2 * feats[0].dim(2));
-    o = nn::Conv2d(o, w.output_conv1.w, w.output_conv1.b, 1, 1);
-    o = nn::ResizeBilinearAlignCorners(o, static_cast<int>(image_h), static_cast<int>(image_w));
-    AddDptPositionEmbedding(&o, aspect);
-    o = nn::Conv2d(o, w.output_conv2a.w, w.output_conv2a.b, 1, 1);
-    nn::ReluInPlace(&o);
-    o = nn::Conv2d(o, w.output_conv2b.w, w.output_conv2b.b, 1, 0);
-    std::memcpy(out.data() + f * out_dim * image_h * image_w, o.data(), sizeof(float) * o.numel());
+    Tensor o = Fuse(w.refinenet[3], feats[3], nullptr, feats[2].dim(0), feats[2].dim(1), ws);
+    o = Fuse(w.refinenet[2], o, &feats[2], feats[1].dim(0), feats[1].dim(1), ws);
+    o = Fuse(w.refinenet[1], o, &feats[1], feats[0].dim(0), feats[0].dim(1), ws);
+    o = Fuse(w.refinenet[0], o, &feats[0], 2 * feats[0].dim(0), 2 * feats[0].dim(1), ws);
+    Tensor o1 = Map(ws, kOutConv1, o.dim(0), o.dim(1), w.output_conv1.w.dim(0));
+    nn::Conv2d(o, w.output_conv1.w, w.output_conv1.b, 1, 1, {}, &o1);
+    Tensor full = Map(ws, kFullRes, image_h, image_w, o1.dim(2));
+    nn::ResizeBilinearAlignCorners(o1, &full);
+    AddDptPositionEmbedding(&full, aspect);
+    Tensor o2 = Map(ws, kOutConv2, image_h, image_w, w.output_conv2a.w.dim(0));
+    nn::ConvEpilogue relu;
+    relu.relu = true;
+    nn::Conv2d(full, w.output_conv2a.w, w.output_conv2a.b, 1, 1, relu, &o2);
+    // The last 1x1 convolution writes channel-first: out[D, hw] = W [D, Cin] * o2[hw, Cin]^T + b.
+    float* dst = out.data() + f * out_dim * hw;
+    for (int64_t d = 0; d < out_dim; ++d) std::fill(dst + d * hw, dst + (d + 1) * hw, last.b[d]);
+    nn::Gemm(false, true, out_dim, hw, last_in, 1.0f, last.w.data(), last_in, o2.data(), last_in, 1.0f, dst, hw);
   }
   return out;
 }

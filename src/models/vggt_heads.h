@@ -26,7 +26,7 @@ std::vector<Tensor> RunCameraHead(const CameraHeadWeights& w, const VggtConfig& 
 // and confidence [S, H, W], applying the head's activations.
 void ActivateDpt(const Tensor& raw, const VggtConfig::HeadOutput& head, Tensor* values, Tensor* conf);
 
-// DPT sin-cos position embedding added in place to x [C, h, w] (ratio 0.1) for an image of
+// DPT sin-cos position embedding added in place to the channels-last map x [h, w, C] (ratio 0.1) for an image of
 // aspect width / height (ref: vggt/heads/utils.py).
 void AddDptPositionEmbedding(Tensor* x, double aspect);
 

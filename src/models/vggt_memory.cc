@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <set>
 
+#include "models/vggt.h"
+
 namespace gth::models {
 
 namespace {
@@ -18,8 +20,8 @@ int64_t VggtRetainedBytes(const VggtConfig& c, int64_t s, int64_t h, int64_t w, 
 
 VggtMemoryEstimate EstimateVggtMemory(const VggtConfig& c, int64_t s, int64_t h, int64_t w, int64_t kv_rows,
                                       int extra_kept_layers, int64_t weight_bytes, bool retained_on_disk) {
-  constexpr int64_t kChunk = 4096;       // transformer.cc kChunkRows
-  constexpr int64_t kIm2col = 16 << 20;  // conv.cc kMaxColFloats
+  constexpr int64_t kChunk = 4096;              // transformer.cc kChunkRows
+  constexpr int64_t kPanels = int64_t{64} << 20;  // attention.h panel_budget_bytes
   const int64_t hp = h / c.patch_size, wp = w / c.patch_size, np = hp * wp;
   const int64_t p = c.patch_start() + np, t = s * p, dim = c.aggregator.embed_dim;
   const int64_t hidden = c.aggregator.mlp_hidden;
@@ -32,20 +34,17 @@ VggtMemoryEstimate EstimateVggtMemory(const VggtConfig& c, int64_t s, int64_t h,
   // chunk of whole frames; global blocks the K/V of kv_rows plus the same per query chunk.
   const int64_t local_rows = std::max(p, std::min<int64_t>(t, kChunk / p * p));
   const int64_t local_tmp = local_rows * (6 * dim + hidden) * kF;
-  const int64_t global_tmp = kv_rows * 2 * dim * kF + std::min(t, kChunk) * (4 * dim + hidden) * kF;
+  const int64_t global_tmp = kv_rows * 2 * dim * kF + std::min(t, kChunk) * (4 * dim + hidden) * kF +
+                             std::min(kPanels, kv_rows * 2 * dim * kF);
   const int64_t dino_tokens = s * np * c.dino.embed_dim * kF;
   e.aggregator = t * dim * kF + kept_bytes + std::max(local_tmp, global_tmp) + dino_tokens;
   // Heads: outputs (depth + conf, points + conf, and the raw head output while activating), and
-  // one frame's DPT maps: the full-resolution ones after the last upsampling, the refinement maps
-  // at 8x the patch grid, and two im2col buffers (see vggt_heads.cc, conv.cc).
-  const int64_t hw = h * w;
-  const int64_t outputs = s * hw * kF * (2 + 4 + 4);
-  const int64_t f = c.dpt.features;
-  const int64_t dpt_frame = (f / 2 + 32) * hw * kF + 3 * f * (64 * np) * kF + 2 * kIm2col * kF;
-  e.heads = kept_bytes + outputs + dpt_frame;
+  // the DPT heads' workspace (one frame's maps, models/vggt_heads.cc).
+  const int64_t outputs = s * h * w * kF * (2 + 4 + 4);
+  e.heads = kept_bytes + outputs + DptWorkspaceBytes(c, h, w);
   // Runtime overhead measured on this engine (libraries, allocator slack, thread stacks).
   constexpr int64_t kRuntime = int64_t{150} << 20;
-  e.total = e.weights + e.inputs + std::max(e.aggregator, e.heads) + kRuntime;
+  e.total = e.weights + e.inputs + e.aggregator + (e.heads - kept_bytes) + kRuntime;
   return e;
 }
 

@@ -13,8 +13,11 @@ struct VggtMemoryEstimate {
   int64_t weights = 0;     // bound tensors as float32 (mapped F32 pages count once touched)
   int64_t inputs = 0;      // the image tensor
   int64_t aggregator = 0;  // tokens, kept layers, the largest block's temporaries
-  int64_t heads = 0;       // kept layers, head outputs, one frame's DPT temporaries
-  int64_t total = 0;       // weights + inputs + max(aggregator, heads) + runtime overhead
+  int64_t heads = 0;       // kept layers, head outputs, the DPT heads' workspace
+  // weights + inputs + aggregator + what the heads add to it + runtime overhead: the aggregator's
+  // temporaries are not all given back to the system before the heads run (measured: resident
+  // memory after the aggregator stays at its peak), so the heads' workspace comes on top.
+  int64_t total = 0;
 };
 
 // kv_rows: the most K/V rows any global layer computes (S*P dense; min(K,S)*P with anchors).

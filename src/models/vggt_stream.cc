@@ -86,13 +86,13 @@ std::vector<StreamedFrame> VggtStreamer::Run(const std::vector<int>& frames, con
   if (o_.run_depth && c_.enable_depth) {
     timer.Restart();
     f0 = nn::FlopCount();
-    ActivateDpt(RunDptHead(m_.depth_head(), c_, input, g, h_, w_), c_.depth_head, &depth, &depth_conf);
+    ActivateDpt(RunDptHead(m_.depth_head(), c_, input, g, h_, w_, &head_workspace_), c_.depth_head, &depth, &depth_conf);
     stage("depth_head", timer, f0);
   }
   if (o_.run_point && c_.enable_point) {
     timer.Restart();
     f0 = nn::FlopCount();
-    ActivateDpt(RunDptHead(m_.point_head(), c_, input, g, h_, w_), c_.point_head, &world_points, &world_points_conf);
+    ActivateDpt(RunDptHead(m_.point_head(), c_, input, g, h_, w_, &head_workspace_), c_.point_head, &world_points, &world_points_conf);
     stage("point_head", timer, f0);
   }
   std::map<int, Tensor> kept;

@@ -81,6 +81,7 @@ class VggtStreamer {
   std::vector<Tensor> cache_;
   std::map<std::string, double> seconds_;
   std::map<std::string, int64_t> flops_;
+  nn::Workspace head_workspace_;  // the DPT heads' maps, reused by every batch
 };
 
 // Bytes of the anchor cache of a plan: for every non-local global layer, the anchors' kept

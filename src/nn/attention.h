@@ -1,7 +1,9 @@
 // Multi-head scaled-dot-product attention that never materialises more than one block of the
 // score matrix: queries are processed in blocks of kQueryBlock rows against keys in blocks of
 // kKeyBlock rows with an online (running max / running sum) softmax, so memory is
-// O(block * block) per thread, not O(queries * keys).
+// O(block * block) per thread, not O(queries * keys). The keys and values are first copied per
+// head into contiguous panels (a few heads at a time, within a fixed budget): the products then
+// stream unit-stride rows instead of one 256-byte piece per 8 KB row.
 //
 // Queries are split into groups; every query of a group attends to the union of the group's key
 // ranges (rows of the K/V arrays). Frame attention is one group per frame; dense global attention
@@ -38,6 +40,12 @@ struct AttentionArgs {
   int heads = 1;
   int head_dim = 64;
   float scale = 0.125f;  // usually 1/sqrt(head_dim)
+  // Both products in bf16 (q, k, v and the softmax weights rounded to bf16) with float32
+  // accumulation; the softmax stays float32. Needs Bf16MatmulSupported() (nn/linear_bf16.h).
+  bool bf16 = false;
+  // Bytes of packed K/V panels held at once: heads are packed and run this many bytes at a time
+  // (never fewer heads than keep every thread busy).
+  int64_t panel_budget_bytes = int64_t{64} << 20;
 };
 
 // out[i] = softmax(scale * q[i] k[J]^T) v[J] per head, J = the keys of i's group.

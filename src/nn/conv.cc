@@ -3,142 +3,151 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <unordered_map>
 #include <vector>
 
 #include "core/check.h"
 #include "core/parallel.h"
+#include "nn/dnnl_engine.h"
 #include "nn/gemm.h"
 
 namespace gth::nn {
 
 namespace {
-// Upper bound on the im2col buffer (floats) per chunk of output rows.
-constexpr int64_t kMaxColFloats = int64_t{16} << 20;
+
+using dnnl::memory;
+using Tag = memory::format_tag;
+constexpr auto kF32 = memory::data_type::f32;
+
+// Runs a convolution or deconvolution primitive whose weights the user holds in `user_weights`'
+// layout: the weights are reordered into the kernel's blocked layout on every call (a few MB,
+// against tens of milliseconds of compute; caching them by address could outlive a model).
+template <typename PrimitiveDesc, typename Primitive>
+void Execute(const PrimitiveDesc& pd, const Tensor& x, const Tensor& w, Tag user_weights, const Tensor& b,
+             Tensor* out) {
+  dnnl::engine& eng = DnnlEngine();
+  dnnl::stream stream(eng);
+  // Logical dims stay (O, I, kh, kw); the tag says how the user's array is laid out.
+  const memory::desc user_wd(pd.weights_desc().dims(), kF32, user_weights);
+  memory user_w(user_wd, eng, const_cast<float*>(w.data()));
+  memory kernel_w = user_w;
+  std::vector<float> blocked;
+  if (pd.weights_desc() != user_wd) {
+    blocked.resize(pd.weights_desc().get_size() / sizeof(float));
+    kernel_w = memory(pd.weights_desc(), eng, blocked.data());
+    dnnl::reorder(user_w, kernel_w).execute(stream, user_w, kernel_w);
+  }
+  std::unordered_map<int, memory> args = {{DNNL_ARG_SRC, memory(pd.src_desc(), eng, const_cast<float*>(x.data()))},
+                                          {DNNL_ARG_WEIGHTS, kernel_w},
+                                          {DNNL_ARG_DST, memory(pd.dst_desc(), eng, out->data())}};
+  if (b.numel()) args.insert({DNNL_ARG_BIAS, memory(pd.bias_desc(), eng, const_cast<float*>(b.data()))});
+  Primitive(pd).execute(stream, args);
+  stream.wait();
+}
+
+// [1, C, H, W] in channels-last memory.
+memory::desc Nhwc(int64_t c, int64_t h, int64_t w) { return memory::desc({1, c, h, w}, kF32, Tag::nhwc); }
+
+// A zero descriptor tells oneDNN there is no bias.
+memory::desc BiasDesc(const Tensor& b) { return b.numel() ? memory::desc({b.numel()}, kF32, Tag::x) : memory::desc(); }
+
+void CheckMap(const Tensor& t, const Shape& shape, const char* what) {
+  GTH_CHECK(t.shape() == shape) << what << " is " << ShapeToString(t.shape()) << ", expected "
+                                << ShapeToString(shape);
+}
+
 }  // namespace
 
-Tensor Conv2d(const Tensor& x, const Tensor& w, const Tensor& b, int stride, int pad) {
-  GTH_CHECK(x.ndim() == 3 && w.ndim() == 4) << ShapeToString(x.shape()) << " * "
-                                            << ShapeToString(w.shape());
-  const int64_t cin = x.dim(0), h = x.dim(1), wd = x.dim(2);
+int64_t ConvOutputSize(int64_t n, int64_t k, int stride, int pad) { return (n + 2 * pad - k) / stride + 1; }
+int64_t ConvTransposeOutputSize(int64_t n, int64_t k, int stride, int pad) { return (n - 1) * stride - 2 * pad + k; }
+
+void Conv2d(const Tensor& x, const Tensor& w, const Tensor& b, int stride, int pad, const ConvEpilogue& epilogue,
+            Tensor* out) {
+  GTH_CHECK(x.ndim() == 3 && w.ndim() == 4) << ShapeToString(x.shape()) << " * " << ShapeToString(w.shape());
+  const int64_t h = x.dim(0), wd = x.dim(1), cin = x.dim(2);
   const int64_t cout = w.dim(0), kh = w.dim(2), kw = w.dim(3);
   GTH_CHECK_EQ(w.dim(1), cin);
   GTH_CHECK(stride >= 1 && pad >= 0);
-  const int64_t ho = (h + 2 * pad - kh) / stride + 1;
-  const int64_t wo = (wd + 2 * pad - kw) / stride + 1;
+  const int64_t ho = ConvOutputSize(h, kh, stride, pad), wo = ConvOutputSize(wd, kw, stride, pad);
   GTH_CHECK(ho > 0 && wo > 0) << "conv output would be empty";
-  Tensor out = Tensor::Empty({cout, ho, wo});
-  const int64_t hw = ho * wo;
-  if (b.numel()) {
-    GTH_CHECK_EQ(b.numel(), cout);
-    for (int64_t o = 0; o < cout; ++o) std::fill(out.data() + o * hw, out.data() + (o + 1) * hw, b[o]);
-  }
-  const float beta = b.numel() ? 1.0f : 0.0f;
-  const int64_t k = cin * kh * kw;
-  if (kh == 1 && kw == 1 && stride == 1 && pad == 0) {
-    Gemm(false, false, cout, hw, k, 1.0f, w.data(), k, x.data(), hw, beta, out.data(), hw);
-    return out;
-  }
-  const int64_t rows_per_chunk = std::max<int64_t>(1, kMaxColFloats / (k * wo));
-  // Uninitialised: im2col writes every entry.
-  Tensor col = Tensor::Empty({k * std::min(ho, rows_per_chunk) * wo});
-  for (int64_t y0 = 0; y0 < ho; y0 += rows_per_chunk) {
-    const int64_t y1 = std::min(ho, y0 + rows_per_chunk);
-    const int64_t ncol = (y1 - y0) * wo;
-    float* cp = col.data();
-    const float* xp = x.data();
-    ParallelFor(k, 4, [&](int64_t r0, int64_t r1) {
-      for (int64_t r = r0; r < r1; ++r) {
-        const int64_t c = r / (kh * kw), i = (r / kw) % kh, j = r % kw;
-        float* dst = cp + r * ncol;
-        for (int64_t y = y0; y < y1; ++y) {
-          const int64_t iy = y * stride - pad + i;
-          float* drow = dst + (y - y0) * wo;
-          if (iy < 0 || iy >= h) {
-            std::fill(drow, drow + wo, 0.0f);
-            continue;
-          }
-          const float* srow = xp + (c * h + iy) * wd;
-          for (int64_t xo = 0; xo < wo; ++xo) {
-            const int64_t ix = xo * stride - pad + j;
-            drow[xo] = (ix >= 0 && ix < wd) ? srow[ix] : 0.0f;
-          }
-        }
-      }
-    });
-    Gemm(false, false, cout, ncol, k, 1.0f, w.data(), k, cp, ncol, beta, out.data() + y0 * wo, hw);
-  }
-  return out;
+  if (b.numel()) GTH_CHECK_EQ(b.numel(), cout);
+  CheckMap(*out, {ho, wo, cout}, "conv output");
+  GTH_CHECK(out->data() != x.data()) << "conv output cannot be its input";
+  dnnl::post_ops ops;
+  if (epilogue.accumulate) ops.append_sum(1.0f);
+  if (epilogue.relu) ops.append_eltwise(1.0f, dnnl::algorithm::eltwise_relu, 0.0f, 0.0f);
+  dnnl::primitive_attr attr;
+  attr.set_post_ops(ops);
+  const memory::desc wdesc({cout, cin, kh, kw}, kF32, Tag::any);
+  const memory::dims strides{stride, stride}, padding{pad, pad};
+  // The right/bottom padding that makes the output exactly (ho, wo).
+  const memory::dims padding_r{(ho - 1) * stride + kh - h - pad, (wo - 1) * stride + kw - wd - pad};
+  const auto kind = dnnl::prop_kind::forward_inference;
+  const auto alg = dnnl::algorithm::convolution_direct;
+  const dnnl::convolution_forward::desc desc(kind, alg, Nhwc(cin, h, wd), wdesc, BiasDesc(b), Nhwc(cout, ho, wo),
+                                             strides, padding, padding_r);
+  const dnnl::convolution_forward::primitive_desc pd(desc, attr, DnnlEngine());
+  Execute<dnnl::convolution_forward::primitive_desc, dnnl::convolution_forward>(pd, x, w, Tag::oihw, b, out);
+  AddFlops(2 * cout * cin * kh * kw * ho * wo);
 }
 
-Tensor ConvTranspose2d(const Tensor& x, const Tensor& w, const Tensor& b, int stride, int pad) {
+void ConvTranspose2d(const Tensor& x, const Tensor& w, const Tensor& b, int stride, int pad, Tensor* out) {
   GTH_CHECK(x.ndim() == 3 && w.ndim() == 4);
-  const int64_t cin = x.dim(0), h = x.dim(1), wd = x.dim(2);
+  const int64_t h = x.dim(0), wd = x.dim(1), cin = x.dim(2);
   GTH_CHECK_EQ(w.dim(0), cin);
   const int64_t cout = w.dim(1), kh = w.dim(2), kw = w.dim(3);
-  const int64_t ho = (h - 1) * stride - 2 * pad + kh;
-  const int64_t wo = (wd - 1) * stride - 2 * pad + kw;
+  GTH_CHECK(stride >= 1 && pad >= 0);
+  const int64_t ho = ConvTransposeOutputSize(h, kh, stride, pad), wo = ConvTransposeOutputSize(wd, kw, stride, pad);
   GTH_CHECK(ho > 0 && wo > 0);
-  // cols[(o, i, j), (y, x)] = sum_c w[c, (o, i, j)] * x[c, (y, x)]
-  const int64_t m = cout * kh * kw, n = h * wd;
-  Tensor cols = Tensor::Empty({m, n});
-  Gemm(true, false, m, n, cin, 1.0f, w.data(), m, x.data(), n, 0.0f, cols.data(), n);
-  Tensor out = Tensor::Empty({cout, ho, wo});
-  float* op = out.data();
-  ParallelFor(cout, 1, [&](int64_t o0, int64_t o1) {
-    for (int64_t o = o0; o < o1; ++o) {
-      float* dst = op + o * ho * wo;
-      std::fill(dst, dst + ho * wo, b.numel() ? b[o] : 0.0f);
-      for (int64_t i = 0; i < kh; ++i)
-        for (int64_t j = 0; j < kw; ++j) {
-          const float* src = cols.data() + ((o * kh + i) * kw + j) * n;
-          for (int64_t y = 0; y < h; ++y) {
-            const int64_t oy = y * stride - pad + i;
-            if (oy < 0 || oy >= ho) continue;
-            for (int64_t xx = 0; xx < wd; ++xx) {
-              const int64_t ox = xx * stride - pad + j;
-              if (ox >= 0 && ox < wo) dst[oy * wo + ox] += src[y * wd + xx];
-            }
-          }
-        }
-    }
-  });
-  return out;
+  if (b.numel()) GTH_CHECK_EQ(b.numel(), cout);
+  CheckMap(*out, {ho, wo, cout}, "transposed conv output");
+  const memory::desc wdesc({cout, cin, kh, kw}, kF32, Tag::any);
+  const memory::dims strides{stride, stride}, padding{pad, pad};
+  const auto kind = dnnl::prop_kind::forward_inference;
+  const auto alg = dnnl::algorithm::deconvolution_direct;
+  const dnnl::deconvolution_forward::desc desc(kind, alg, Nhwc(cin, h, wd), wdesc, BiasDesc(b), Nhwc(cout, ho, wo),
+                                               strides, padding, padding);
+  const dnnl::deconvolution_forward::primitive_desc pd(desc, DnnlEngine());
+  // PyTorch keeps a transposed convolution's weights [Cin, Cout, kh, kw]: oneDNN's iohw.
+  Execute<dnnl::deconvolution_forward::primitive_desc, dnnl::deconvolution_forward>(pd, x, w, Tag::iohw, b, out);
+  AddFlops(2 * cout * cin * kh * kw * h * wd);
 }
 
-Tensor ResizeBilinearAlignCorners(const Tensor& x, int out_h, int out_w) {
-  GTH_CHECK(x.ndim() == 3 && out_h > 0 && out_w > 0);
-  const int64_t c = x.dim(0), h = x.dim(1), w = x.dim(2);
-  Tensor out = Tensor::Empty({c, out_h, out_w});
+void ResizeBilinearAlignCorners(const Tensor& x, Tensor* out) {
+  GTH_CHECK(x.ndim() == 3 && out->ndim() == 3 && out->dim(2) == x.dim(2))
+      << ShapeToString(x.shape()) << " -> " << ShapeToString(out->shape());
+  const int64_t h = x.dim(0), w = x.dim(1), c = x.dim(2), out_h = out->dim(0), out_w = out->dim(1);
+  GTH_CHECK(out_h > 0 && out_w > 0 && out->data() != x.data());
   // Float arithmetic as PyTorch's CPU kernel: source = dst * (in - 1) / (out - 1).
   const float sy = out_h > 1 ? static_cast<float>(h - 1) / (out_h - 1) : 0.0f;
   const float sx = out_w > 1 ? static_cast<float>(w - 1) / (out_w - 1) : 0.0f;
   std::vector<int64_t> x0(out_w), x1(out_w);
   std::vector<float> lx(out_w);
-  for (int j = 0; j < out_w; ++j) {
+  for (int64_t j = 0; j < out_w; ++j) {
     float src = sx * j;
     x0[j] = std::min<int64_t>(static_cast<int64_t>(src), w - 1);
     x1[j] = x0[j] + (x0[j] < w - 1 ? 1 : 0);
     lx[j] = src - x0[j];
   }
   const float* xp = x.data();
-  float* op = out.data();
-  ParallelFor(c * out_h, 8, [&](int64_t r0, int64_t r1) {
-    for (int64_t r = r0; r < r1; ++r) {
-      const int64_t ch = r / out_h, i = r % out_h;
+  float* op = out->data();
+  ParallelFor(out_h, 1, [&](int64_t i0, int64_t i1) {
+    for (int64_t i = i0; i < i1; ++i) {
       const float src = sy * i;
       const int64_t y0 = std::min<int64_t>(static_cast<int64_t>(src), h - 1);
       const int64_t y1 = y0 + (y0 < h - 1 ? 1 : 0);
       const float ly = src - y0, hy = 1.0f - ly;
-      const float* a = xp + (ch * h + y0) * w;
-      const float* bb = xp + (ch * h + y1) * w;
-      float* dst = op + r * out_w;
-      for (int j = 0; j < out_w; ++j) {
-        const float hx = 1.0f - lx[j];
-        dst[j] = hy * (hx * a[x0[j]] + lx[j] * a[x1[j]]) + ly * (hx * bb[x0[j]] + lx[j] * bb[x1[j]]);
+      for (int64_t j = 0; j < out_w; ++j) {
+        const float hx = 1.0f - lx[j], wx = lx[j];
+        const float* a0 = xp + (y0 * w + x0[j]) * c;
+        const float* a1 = xp + (y0 * w + x1[j]) * c;
+        const float* b0 = xp + (y1 * w + x0[j]) * c;
+        const float* b1 = xp + (y1 * w + x1[j]) * c;
+        float* dst = op + (i * out_w + j) * c;
+        for (int64_t ch = 0; ch < c; ++ch) dst[ch] = hy * (hx * a0[ch] + wx * a1[ch]) + ly * (hx * b0[ch] + wx * b1[ch]);
       }
     }
   });
-  return out;
 }
 
 namespace {

@@ -1,19 +1,40 @@
-// Convolutions and resampling on one image [C, H, W] (callers loop over frames).
+// Convolutions and resampling of one image (callers loop over frames).
 #pragma once
 
 #include "core/tensor.h"
 
 namespace gth::nn {
 
-// PyTorch Conv2d: x [Cin, H, W], w [Cout, Cin, kh, kw], b [Cout] or undefined, zero padding.
-// -> [Cout, (H + 2p - kh) / s + 1, (W + 2p - kw) / s + 1]. im2col + GEMM in row chunks.
-Tensor Conv2d(const Tensor& x, const Tensor& w, const Tensor& b, int stride, int pad);
+// --- Channels-last maps [H, W, C] (the DPT heads): oneDNN's direct convolutions run fastest on
+// them (its brgemm kernels at 80% or more of the GEMM peak, against 25% for im2col + GEMM on
+// [C, H, W] with the column buffer's traffic). Weights stay in PyTorch's layout.
 
-// PyTorch ConvTranspose2d: x [Cin, H, W], w [Cin, Cout, kh, kw] -> [Cout, (H-1)s - 2p + kh, ...].
-Tensor ConvTranspose2d(const Tensor& x, const Tensor& w, const Tensor& b, int stride, int pad);
+// Each writes into `out`, which the caller allocates with the output's shape (so a head can keep
+// its maps in reused scratch memory: fresh pages cost as much as the convolutions on this VM).
 
-// F.interpolate(mode="bilinear", align_corners=True) to (out_h, out_w).
-Tensor ResizeBilinearAlignCorners(const Tensor& x, int out_h, int out_w);
+// What a convolution does to its result before it is stored, fused into the kernel.
+struct ConvEpilogue {
+  bool accumulate = false;  // out += result (out holds the addend: a residual, in place)
+  bool relu = false;        // max(0, .) after bias and accumulation
+};
+
+// Output side of a convolution (kernel k, stride s, padding p) over n inputs, and of a transposed one.
+int64_t ConvOutputSize(int64_t n, int64_t k, int stride, int pad);
+int64_t ConvTransposeOutputSize(int64_t n, int64_t k, int stride, int pad);
+
+// PyTorch Conv2d on x [H, W, Cin]: w [Cout, Cin, kh, kw], b [Cout] or undefined, zero padding;
+// out [ConvOutputSize(H, kh, ...), ConvOutputSize(W, kw, ...), Cout].
+void Conv2d(const Tensor& x, const Tensor& w, const Tensor& b, int stride, int pad, const ConvEpilogue& epilogue,
+            Tensor* out);
+
+// PyTorch ConvTranspose2d on x [H, W, Cin]: w [Cin, Cout, kh, kw];
+// out [ConvTransposeOutputSize(H, kh, ...), ..., Cout].
+void ConvTranspose2d(const Tensor& x, const Tensor& w, const Tensor& b, int stride, int pad, Tensor* out);
+
+// F.interpolate(mode="bilinear", align_corners=True) of x [H, W, C] to out's size [h, w, C].
+void ResizeBilinearAlignCorners(const Tensor& x, Tensor* out);
+
+// --- Channel-first images [C, H, W] (preprocessing, position embeddings).
 
 // F.interpolate(mode="bicubic", antialias=True, align_corners=False) to (out_h, out_w): PIL-like
 // separable cubic (a = -0.5) whose support widens by the scale factor when downsampling.

@@ -5,11 +5,17 @@
 #include <atomic>
 
 #include "core/check.h"
+#include "nn/dnnl_engine.h"
 
 namespace gth::nn {
 
 namespace {
 std::atomic<int64_t> g_flops{0};
+}
+
+dnnl::engine& DnnlEngine() {
+  static dnnl::engine engine(dnnl::engine::kind::cpu, 0);
+  return engine;
 }
 
 int64_t FlopCount() { return g_flops.load(std::memory_order_relaxed); }

@@ -8,6 +8,7 @@
 
 #include "core/check.h"
 #include "core/parallel.h"
+#include "nn/dnnl_engine.h"
 #include "nn/gemm.h"
 
 namespace gth::nn {
@@ -15,11 +16,6 @@ namespace gth::nn {
 namespace {
 
 using dnnl::memory;
-
-dnnl::engine& Engine() {
-  static dnnl::engine engine(dnnl::engine::kind::cpu, 0);
-  return engine;
-}
 
 // One primitive per (rows, in, out, ldx-independent, ldy) shape; weights are passed at run time.
 struct Key {
@@ -46,7 +42,7 @@ const Prim& GetPrim(const Key& key) {
   p.bias = memory::desc({1, key.n}, memory::data_type::f32, memory::dims{key.n, 1});
   p.dst = memory::desc({key.m, key.n}, memory::data_type::f32, memory::dims{key.ldy, 1});
   dnnl::matmul::desc d = key.bias ? dnnl::matmul::desc(p.src, p.wei, p.bias, p.dst) : dnnl::matmul::desc(p.src, p.wei, p.dst);
-  p.matmul = dnnl::matmul(dnnl::matmul::primitive_desc(d, Engine()));
+  p.matmul = dnnl::matmul(dnnl::matmul::primitive_desc(d, DnnlEngine()));
   return cache.emplace(key, std::move(p)).first->second;
 }
 
@@ -71,7 +67,7 @@ bool Bf16MatmulSupported(std::string* why) {
     try {
       const memory::desc a({8, 8}, memory::data_type::bf16, memory::format_tag::ab);
       const memory::desc c({8, 8}, memory::data_type::f32, memory::format_tag::ab);
-      dnnl::matmul::primitive_desc(dnnl::matmul::desc(a, a, c), Engine());
+      dnnl::matmul::primitive_desc(dnnl::matmul::desc(a, a, c), DnnlEngine());
       return std::string();
     } catch (const dnnl::error&) {
       return std::string("this CPU lacks AVX-512 (oneDNN's bf16 products need AVX512-BF16 or AVX512-Core; oneDNN "
@@ -100,6 +96,62 @@ void ConvertToBf16(const float* src, int64_t n, uint16_t* dst) {
   });
 }
 
+namespace {
+
+struct BlockKey {
+  int64_t m, n, k, lda, ldb, ldc;
+  bool trans_b, accumulate;
+  float alpha;
+  bool operator<(const BlockKey& o) const {
+    return std::tie(m, n, k, lda, ldb, ldc, trans_b, accumulate, alpha) <
+           std::tie(o.m, o.n, o.k, o.lda, o.ldb, o.ldc, o.trans_b, o.accumulate, o.alpha);
+  }
+};
+
+struct BlockPrim {
+  dnnl::matmul matmul;
+  memory::desc a, b, c, scratch;
+};
+
+}  // namespace
+
+void MatmulBf16(bool trans_b, int64_t m, int64_t n, int64_t k, float alpha, const uint16_t* a, int64_t lda,
+                const uint16_t* b, int64_t ldb, bool accumulate, float* c, int64_t ldc) {
+  if (m == 0 || n == 0) return;
+  // Per thread: no lock, and each primitive's scratchpad is the thread's own (user mode).
+  thread_local std::map<BlockKey, BlockPrim> cache;
+  thread_local std::vector<uint8_t> scratch;
+  const BlockKey key{m, n, k, lda, ldb, ldc, trans_b, accumulate, alpha};
+  auto it = cache.find(key);
+  if (it == cache.end()) {
+    BlockPrim p;
+    p.a = memory::desc({m, k}, memory::data_type::bf16, memory::dims{lda, 1});
+    p.b = memory::desc({k, n}, memory::data_type::bf16, trans_b ? memory::dims{1, ldb} : memory::dims{ldb, 1});
+    p.c = memory::desc({m, n}, memory::data_type::f32, memory::dims{ldc, 1});
+    dnnl::primitive_attr attr;
+    attr.set_scratchpad_mode(dnnl::scratchpad_mode::user);
+    if (alpha != 1.0f) attr.set_output_scales(0, {alpha});
+    if (accumulate) {
+      dnnl::post_ops ops;
+      ops.append_sum(1.0f);
+      attr.set_post_ops(ops);
+    }
+    const dnnl::matmul::primitive_desc pd(dnnl::matmul::desc(p.a, p.b, p.c), attr, DnnlEngine());
+    p.scratch = pd.scratchpad_desc();
+    p.matmul = dnnl::matmul(pd);
+    it = cache.emplace(key, std::move(p)).first;
+  }
+  const BlockPrim& p = it->second;
+  if (scratch.size() < p.scratch.get_size()) scratch.resize(p.scratch.get_size());
+  dnnl::stream stream(DnnlEngine());
+  p.matmul.execute(stream, {{DNNL_ARG_SRC, memory(p.a, DnnlEngine(), const_cast<uint16_t*>(a))},
+                            {DNNL_ARG_WEIGHTS, memory(p.b, DnnlEngine(), const_cast<uint16_t*>(b))},
+                            {DNNL_ARG_DST, memory(p.c, DnnlEngine(), c)},
+                            {DNNL_ARG_SCRATCHPAD, memory(p.scratch, DnnlEngine(), scratch.data())}});
+  stream.wait();
+  AddFlops(2 * m * n * k);
+}
+
 LinearBf16::LinearBf16(const Tensor& w, const Tensor& b) : in_(w.dim(1)), out_(w.dim(0)) {
   GTH_CHECK_EQ(w.ndim(), 2);
   weights_.resize(w.numel());
@@ -121,12 +173,12 @@ void LinearBf16::Forward(const float* x, int64_t rows, int64_t ldx, float* y, in
   else
     for (int64_t r = 0; r < rows; ++r) ConvertToBf16(x + r * ldx, in_, xb.data() + r * in_);
   const Prim& p = GetPrim({rows, in_, n, ldy, !bias_.empty()});
-  dnnl::stream stream(Engine());
-  memory src(p.src, Engine(), xb.data());
-  memory wei(p.wei, Engine(), const_cast<uint16_t*>(weights_.data() + out_begin * in_));
-  memory dst(p.dst, Engine(), y);
+  dnnl::stream stream(DnnlEngine());
+  memory src(p.src, DnnlEngine(), xb.data());
+  memory wei(p.wei, DnnlEngine(), const_cast<uint16_t*>(weights_.data() + out_begin * in_));
+  memory dst(p.dst, DnnlEngine(), y);
   std::unordered_map<int, memory> args = {{DNNL_ARG_SRC, src}, {DNNL_ARG_WEIGHTS, wei}, {DNNL_ARG_DST, dst}};
-  if (!bias_.empty()) args.insert({DNNL_ARG_BIAS, memory(p.bias, Engine(), const_cast<float*>(bias_.data() + out_begin))});
+  if (!bias_.empty()) args.insert({DNNL_ARG_BIAS, memory(p.bias, DnnlEngine(), const_cast<float*>(bias_.data() + out_begin))});
   p.matmul.execute(stream, args);
   stream.wait();
   AddFlops(2 * rows * n * in_);

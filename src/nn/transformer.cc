@@ -56,9 +56,10 @@ std::vector<int32_t> GatherPos(const int32_t* pos, const int64_t* idx, int64_t b
 
 
 // Attention of `n` query rows of q (stride ldq) against K/V rows (k and v interleaved in rows of
-// stride ldkv, v at column offset c), written to out [n, c].
-void Attend(const float* q, int64_t ldq, const float* kv, int64_t ldkv, int64_t c, int heads, float* out,
-            const std::vector<AttentionGroup>& groups) {
+// stride ldkv, v at column offset c), written to out [n, c]. A block on the bf16 path (--bf16)
+// runs its attention products in bf16 too.
+void Attend(const BlockWeights& w, const float* q, int64_t ldq, const float* kv, int64_t ldkv, int64_t c, int heads,
+            float* out, const std::vector<AttentionGroup>& groups) {
   AttentionArgs args;
   args.q = q;
   args.ldq = ldq;
@@ -70,6 +71,7 @@ void Attend(const float* q, int64_t ldq, const float* kv, int64_t ldkv, int64_t 
   args.heads = heads;
   args.head_dim = static_cast<int>(c / heads);
   args.scale = 1.0f / std::sqrt(static_cast<float>(args.head_dim));
+  args.bf16 = w.qkv_bf16 != nullptr;
   MultiHeadAttention(args, groups);
 }
 
@@ -127,7 +129,7 @@ void RunLocal(const BlockWeights& w, const BlockConfig& cfg, const AttentionLayo
       groups.push_back(std::move(shifted));
     }
     float* attn = ws->Get(kAttn, n * c);
-    Attend(qkv, 3 * c, qkv + c, 3 * c, c, heads, attn, groups);
+    Attend(w, qkv, 3 * c, qkv + c, 3 * c, c, heads, attn, groups);
     FinishRows(w, cfg, attn, r0, n, x, ws);
     g0 = g1;
   }
@@ -198,7 +200,7 @@ void RunGlobal(const BlockWeights& w, const BlockConfig& cfg, const AttentionLay
     Project(w.qkv_w, w.qkv_b, w.qkv_bf16.get(), xn, n, c, q, c, 0, c);
     HeadNorm(q, n, c, heads, d, w.q_norm_w, w.q_norm_b, cfg.qk_norm_eps);
     if (rope) rope->Apply(q, n, c, heads, pos + 2 * r0);
-    Attend(q, c, kv, 2 * c, c, heads, attn, groups);
+    Attend(w, q, c, kv, 2 * c, c, heads, attn, groups);
     FinishRows(w, cfg, attn, r0, n, x, ws);
   }
 }

@@ -4,7 +4,10 @@
 
 #include <cmath>
 #include <random>
+#include <string>
+#include <utility>
 
+#include "nn/linear_bf16.h"
 #include "nn/transformer.h"
 #include "test_util.h"
 
@@ -52,6 +55,78 @@ TEST(MultiHeadAttention, MatchesNaiveAcrossManyKeyBlocks) {
   std::vector<int64_t> all(nk);
   for (int i = 0; i < nk; ++i) all[i] = i;
   EXPECT_TRUE(testing::TensorNear(out, NaiveAttention(q, k, v, heads, all), 1e-5));
+}
+
+// The k and v halves of rows [n, 2C] = k | v.
+std::pair<Tensor, Tensor> SplitKv(const Tensor& kv) {
+  const int64_t n = kv.dim(0), c = kv.dim(1) / 2;
+  Tensor k({n, c}), v({n, c});
+  for (int64_t j = 0; j < n; ++j)
+    for (int64_t e = 0; e < c; ++e) k[j * c + e] = kv[j * 2 * c + e], v[j * c + e] = kv[j * 2 * c + c + e];
+  return {k, v};
+}
+
+AttentionArgs Args(const Tensor& q, const Tensor& kv, Tensor* out, int heads) {
+  const int64_t c = q.dim(1);
+  AttentionArgs a;
+  a.q = q.data();
+  a.k = kv.data();
+  a.v = kv.data() + c;
+  a.out = out->data();
+  a.ldq = a.ldo = c;
+  a.ldk = a.ldv = 2 * c;
+  a.heads = heads;
+  a.head_dim = static_cast<int>(c / heads);
+  a.scale = 1.0f / std::sqrt(static_cast<float>(a.head_dim));
+  return a;
+}
+
+// Heads packed one at a time (a budget too small for two) give the same bits as all at once, for
+// groups whose keys start at an offset, and a group without keys gets zeros.
+TEST(MultiHeadAttention, PanelChunksDoNotChangeResults) {
+  const int heads = 4, c = 4 * 64, nq = 1100, nk = 1500;
+  Tensor q = RandomNormal({nq, c}, 11), kv = RandomNormal({nk, 2 * c}, 12);
+  const std::vector<AttentionGroup> groups{{0, 600, {{500, 700}}}, {600, 1000, {{900, 600}, {0, 100}}}, {1000, 1100, {}}};
+  Tensor whole({nq, c}), chunked({nq, c});
+  MultiHeadAttention(Args(q, kv, &whole, heads), groups);
+  AttentionArgs a = Args(q, kv, &chunked, heads);
+  a.panel_budget_bytes = 1;
+  MultiHeadAttention(a, groups);
+  for (int64_t i = 0; i < whole.numel(); ++i) ASSERT_EQ(whole[i], chunked[i]) << i;
+  for (int64_t i = 1000 * c; i < nq * c; ++i) ASSERT_EQ(whole[i], 0.0f);
+  // Spot-check the first group against the definition (head layout: k | v per row).
+  const auto [k, v] = SplitKv(kv);
+  std::vector<int64_t> rows;
+  for (int64_t j = 500; j < 1200; ++j) rows.push_back(j);
+  Tensor q_head = Tensor::Empty({8, c});
+  std::copy(q.data(), q.data() + 8 * c, q_head.data());
+  const Tensor ref = NaiveAttention(q_head, k, v, heads, rows);
+  Tensor first = Tensor::Empty({8, c});
+  std::copy(whole.data(), whole.data() + 8 * c, first.data());
+  EXPECT_TRUE(testing::TensorNear(first, ref, 1e-5));
+}
+
+// The bf16 path (q, k, v and the softmax weights in bf16, float32 accumulation and softmax)
+// against the float64 definition: within 1% of the output's scale on VGGT's head width, and not
+// the float32 result (it did round).
+TEST(MultiHeadAttention, Bf16WithinItsBound) {
+  std::string why;
+  if (!Bf16MatmulSupported(&why)) GTEST_SKIP() << why;
+  const int heads = 2, c = 2 * 64, nq = 200, nk = 1300;
+  Tensor q = RandomNormal({nq, c}, 13), kv = RandomNormal({nk, 2 * c}, 14);
+  Tensor f32({nq, c}), bf16({nq, c});
+  const std::vector<AttentionGroup> groups{{0, nq, {{0, nk}}}};
+  MultiHeadAttention(Args(q, kv, &f32, heads), groups);
+  AttentionArgs a = Args(q, kv, &bf16, heads);
+  a.bf16 = true;
+  MultiHeadAttention(a, groups);
+  const auto [k, v] = SplitKv(kv);
+  std::vector<int64_t> all(nk);
+  for (int i = 0; i < nk; ++i) all[i] = i;
+  const Tensor ref = NaiveAttention(q, k, v, heads, all);
+  EXPECT_TRUE(testing::TensorNear(f32, ref, 1e-5));
+  EXPECT_TRUE(testing::TensorNear(bf16, ref, 1e-2));
+  EXPECT_FALSE(testing::TensorNear(bf16, ref, 1e-4));
 }
 
 TEST(MultiHeadAttention, GroupsSeeOnlyTheirKeyRanges) {

@@ -2,14 +2,26 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <random>
 
+#include "core/check.h"
 #include "test_util.h"
 
 namespace gth::nn {
 namespace {
 
 using gth::testing::RandomNormal;
+
+// The references below are written on channel-first [C, H, W] arrays, as PyTorch defines the
+// operations; the kernels under test take channels-last [H, W, C] maps.
+Tensor ToHwc(const Tensor& chw) {
+  const int64_t c = chw.dim(0), h = chw.dim(1), w = chw.dim(2);
+  Tensor out({h, w, c});
+  for (int64_t ch = 0; ch < c; ++ch)
+    for (int64_t i = 0; i < h * w; ++i) out[i * c + ch] = chw[ch * h * w + i];
+  return out;
+}
 
 Tensor NaiveConv(const Tensor& x, const Tensor& w, const Tensor& b, int s, int p) {
   const int64_t ci = x.dim(0), h = x.dim(1), wd = x.dim(2), co = w.dim(0), kh = w.dim(2), kw = w.dim(3);
@@ -24,31 +36,70 @@ Tensor NaiveConv(const Tensor& x, const Tensor& w, const Tensor& b, int s, int p
             for (int64_t j = 0; j < kw; ++j) {
               const int64_t iy = y * s - p + i, ix = xx * s - p + j;
               if (iy >= 0 && iy < h && ix >= 0 && ix < wd)
-                acc += x[(c * h + iy) * wd + ix] * w[((o * ci + c) * kh + i) * kw + j];
+                acc += static_cast<double>(x[(c * h + iy) * wd + ix]) * w[((o * ci + c) * kh + i) * kw + j];
             }
         out[(o * ho + y) * wo + xx] = static_cast<float>(acc);
       }
   return out;
 }
 
+Tensor RunConv(const Tensor& x_chw, const Tensor& w, const Tensor& b, int s, int p, ConvEpilogue e = {},
+               const Tensor& addend_chw = Tensor()) {
+  const Tensor x = ToHwc(x_chw);
+  Tensor out({ConvOutputSize(x.dim(0), w.dim(2), s, p), ConvOutputSize(x.dim(1), w.dim(3), s, p), w.dim(0)});
+  if (addend_chw.numel()) out = ToHwc(addend_chw);
+  Conv2d(x, w, b, s, p, e, &out);
+  return out;
+}
+
 TEST(Conv2d, MatchesNaiveForStridesAndPadding) {
   Tensor x = RandomNormal({3, 9, 11}, 1);
-  for (auto [k, s, p] : {std::tuple{3, 1, 1}, {3, 2, 1}, {1, 1, 0}, {4, 4, 0}}) {
+  for (auto [k, s, p] : {std::tuple{3, 1, 1}, {3, 2, 1}, {1, 1, 0}, {4, 4, 0}, {3, 2, 0}}) {
     Tensor w = RandomNormal({5, 3, k, k}, 2), b = RandomNormal({5}, 3);
-    EXPECT_TRUE(testing::TensorNear(Conv2d(x, w, b, s, p), NaiveConv(x, w, b, s, p), 1e-5))
+    EXPECT_TRUE(testing::TensorNear(RunConv(x, w, b, s, p), ToHwc(NaiveConv(x, w, b, s, p)), 1e-5))
         << k << " " << s << " " << p;
   }
   Tensor w = RandomNormal({5, 3, 3, 3}, 4);
-  EXPECT_TRUE(testing::TensorNear(Conv2d(x, w, Tensor(), 1, 1), NaiveConv(x, w, Tensor(), 1, 1), 1e-5));
+  EXPECT_TRUE(testing::TensorNear(RunConv(x, w, Tensor(), 1, 1), ToHwc(NaiveConv(x, w, Tensor(), 1, 1)), 1e-5));
+}
+
+// The DPT heads' channel counts (multiples of 16: oneDNN's blocked kernels) with the fused
+// epilogues: out = relu(conv + b) and out = addend + conv + b, each against the reference.
+TEST(Conv2d, WideChannelsAndFusedEpilogues) {
+  Tensor x = RandomNormal({64, 13, 17}, 5), w = RandomNormal({48, 64, 3, 3}, 6, 0.1f), b = RandomNormal({48}, 7);
+  const Tensor ref = NaiveConv(x, w, b, 1, 1);
+  EXPECT_TRUE(testing::TensorNear(RunConv(x, w, b, 1, 1), ToHwc(ref), 1e-5));
+  ConvEpilogue relu;
+  relu.relu = true;
+  Tensor relu_ref = ref.Clone();
+  for (int64_t i = 0; i < relu_ref.numel(); ++i) relu_ref[i] = std::max(0.0f, relu_ref[i]);
+  int64_t zeros = 0;
+  const Tensor relu_out = RunConv(x, w, b, 1, 1, relu);
+  for (int64_t i = 0; i < relu_out.numel(); ++i) zeros += relu_out[i] == 0.0f;
+  EXPECT_TRUE(testing::TensorNear(relu_out, ToHwc(relu_ref), 1e-5));
+  EXPECT_GT(zeros, relu_out.numel() / 4);  // the ReLU did clip
+  ConvEpilogue acc;
+  acc.accumulate = true;
+  const Tensor addend = RandomNormal({48, 13, 17}, 8);
+  Tensor sum_ref = ref.Clone();
+  for (int64_t i = 0; i < sum_ref.numel(); ++i) sum_ref[i] += addend[i];
+  EXPECT_TRUE(testing::TensorNear(RunConv(x, w, b, 1, 1, acc, addend), ToHwc(sum_ref), 1e-5));
+}
+
+TEST(Conv2d, RejectsWrongOutputShapeAndAliasing) {
+  Tensor x({4, 5, 16}), w({16, 16, 3, 3}), out({4, 4, 16});
+  EXPECT_THROW(Conv2d(x, w, Tensor(), 1, 1, {}, &out), Error);
+  EXPECT_THROW(Conv2d(x, w, Tensor(), 1, 1, {}, &x), Error);
 }
 
 TEST(ConvTranspose2d, MatchesScatterDefinition) {
   Tensor x = RandomNormal({3, 4, 5}, 5);
   for (auto [k, s, p] : {std::tuple{4, 4, 0}, {2, 2, 0}, {3, 2, 1}}) {
     Tensor w = RandomNormal({3, 2, k, k}, 6), b = RandomNormal({2}, 7);
-    Tensor out = ConvTranspose2d(x, w, b, s, p);
     const int64_t ho = (4 - 1) * s - 2 * p + k, wo = (5 - 1) * s - 2 * p + k;
-    ASSERT_EQ(out.shape(), (Shape{2, ho, wo}));
+    ASSERT_EQ(ConvTransposeOutputSize(4, k, s, p), ho);
+    Tensor out({ho, wo, 2});
+    ConvTranspose2d(ToHwc(x), w, b, s, p, &out);
     Tensor ref({2, ho, wo});
     for (int o = 0; o < 2; ++o)
       for (int64_t i = 0; i < ho * wo; ++i) ref[o * ho * wo + i] = b[o];
@@ -62,20 +113,31 @@ TEST(ConvTranspose2d, MatchesScatterDefinition) {
                 if (oy >= 0 && oy < ho && ox >= 0 && ox < wo)
                   ref[(o * ho + oy) * wo + ox] += x[(c * 4 + y) * 5 + xx] * w[((c * 2 + o) * k + i) * k + j];
               }
-    EXPECT_TRUE(testing::TensorNear(out, ref, 1e-5));
+    EXPECT_TRUE(testing::TensorNear(out, ToHwc(ref), 1e-5));
   }
 }
 
 TEST(ResizeBilinearAlignCorners, CornersExactAndLinearInBetween) {
-  Tensor x({1, 2, 2});
+  Tensor x({2, 2, 1});
   x[0] = 0; x[1] = 1; x[2] = 2; x[3] = 3;
-  Tensor y = ResizeBilinearAlignCorners(x, 3, 5);
+  Tensor y({3, 5, 1});
+  ResizeBilinearAlignCorners(x, &y);
   EXPECT_FLOAT_EQ(y[0], 0);
   EXPECT_FLOAT_EQ(y[4], 1);
   EXPECT_FLOAT_EQ(y[10], 2);
   EXPECT_FLOAT_EQ(y[14], 3);
   EXPECT_FLOAT_EQ(y[7], 1.5f);  // centre
   EXPECT_FLOAT_EQ(y[2], 0.5f);
+}
+
+// Every channel of a channels-last map is resized alone: channel c of the result is the resize
+// of channel c (here channel 1 = 10 x channel 0 + 1, an affine map the resize commutes with).
+TEST(ResizeBilinearAlignCorners, ChannelsIndependent) {
+  Tensor x = RandomNormal({4, 6, 2}, 9);
+  for (int64_t i = 0; i < 24; ++i) x[2 * i + 1] = 10 * x[2 * i] + 1;
+  Tensor y({7, 11, 2});
+  ResizeBilinearAlignCorners(x, &y);
+  for (int64_t i = 0; i < 77; ++i) EXPECT_NEAR(y[2 * i + 1], 10 * y[2 * i] + 1, 1e-4);
 }
 
 TEST(ResizeBicubicAntialias, IdentityAtSameSizeAndConstantPreserved) {

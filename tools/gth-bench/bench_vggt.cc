@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <map>
 #include <optional>
+#include <random>
 #include <memory>
 #include <string>
 
@@ -14,11 +15,13 @@
 #include "core/timer.h"
 #include "hunt/plan.h"
 #include "models/vggt.h"
+#include "models/vggt_heads.h"
 #include "models/vggt_memory.h"
 #include "models/vggt_stream.h"
 #include "models/weights.h"
 #include "nn/attention.h"
 #include "nn/gemm.h"
+#include "nn/linear_bf16.h"
 
 namespace gth::bench {
 
@@ -39,6 +42,16 @@ struct VggtBenchOptions {
   bool layer_major = false;    // --hunt: layer by layer instead of frame-streamed
   int batch = 1;               // frames per batch of the streamed frame pass
 };
+
+// Normal(0, sigma) values, fixed by the seed (attention's cost is the same for any values; its
+// bf16 error is measured on spread-out scores, as real ones are).
+Tensor Gaussian(const gth::Shape& shape, float sigma, unsigned seed) {
+  Tensor t = Tensor::Empty(shape);
+  std::mt19937 rng(seed);
+  std::normal_distribution<float> normal(0.0f, sigma);
+  for (int64_t i = 0; i < t.numel(); ++i) t[i] = normal(rng);
+  return t;
+}
 
 // Synthetic input frames (a fixed pattern; the cost does not depend on the pixels).
 Tensor SyntheticImages(int64_t n, int64_t h, int64_t w) {
@@ -92,7 +105,7 @@ int BenchVggt(const VggtBenchOptions& o) {
                                   : "layer-major, retained layers in memory");
   const double peak = MeasureGemmPeak(2048, 3);
   std::printf("measured GEMM peak (2048^3 sgemm, best of 3): %.1f GFLOP/s\n\n", peak);
-  std::printf("%-6s %-12s %10s %10s %10s %8s\n", "S", "stage", "seconds", "GFLOP", "GFLOP/s", "of peak");
+  std::printf("%-6s %-12s %10s %10s %10s %8s %10s\n", "S", "stage", "seconds", "GFLOP", "GFLOP/s", "of peak", "s/frame");
   const gth::nn::BlockConfig bc{config.aggregator.num_heads, config.aggregator.eps, config.aggregator.eps};
   const int64_t tokens = 5 + static_cast<int64_t>(o.height / 14) * (o.width / 14);
   for (int s : o.frames) {
@@ -135,7 +148,8 @@ int BenchVggt(const VggtBenchOptions& o) {
     for (const char* stage : {"encoder", "aggregator", "camera_head", "depth_head", "point_head"}) {
       if (!out.seconds.count(stage)) continue;
       const double sec = out.seconds.at(stage), gf = out.flops.at(stage) / 1e9;
-      std::printf("%-6d %-12s %10.2f %10.1f %10.1f %7.0f%%\n", s, stage, sec, gf, gf / sec, 100 * gf / sec / peak);
+      std::printf("%-6d %-12s %10.2f %10.1f %10.1f %7.0f%% %10.3f\n", s, stage, sec, gf, gf / sec, 100 * gf / sec / peak,
+                  sec / s);
     }
     const double rss = gth::PeakRssBytes() / 1e9;
     std::printf("%-6d %-12s %10.2f   %.2f s/frame   peak RSS %.2f GB, estimate %.2f GB (%+.0f%%)", s, "total",
@@ -231,33 +245,80 @@ int BenchGlobalBlock(const std::vector<int>& frames, int dense_max, int k, int s
   return 0;
 }
 
-// The attention kernel alone at VGGT-1B's width: queries of `nq` tokens against `nk` keys.
+// The attention kernel alone at VGGT-1B's width: queries of `nq` tokens against `nk` keys, in
+// float32 and (where the CPU runs it) bf16, with the bf16 result's largest deviation.
 int BenchAttention(const std::vector<int>& keys, int nq) {
   const int heads = 16, d = 64, c = heads * d;
   const double peak = MeasureGemmPeak(2048, 3);
-  std::printf("attention, 16 heads x 64, %d queries; GEMM peak %.1f GFLOP/s\n", nq, peak);
-  std::printf("%8s %10s %10s %8s\n", "keys", "seconds", "GFLOP/s", "of peak");
+  const bool bf16 = gth::nn::Bf16MatmulSupported();
+  std::printf("attention, 16 heads x 64, %d queries; GEMM peak %.1f GFLOP/s%s\n", nq, peak,
+              bf16 ? "" : " (bf16 not run: this CPU lacks AVX-512)");
+  std::printf("%8s %10s %10s %8s %12s %12s %14s\n", "keys", "seconds", "GFLOP/s", "of peak", "bf16 s", "bf16 GFLOP/s",
+              "bf16 max err");
   for (int nk : keys) {
-    Tensor q = Tensor::Full({nq, c}, 0.01f), kv = Tensor::Full({nk, 2 * c}, 0.02f), out({nq, c});
-    for (int64_t i = 0; i < q.numel(); i += 3) q[i] = 0.3f;
-    for (int64_t i = 0; i < kv.numel(); i += 5) kv[i] = -0.2f;
+    Tensor q = Gaussian({nq, c}, 1.0f, 3), kv = Gaussian({nk, 2 * c}, 1.0f, 5);
+    Tensor out({nq, c}), out_bf16({nq, c});
     gth::nn::AttentionArgs a;
     a.q = q.data();
     a.ldq = c;
     a.k = kv.data();
     a.v = kv.data() + c;
     a.ldk = a.ldv = 2 * c;
-    a.out = out.data();
     a.ldo = c;
     a.heads = heads;
     a.head_dim = d;
     a.scale = 0.125f;
     std::vector<gth::nn::AttentionGroup> groups{{0, nq, {{0, nk}}}};
-    gth::nn::MultiHeadAttention(a, groups);  // warm-up
-    gth::Timer t;
-    gth::nn::MultiHeadAttention(a, groups);
-    const double sec = t.Seconds(), gf = 4.0 * nq * nk * c / 1e9;
-    std::printf("%8d %10.3f %10.1f %7.0f%%\n", nk, sec, gf / sec, 100 * gf / sec / peak);
+    auto time = [&](bool use_bf16, Tensor* o) {
+      a.bf16 = use_bf16;
+      a.out = o->data();
+      gth::nn::MultiHeadAttention(a, groups);  // warm-up
+      gth::Timer t;
+      gth::nn::MultiHeadAttention(a, groups);
+      return t.Seconds();
+    };
+    const double sec = time(false, &out), gf = 4.0 * nq * nk * c / 1e9;
+    std::printf("%8d %10.3f %10.1f %7.0f%%", nk, sec, gf / sec, 100 * gf / sec / peak);
+    if (bf16) {
+      const double sb = time(true, &out_bf16);
+      float err = 0, scale = 0;
+      for (int64_t i = 0; i < out.numel(); ++i) {
+        err = std::max(err, std::fabs(out_bf16[i] - out[i]));
+        scale = std::max(scale, std::fabs(out[i]));
+      }
+      std::printf(" %12.3f %12.1f %13.1e", sb, gf / sb, err / scale);
+    }
+    std::printf("\n");
+  }
+  return 0;
+}
+
+// One DPT head of VGGT-1B (the depth head's shape; the point head differs only in its last 1x1
+// convolution) on S frames of synthetic aggregator tokens: the heads' cost without the 5 GB model.
+int BenchDpt(const std::vector<int>& frames, int width, int height) {
+  const gth::models::VggtConfig config;
+  auto source = gth::models::SyntheticSource();
+  gth::models::WeightBinder binder(*source);
+  const gth::models::DptHeadWeights head = gth::models::BindDptHead(&binder, config, "depth_head.", 2);
+  const double peak = MeasureGemmPeak(2048, 3);
+  std::printf("DPT head (VGGT-1B depth head, %d features), %dx%d; GEMM peak %.1f GFLOP/s\n\n", config.dpt.features,
+              width, height, peak);
+  std::printf("%-6s %10s %10s %10s %8s %12s\n", "S", "seconds", "GFLOP", "GFLOP/s", "of peak", "s/frame");
+  const int64_t din = 2 * config.aggregator.embed_dim;
+  for (int s : frames) {
+    const gth::hunt::TokenGrid grid{s, height / 14, width / 14, config.patch_start()};
+    Tensor tokens = Tensor::Full({grid.tokens_per_frame(), din}, 0.1f);
+    for (int64_t i = 0; i < tokens.numel(); i += 13) tokens[i] = -0.4f;
+    const gth::models::DptFrameInput input = [&](int, int64_t) { return tokens; };
+    gth::nn::Workspace workspace;  // as a run keeps it (models/vggt_stream.h)
+    gth::models::RunDptHead(head, config, input, {1, grid.patch_h, grid.patch_w, grid.patch_start}, height, width,
+                            &workspace);  // warm-up: oneDNN's JIT kernels and the scratch maps
+    const int64_t f0 = gth::nn::FlopCount();
+    gth::Timer timer;
+    gth::models::RunDptHead(head, config, input, grid, height, width, &workspace);
+    const double sec = timer.Seconds(), gf = (gth::nn::FlopCount() - f0) / 1e9;
+    std::printf("%-6d %10.3f %10.1f %10.1f %7.0f%% %12.3f\n", s, sec, gf, gf / sec, 100 * gf / sec / peak, sec / s);
+    std::fflush(stdout);
   }
   return 0;
 }
@@ -319,6 +380,13 @@ void RegisterVggtBenches(CLI::App& app, std::vector<Bench>* benches) {
   attn->add_option("--keys", attn_keys, "Key counts")->delimiter(',');
   attn->add_option("--queries", attn_queries, "Query tokens");
   benches->push_back({attn, [] { return BenchAttention(attn_keys, attn_queries); }});
+  CLI::App* dpt = app.add_subcommand("dpt", "One VGGT-1B DPT head alone (synthetic weights and tokens)");
+  static std::vector<int> dpt_frames{1};
+  static int dpt_width = 518, dpt_height = 392;
+  dpt->add_option("--frames", dpt_frames, "Frame counts S")->delimiter(',')->check(kPositive);
+  dpt->add_option("--width", dpt_width, "Image width (multiple of 14)")->check(kPatchMultiple);
+  dpt->add_option("--height", dpt_height, "Image height (multiple of 14)")->check(kPatchMultiple);
+  benches->push_back({dpt, [] { return BenchDpt(dpt_frames, dpt_width, dpt_height); }});
   CLI::App* gemm = app.add_subcommand("gemm", "Float32 GEMM rate at the transformer's shapes");
   benches->push_back({gemm, [] { return BenchGemm(); }});
 }
