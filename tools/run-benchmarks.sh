@@ -35,6 +35,10 @@ run megaloc_haswell Haswell megaloc
 run global_block Haswell global-block --frames 25,50,100,200 --dense-max 50
 run scaling_w256 Haswell vggt --config "$(dirname "$0")/gth-bench/configs/vggt_w256.json" --frames 25,100 --hunt
 run vggt_f32_1thread Haswell --threads 1 vggt --frames 1
+# oneDNN held to AVX2 (its kernels only: our own code stays compiled for this CPU), an indication
+# for AVX2-only machines, not a measurement of one.
+ONEDNN_MAX_CPU_ISA=AVX2 run vggt_f32_onednn_avx2 Haswell vggt --frames 1
+ONEDNN_MAX_CPU_ISA=AVX2 run dpt_onednn_avx2 Haswell dpt --frames 1,2
 run dpt_1thread Haswell --threads 1 dpt --frames 1
 if [[ "$with_s100" == 1 ]]; then
   run vggt_s100_hunt_f32 Haswell vggt --frames 100 --hunt
