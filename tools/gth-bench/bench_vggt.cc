@@ -246,7 +246,7 @@ int BenchGlobalBlock(const std::vector<int>& frames, int dense_max, int k, int s
 }
 
 // The attention kernel alone at VGGT-1B's width: queries of `nq` tokens against `nk` keys, in
-// float32 and (where the CPU runs it) bf16, with the bf16 result's largest deviation.
+// float32 and (where the CPU runs it) bf16, with the bf16 result's largest deviation; best of 3.
 int BenchAttention(const std::vector<int>& keys, int nq) {
   const int heads = 16, d = 64, c = heads * d;
   const double peak = MeasureGemmPeak(2048, 3);
@@ -269,13 +269,17 @@ int BenchAttention(const std::vector<int>& keys, int nq) {
     a.head_dim = d;
     a.scale = 0.125f;
     std::vector<gth::nn::AttentionGroup> groups{{0, nq, {{0, nk}}}};
-    auto time = [&](bool use_bf16, Tensor* o) {
+    auto time = [&](bool use_bf16, Tensor* o) {  // best of 3 after a warm-up
       a.bf16 = use_bf16;
       a.out = o->data();
-      gth::nn::MultiHeadAttention(a, groups);  // warm-up
-      gth::Timer t;
       gth::nn::MultiHeadAttention(a, groups);
-      return t.Seconds();
+      double best = 1e30;
+      for (int r = 0; r < 3; ++r) {
+        gth::Timer t;
+        gth::nn::MultiHeadAttention(a, groups);
+        best = std::min(best, t.Seconds());
+      }
+      return best;
     };
     const double sec = time(false, &out), gf = 4.0 * nq * nk * c / 1e9;
     std::printf("%8d %10.3f %10.1f %7.0f%%", nk, sec, gf / sec, 100 * gf / sec / peak);
