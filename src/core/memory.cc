@@ -10,6 +10,8 @@
 #include <fstream>
 #include <sstream>
 
+#include "core/check.h"
+
 namespace gth {
 
 namespace {
@@ -30,6 +32,18 @@ int64_t ReadKbField(const char* file, const char* key) {
   return value;
 }
 }  // namespace
+
+void* AllocateBuffer(size_t bytes) {
+  constexpr size_t kHuge = size_t{2} << 20, kHugeFrom = size_t{8} << 20;
+  const size_t align = bytes >= kHugeFrom ? kHuge : 64;
+  const size_t size = std::max(align, (bytes + align - 1) / align * align);
+  void* p = std::aligned_alloc(align, size);
+  if (!p) throw Error("out of memory allocating " + std::to_string(size >> 20) + " MiB");
+#ifdef MADV_HUGEPAGE
+  if (align == kHuge) madvise(p, size, MADV_HUGEPAGE);  // advice only: ignored where THP is off
+#endif
+  return p;
+}
 
 void AdviseNotNeeded(const void* data, int64_t bytes) {
 #ifdef MADV_PAGEOUT

@@ -1,6 +1,7 @@
 // Process memory figures from /proc (Linux).
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <string>
 
@@ -13,6 +14,13 @@ int64_t CurrentRssBytes();
 // Memory this process can still get without swapping or being killed, bytes: the system's
 // MemAvailable, capped by the headroom of its cgroup (a container's or a job's memory limit).
 int64_t AvailableMemoryBytes();
+
+// Uninitialised memory for tensors and scratch, 64-byte aligned; buffers of 8 MiB or more are
+// 2 MiB aligned and advised for transparent huge pages (MADV_HUGEPAGE), so that touching them
+// the first time costs one page fault per 2 MiB instead of per 4 KiB (on the project VM, fresh
+// 4 KiB pages cost about as much as the DPT heads' convolutions). Throws gth::Error when memory
+// runs out. Release with std::free.
+void* AllocateBuffer(size_t bytes);
 
 // Tells the kernel the whole pages inside [data, data + bytes) are not needed for now
 // (MADV_PAGEOUT): clean file-backed pages (a memory-mapped checkpoint's) leave the resident set

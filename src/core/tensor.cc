@@ -6,6 +6,7 @@
 #include <cstring>
 
 #include "core/check.h"
+#include "core/memory.h"
 
 namespace gth {
 
@@ -28,12 +29,9 @@ int64_t ShapeNumel(const Shape& shape) {
 }
 
 namespace {
-// 64-byte aligned buffers so SIMD kernels can use aligned loads on tensor starts.
+// Aligned buffers (core/memory.h) so SIMD kernels can use aligned loads on tensor starts.
 std::shared_ptr<void> Allocate(int64_t numel) {
-  size_t bytes = std::max<size_t>(64, (static_cast<size_t>(numel) * sizeof(float) + 63) / 64 * 64);
-  void* p = std::aligned_alloc(64, bytes);
-  if (!p) throw Error("out of memory allocating " + std::to_string(bytes >> 20) + " MiB");
-  return std::shared_ptr<void>(p, [](void* q) { std::free(q); });
+  return std::shared_ptr<void>(AllocateBuffer(static_cast<size_t>(numel) * sizeof(float)), [](void* q) { std::free(q); });
 }
 }  // namespace
 

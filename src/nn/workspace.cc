@@ -4,6 +4,7 @@
 #include <string>
 
 #include "core/check.h"
+#include "core/memory.h"
 
 namespace gth::nn {
 
@@ -16,11 +17,8 @@ float* Workspace::Get(int slot, int64_t n) {
     sizes_.resize(slot + 1, 0);
   }
   if (n > sizes_[slot] || !buffers_[slot]) {
-    const size_t bytes = (static_cast<size_t>(std::max<int64_t>(n, 16)) * sizeof(float) + 63) / 64 * 64;
     buffers_[slot].reset();
-    float* p = static_cast<float*>(std::aligned_alloc(64, bytes));
-    if (!p) throw Error("out of memory allocating " + std::to_string(bytes >> 20) + " MiB of scratch");
-    buffers_[slot].reset(p);
+    buffers_[slot].reset(static_cast<float*>(AllocateBuffer(static_cast<size_t>(std::max<int64_t>(n, 16)) * sizeof(float))));
     sizes_[slot] = n;
   }
   return buffers_[slot].get();
