@@ -44,7 +44,8 @@ VggtMemoryEstimate EstimateVggtMemory(const VggtConfig& c, int64_t s, int64_t h,
   e.heads = kept_bytes + outputs + DptWorkspaceBytes(c, h, w);
   // Runtime overhead measured on this engine (libraries, allocator slack, thread stacks).
   constexpr int64_t kRuntime = int64_t{150} << 20;
-  e.total = e.weights + e.inputs + e.aggregator + (e.heads - kept_bytes) + kRuntime;
+  const int64_t workspace = DptWorkspaceBytes(c, h, w);
+  e.total = e.weights + e.inputs + std::max(e.aggregator, e.heads - workspace) + workspace + kRuntime;
   return e;
 }
 

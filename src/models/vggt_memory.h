@@ -14,9 +14,10 @@ struct VggtMemoryEstimate {
   int64_t inputs = 0;      // the image tensor
   int64_t aggregator = 0;  // tokens, kept layers, the largest block's temporaries
   int64_t heads = 0;       // kept layers, head outputs, the DPT heads' workspace
-  // weights + inputs + aggregator + what the heads add to it + runtime overhead: the aggregator's
-  // temporaries are not all given back to the system before the heads run (measured: resident
-  // memory after the aggregator stays at its peak), so the heads' workspace comes on top.
+  // weights + inputs + max(aggregator, heads without their workspace) + the workspace + runtime:
+  // the aggregator's small temporaries stay on the heap when the heads start (measured at S=1:
+  // resident memory after the aggregator stays at its peak), so the heads' workspace comes on top
+  // of the larger phase; the large token arrays are given back.
   int64_t total = 0;
 };
 
