@@ -115,6 +115,12 @@ void RunTask(const AttentionArgs& a, const AttentionGroup& g, const Panels& p, c
   }
 }
 
+int64_t KeyCount(const AttentionGroup& g) {
+  int64_t n = 0;
+  for (const KeyRange& r : g.keys) n += r.count;
+  return n;
+}
+
 // Copies head h's columns of rows [span) of src (stride ld) to dst [rows][d], as float32 or bf16.
 void PackHead(const float* src, int64_t ld, int h, int64_t d, const RowSpan& span, float* dst, uint16_t* dst_bf16) {
   ParallelFor(span.size(), 256, [&](int64_t r0, int64_t r1) {
@@ -135,14 +141,14 @@ void MultiHeadAttention(const AttentionArgs& args, const std::vector<AttentionGr
   int64_t query_blocks = 0;
   for (const AttentionGroup& g : groups) {
     GTH_CHECK_LE(g.q_begin, g.q_end);
-    if (g.keys.empty() || g.q_begin == g.q_end) continue;
+    if (KeyCount(g) == 0 || g.q_begin == g.q_end) continue;
     queries.Add(g.q_begin, g.q_end);
     for (const KeyRange& r : g.keys) keys.Add(r.begin, r.begin + r.count);
     query_blocks += (g.q_end - g.q_begin + kQueryBlock - 1) / kQueryBlock;
   }
   // Queries that see no keys get zeros.
   for (const AttentionGroup& g : groups)
-    if (g.keys.empty())
+    if (KeyCount(g) == 0)
       for (int64_t i = g.q_begin; i < g.q_end; ++i) std::fill(args.out + i * args.ldo, args.out + i * args.ldo + args.heads * d, 0.0f);
   if (keys.size() == 0) return;
   // Heads per chunk: as many as the budget holds, but enough tasks for every thread.
@@ -180,7 +186,7 @@ void MultiHeadAttention(const AttentionArgs& args, const std::vector<AttentionGr
     std::vector<Task> tasks;
     for (size_t gi = 0; gi < groups.size(); ++gi) {
       const AttentionGroup& g = groups[gi];
-      if (g.keys.empty()) continue;
+      if (KeyCount(g) == 0) continue;
       for (int h = h0; h < h0 + p.nh; ++h)
         for (int64_t q0 = g.q_begin; q0 < g.q_end; q0 += kQueryBlock)
           tasks.push_back({static_cast<int64_t>(gi), h, q0, std::min(g.q_end, q0 + kQueryBlock)});

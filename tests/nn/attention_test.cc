@@ -82,18 +82,23 @@ AttentionArgs Args(const Tensor& q, const Tensor& kv, Tensor* out, int heads) {
 }
 
 // Heads packed one at a time (a budget too small for two) give the same bits as all at once, for
-// groups whose keys start at an offset, and a group without keys gets zeros.
+// groups whose keys start at an offset, and groups without keys (none, or an empty range) get zeros.
 TEST(MultiHeadAttention, PanelChunksDoNotChangeResults) {
   const int heads = 4, c = 4 * 64, nq = 1100, nk = 1500;
   Tensor q = RandomNormal({nq, c}, 11), kv = RandomNormal({nk, 2 * c}, 12);
-  const std::vector<AttentionGroup> groups{{0, 600, {{500, 700}}}, {600, 1000, {{900, 600}, {0, 100}}}, {1000, 1100, {}}};
-  Tensor whole({nq, c}), chunked({nq, c});
+  const std::vector<AttentionGroup> groups{
+      {0, 600, {{500, 700}}}, {600, 1000, {{900, 600}, {0, 100}}}, {1000, 1050, {}}, {1050, 1100, {{7, 0}}}};
+  Tensor whole = Tensor::Full({nq, c}, 7.0f), chunked({nq, c});  // stale values must be overwritten
   MultiHeadAttention(Args(q, kv, &whole, heads), groups);
   AttentionArgs a = Args(q, kv, &chunked, heads);
   a.panel_budget_bytes = 1;
   MultiHeadAttention(a, groups);
   for (int64_t i = 0; i < whole.numel(); ++i) ASSERT_EQ(whole[i], chunked[i]) << i;
   for (int64_t i = 1000 * c; i < nq * c; ++i) ASSERT_EQ(whole[i], 0.0f);
+  // A call in which no group sees a key.
+  Tensor none = Tensor::Full({nq, c}, 7.0f);
+  MultiHeadAttention(Args(q, kv, &none, heads), {{0, 10, {{3, 0}}}});
+  for (int64_t i = 0; i < 10 * c; ++i) ASSERT_EQ(none[i], 0.0f);
   // Spot-check the first group against the definition (head layout: k | v per row).
   const auto [k, v] = SplitKv(kv);
   std::vector<int64_t> rows;
