@@ -166,8 +166,8 @@ void AddDptPositionEmbedding(Tensor* x, double aspect) {
 
 namespace {
 
-// Workspace slots of the DPT head's maps (all channels-last); each grows to its largest use and
-// is reused by every later level, frame and call.
+// Workspace slots of the DPT head's maps (all channels-last); each is reserved once at its
+// largest use (SlotFloats) and reused by every level, frame and call.
 enum Slot : int { kTokens, kProjected, kResized, kFeature0, kFeature1, kFeature2, kFeature3, kHidden, kUpsampled,
                   kFused, kOutConv1, kFullRes, kOutConv2, kNumSlots };
 
