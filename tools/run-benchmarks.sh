@@ -3,14 +3,14 @@
 # 518x392 (OPENBLAS_CORETYPE=Haswell as in the tests; the products are oneDNN's, which ignores
 # it), the 1-thread whole model, and with --with-s100 the full-width N=100 streamed runs in
 # float32 and bf16 (seconds per frame and memory). Writes one log per bench to OUT_DIR (default
-# bench-results/). About 20 minutes on the 2-core reference machine, another 20 with --with-s100.
+# bench-results/). About 12 minutes on the 2-core reference machine, another 40 with --with-s100.
 set -euo pipefail
 out=bench-results
 with_s100=0
 for arg in "$@"; do
   case "$arg" in
     --with-s100) with_s100=1 ;;
-    -h|--help) sed -n 2,5p "$0" | sed 's/^# \{0,1\}//'; echo "usage: $0 [OUT_DIR] [--with-s100]"; exit 0 ;;
+    -h|--help) sed -n 2,6p "$0" | sed 's/^# \{0,1\}//'; echo "usage: $0 [OUT_DIR] [--with-s100]"; exit 0 ;;
     *) out="$arg" ;;
   esac
 done
