@@ -3,8 +3,8 @@
 #include <cstring>
 #include <dnnl.hpp>
 #include <map>
-#include <mutex>
 #include <tuple>
+#include <unordered_map>
 
 #include "core/check.h"
 #include "core/parallel.h"
@@ -16,35 +16,6 @@ namespace gth::nn {
 namespace {
 
 using dnnl::memory;
-
-// One primitive per (rows, in, out, ldx-independent, ldy) shape; weights are passed at run time.
-struct Key {
-  int64_t m, k, n, ldy;
-  bool bias;
-  bool operator<(const Key& o) const { return std::tie(m, k, n, ldy, bias) < std::tie(o.m, o.k, o.n, o.ldy, o.bias); }
-};
-
-struct Prim {
-  dnnl::matmul matmul;
-  memory::desc src, wei, bias, dst;
-};
-
-const Prim& GetPrim(const Key& key) {
-  static std::mutex mutex;
-  static std::map<Key, Prim> cache;
-  std::lock_guard<std::mutex> lock(mutex);
-  auto it = cache.find(key);
-  if (it != cache.end()) return it->second;
-  Prim p;
-  p.src = memory::desc({key.m, key.k}, memory::data_type::bf16, memory::dims{key.k, 1});
-  // W is stored [n, k] row-major; the matmul wants [k, n]: strides (1, k).
-  p.wei = memory::desc({key.k, key.n}, memory::data_type::bf16, memory::dims{1, key.k});
-  p.bias = memory::desc({1, key.n}, memory::data_type::f32, memory::dims{key.n, 1});
-  p.dst = memory::desc({key.m, key.n}, memory::data_type::f32, memory::dims{key.ldy, 1});
-  dnnl::matmul::desc d = key.bias ? dnnl::matmul::desc(p.src, p.wei, p.bias, p.dst) : dnnl::matmul::desc(p.src, p.wei, p.dst);
-  p.matmul = dnnl::matmul(dnnl::matmul::primitive_desc(d, DnnlEngine()));
-  return cache.emplace(key, std::move(p)).first->second;
-}
 
 const char* IsaName(dnnl::cpu_isa isa) {
   switch (isa) {
@@ -98,36 +69,38 @@ void ConvertToBf16(const float* src, int64_t n, uint16_t* dst) {
 
 namespace {
 
+// One primitive per shape, strides and epilogue; the operands are passed at run time.
 struct BlockKey {
   int64_t m, n, k, lda, ldb, ldc;
-  bool trans_b, accumulate;
+  bool trans_b, accumulate, bias;
   float alpha;
   bool operator<(const BlockKey& o) const {
-    return std::tie(m, n, k, lda, ldb, ldc, trans_b, accumulate, alpha) <
-           std::tie(o.m, o.n, o.k, o.lda, o.ldb, o.ldc, o.trans_b, o.accumulate, o.alpha);
+    return std::tie(m, n, k, lda, ldb, ldc, trans_b, accumulate, bias, alpha) <
+           std::tie(o.m, o.n, o.k, o.lda, o.ldb, o.ldc, o.trans_b, o.accumulate, o.bias, o.alpha);
   }
 };
 
 struct BlockPrim {
   dnnl::matmul matmul;
-  memory::desc a, b, c, scratch;
+  memory::desc a, b, bias, c, scratch;
 };
 
 }  // namespace
 
 void MatmulBf16(bool trans_b, int64_t m, int64_t n, int64_t k, float alpha, const uint16_t* a, int64_t lda,
-                const uint16_t* b, int64_t ldb, bool accumulate, float* c, int64_t ldc) {
+                const uint16_t* b, int64_t ldb, bool accumulate, float* c, int64_t ldc, const float* bias) {
   if (m == 0 || n == 0) return;
   // Per thread: no lock, and each primitive's scratchpad is the thread's own (user mode).
   thread_local std::map<BlockKey, BlockPrim> cache;
   thread_local std::vector<uint8_t> scratch;
-  const BlockKey key{m, n, k, lda, ldb, ldc, trans_b, accumulate, alpha};
+  const BlockKey key{m, n, k, lda, ldb, ldc, trans_b, accumulate, bias != nullptr, alpha};
   auto it = cache.find(key);
   if (it == cache.end()) {
     BlockPrim p;
     p.a = memory::desc({m, k}, memory::data_type::bf16, memory::dims{lda, 1});
     p.b = memory::desc({k, n}, memory::data_type::bf16, trans_b ? memory::dims{1, ldb} : memory::dims{ldb, 1});
     p.c = memory::desc({m, n}, memory::data_type::f32, memory::dims{ldc, 1});
+    if (bias) p.bias = memory::desc({1, n}, memory::data_type::f32, memory::dims{n, 1});
     dnnl::primitive_attr attr;
     attr.set_scratchpad_mode(dnnl::scratchpad_mode::user);
     if (alpha != 1.0f) attr.set_output_scales(0, {alpha});
@@ -136,7 +109,8 @@ void MatmulBf16(bool trans_b, int64_t m, int64_t n, int64_t k, float alpha, cons
       ops.append_sum(1.0f);
       attr.set_post_ops(ops);
     }
-    const dnnl::matmul::primitive_desc pd(dnnl::matmul::desc(p.a, p.b, p.c), attr, DnnlEngine());
+    const dnnl::matmul::primitive_desc pd(
+        bias ? dnnl::matmul::desc(p.a, p.b, p.bias, p.c) : dnnl::matmul::desc(p.a, p.b, p.c), attr, DnnlEngine());
     p.scratch = pd.scratchpad_desc();
     p.matmul = dnnl::matmul(pd);
     it = cache.emplace(key, std::move(p)).first;
@@ -144,10 +118,12 @@ void MatmulBf16(bool trans_b, int64_t m, int64_t n, int64_t k, float alpha, cons
   const BlockPrim& p = it->second;
   if (scratch.size() < p.scratch.get_size()) scratch.resize(p.scratch.get_size());
   dnnl::stream stream(DnnlEngine());
-  p.matmul.execute(stream, {{DNNL_ARG_SRC, memory(p.a, DnnlEngine(), const_cast<uint16_t*>(a))},
-                            {DNNL_ARG_WEIGHTS, memory(p.b, DnnlEngine(), const_cast<uint16_t*>(b))},
-                            {DNNL_ARG_DST, memory(p.c, DnnlEngine(), c)},
-                            {DNNL_ARG_SCRATCHPAD, memory(p.scratch, DnnlEngine(), scratch.data())}});
+  std::unordered_map<int, memory> args = {{DNNL_ARG_SRC, memory(p.a, DnnlEngine(), const_cast<uint16_t*>(a))},
+                                          {DNNL_ARG_WEIGHTS, memory(p.b, DnnlEngine(), const_cast<uint16_t*>(b))},
+                                          {DNNL_ARG_DST, memory(p.c, DnnlEngine(), c)},
+                                          {DNNL_ARG_SCRATCHPAD, memory(p.scratch, DnnlEngine(), scratch.data())}};
+  if (bias) args.insert({DNNL_ARG_BIAS, memory(p.bias, DnnlEngine(), const_cast<float*>(bias))});
+  p.matmul.execute(stream, args);
   stream.wait();
   AddFlops(2 * m * n * k);
 }
@@ -172,16 +148,9 @@ void LinearBf16::Forward(const float* x, int64_t rows, int64_t ldx, float* y, in
   if (ldx == in_) ConvertToBf16(x, rows * in_, xb.data());
   else
     for (int64_t r = 0; r < rows; ++r) ConvertToBf16(x + r * ldx, in_, xb.data() + r * in_);
-  const Prim& p = GetPrim({rows, in_, n, ldy, !bias_.empty()});
-  dnnl::stream stream(DnnlEngine());
-  memory src(p.src, DnnlEngine(), xb.data());
-  memory wei(p.wei, DnnlEngine(), const_cast<uint16_t*>(weights_.data() + out_begin * in_));
-  memory dst(p.dst, DnnlEngine(), y);
-  std::unordered_map<int, memory> args = {{DNNL_ARG_SRC, src}, {DNNL_ARG_WEIGHTS, wei}, {DNNL_ARG_DST, dst}};
-  if (!bias_.empty()) args.insert({DNNL_ARG_BIAS, memory(p.bias, DnnlEngine(), const_cast<float*>(bias_.data() + out_begin))});
-  p.matmul.execute(stream, args);
-  stream.wait();
-  AddFlops(2 * rows * n * in_);
+  // y = x W[out_begin:out_end]^T + b: W [out, in] row-major is op(b) = b^T with ldb = in.
+  MatmulBf16(true, rows, n, in_, 1.0f, xb.data(), in_, weights_.data() + out_begin * in_, in_, false, y, ldy,
+             bias_.empty() ? nullptr : bias_.data() + out_begin);
 }
 
 }  // namespace gth::nn

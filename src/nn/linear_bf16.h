@@ -38,12 +38,13 @@ bool Bf16MatmulSupported(std::string* why = nullptr);
 // Throws gth::Error ("<what>: <why>") when Bf16MatmulSupported() is false.
 void RequireBf16Matmul(const std::string& what);
 
-// c[m, n] = alpha * a[m, k] op(b) (+ c when accumulate): a, b bf16 row-major with leading dims,
-// op(b) = b [k, n] or, trans_b, b^T with b [n, k]; float32 accumulation and output. Meant for
-// small blocks inside a ParallelFor: it runs on the calling thread, its oneDNN primitives cached
-// per thread and shape. Needs Bf16MatmulSupported().
+// c[m, n] = alpha * a[m, k] op(b) + bias (+ c when accumulate): a, b bf16 row-major with leading
+// dims, op(b) = b [k, n] or, trans_b, b^T with b [n, k]; bias [n] float32 or null; float32
+// accumulation and output. Inside a ParallelFor it runs on the calling thread (the attention's
+// blocks), otherwise on all threads (LinearBf16); oneDNN primitives cached per thread and shape.
+// Needs Bf16MatmulSupported().
 void MatmulBf16(bool trans_b, int64_t m, int64_t n, int64_t k, float alpha, const uint16_t* a, int64_t lda,
-                const uint16_t* b, int64_t ldb, bool accumulate, float* c, int64_t ldc);
+                const uint16_t* b, int64_t ldb, bool accumulate, float* c, int64_t ldc, const float* bias = nullptr);
 
 // Float32 -> bf16, round to nearest even (n values).
 void ConvertToBf16(const float* src, int64_t n, uint16_t* dst);
