@@ -183,6 +183,48 @@ std::vector<int> SearchWindows(const GuidedMatchingOptions& options, const View&
   return best;
 }
 
+// The point-transfer check (GuidedMatchingOptions::transfer_*): drops the matches that
+// contradict a 3D point; false when the pair as a whole does.
+bool TransferCheck(const GuidedMatchingOptions& options,
+                   const colmap::Reconstruction& rec,
+                   const ImagePair& pair,
+                   std::vector<FeatureMatch>* matches) {
+  const colmap::Image& image1 = rec.images.at(pair.image_id1);
+  const colmap::Image& image2 = rec.images.at(pair.image_id2);
+  const colmap::Camera& camera1 = rec.cameras.at(image1.camera_id);
+  const colmap::Camera& camera2 = rec.cameras.at(image2.camera_id);
+  // -1: no point to check against, 0: contradicts, 1: lands.
+  auto lands = [&](const colmap::Image& from, uint32_t index, const colmap::Image& to,
+                   const colmap::Camera& to_camera, uint32_t to_index) {
+    if (index >= from.points2D.size() || to_index >= to.points2D.size()) return -1;
+    const auto point = rec.points3D.find(from.points2D[index].point3D_id);
+    if (point == rec.points3D.end()) return -1;
+    Vec2 pixel;
+    if (!ProjectPoint(to_camera, to.cam_from_world, point->second.xyz, &pixel)) return 0;
+    return (pixel - to.points2D[to_index].xy).norm() <= options.transfer_max_px ? 1 : 0;
+  };
+  std::vector<FeatureMatch> kept;
+  int checked = 0, landed = 0;
+  for (const FeatureMatch& m : *matches) {
+    const int a = lands(image1, m.idx1, image2, camera2, m.idx2);
+    const int b = lands(image2, m.idx2, image1, camera1, m.idx1);
+    if (a < 0 && b < 0) {
+      kept.push_back(m);
+      continue;
+    }
+    ++checked;
+    if (a == 1 || b == 1) {
+      ++landed;
+      kept.push_back(m);
+    }
+  }
+  if (checked < options.transfer_min_checked || landed < options.transfer_min_ratio * checked) {
+    return false;
+  }
+  *matches = std::move(kept);
+  return true;
+}
+
 }  // namespace
 
 std::vector<VerifiedPair> GuidedMatches(const GuidedMatchingOptions& options,
@@ -216,7 +258,8 @@ std::vector<VerifiedPair> GuidedMatches(const GuidedMatchingOptions& options,
         }
       }
       v.num_matches = static_cast<int>(v.inliers.size());
-      if (v.num_matches < std::max(min_num_matches, 1)) {
+      if (!TransferCheck(options, rec, v.pair, &v.inliers)) v.inliers.clear();
+      if (static_cast<int>(v.inliers.size()) < std::max(min_num_matches, 1)) {
         v.inliers.clear();
         continue;
       }

@@ -12,8 +12,10 @@
 
 namespace gth::refine {
 
-// For every pair, the mutual best matches inside the windows, as VerifiedPair with method
-// kGuided (a pair with fewer than `min_num_matches` of them is kRejected). Depth ranges come from
+// For every pair, the mutual best matches inside the windows that pass the point-transfer check
+// (GuidedMatchingOptions::transfer_*), as VerifiedPair with method kGuided, num_matches counting
+// the window matches before the check (a pair with fewer than `min_num_matches` left, or that
+// fails the check, is kRejected). Depth ranges come from
 // rec's points (the observations of each image; all points when an image has none); a pair whose
 // images have no point in front of them is rejected.
 std::vector<VerifiedPair> GuidedMatches(const GuidedMatchingOptions& options,

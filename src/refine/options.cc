@@ -127,6 +127,11 @@ void GuidedMatchingOptions::Check() const {
   GTH_CHECK_OPTION(max_epipolar_px > 0, "guided_matching.max_epipolar_px", max_epipolar_px);
   GTH_CHECK_OPTION(depth_margin >= 1, "guided_matching.depth_margin", depth_margin);
   GTH_CHECK_OPTION(max_ratio > 0 && max_ratio <= 1, "guided_matching.max_ratio", max_ratio);
+  GTH_CHECK_OPTION(transfer_max_px > 0, "guided_matching.transfer_max_px", transfer_max_px);
+  GTH_CHECK_OPTION(transfer_min_checked >= 0, "guided_matching.transfer_min_checked",
+                   transfer_min_checked);
+  GTH_CHECK_OPTION(transfer_min_ratio >= 0 && transfer_min_ratio <= 1,
+                   "guided_matching.transfer_min_ratio", transfer_min_ratio);
   GTH_CHECK_OPTION(num_pose_neighbors >= 0, "guided_matching.num_pose_neighbors",
                    num_pose_neighbors);
   GTH_CHECK_OPTION(num_rounds >= 1, "guided_matching.num_rounds", num_rounds);

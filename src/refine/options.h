@@ -147,8 +147,10 @@ struct PriorOptions {
 struct AcceptanceOptions {
   int min_observations = 20;             // >= 1
   // Observations of points that two other adjusted frames also see: a frame whose points are
-  // seen by one neighbour only forms a two-view model with it, free to turn with it.
-  int min_anchored_observations = 30;    // >= 0
+  // seen by one neighbour only forms a two-view model with it, free to turn with it. (30 let a
+  // lego frame with 30 such observations turn from 5.1 to 6.0 degrees off; the weakest frame
+  // that improved in the benchmark of tools/gth-refine/README.md had 37.)
+  int min_anchored_observations = 35;    // >= 0
   double max_rms_px = 2.0;               // > 0
   double rms_factor = 3.0;               // >= 1
   double max_rotation_change_deg = 20;   // > 0
@@ -169,6 +171,15 @@ struct GuidedMatchingOptions {
   double max_epipolar_px = 3.0;  // > 0
   double depth_margin = 1.5;     // >= 1
   double max_ratio = 0.75;       // (0, 1]
+  // Point transfer: a match whose keypoint in one image already has a 3D point must land within
+  // transfer_max_px of that point's projection in the other image. A pair keeps its matches when
+  // at least transfer_min_checked of them have a point and transfer_min_ratio of those land
+  // (the rest are dropped); otherwise it is rejected. In a geometry degrees off, the window of a
+  // wide-baseline pair holds look-alikes instead of the true match (repeated structure): tens of
+  // wrong matches that agree with the window but not with the points already triangulated.
+  double transfer_max_px = 8;       // > 0
+  int transfer_min_checked = 3;     // >= 0
+  double transfer_min_ratio = 0.5;  // [0, 1]
   // Pairs: each image with its num_pose_neighbors nearest adjusted cameras (as PairSelection,
   // more of them: longer tracks tie the model together) plus the first selection's pairs.
   int num_pose_neighbors = 8;   // >= 0

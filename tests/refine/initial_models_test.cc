@@ -107,15 +107,20 @@ double FocalErrorPercent(const colmap::Reconstruction& est, const colmap::Recons
 std::string Table(const std::vector<Row>& rows) {
   std::ostringstream out;
   char line[512];
-  out << "| scene | initial model | seed | method | rotation mean / max (deg) | ATE | focal error "
-         "| frames adjusted | time s |\n|---|---|---|---|---|---|---|---|---|\n";
+  out << "| scene | initial model | seed | method | rotation mean / max (deg) | rotation-aligned "
+         "mean / max | relative mean | ATE | focal error | frames adjusted | time s |\n"
+         "|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (const Row& r : rows) {
-    std::snprintf(line, sizeof(line), "| %s | %s | %llu | %s | %.3f / %.3f | %.5f | %+.2f%% | %s | %s |\n",
-                  r.scene.c_str(), r.c.Name().c_str(), static_cast<unsigned long long>(r.seed),
-                  r.method.c_str(), r.errors.mean_rotation_deg, r.errors.max_rotation_deg,
-                  r.errors.ate_rmse, r.focal_error_percent,
-                  r.frames_ok >= 0 ? (std::to_string(r.frames_ok) + "/" + std::to_string(r.frames)).c_str() : "",
-                  r.seconds >= 0 ? std::to_string(r.seconds).substr(0, 5).c_str() : "");
+    std::snprintf(
+        line, sizeof(line),
+        "| %s | %s | %llu | %s | %.3f / %.3f | %.3f / %.3f | %.3f | %.5f | %+.2f%% | %s | %s |\n",
+        r.scene.c_str(), r.c.Name().c_str(), static_cast<unsigned long long>(r.seed),
+        r.method.c_str(), r.errors.mean_rotation_deg, r.errors.max_rotation_deg,
+        r.errors.mean_rotation_aligned_deg, r.errors.max_rotation_aligned_deg,
+        r.errors.mean_relative_rotation_deg, r.errors.ate_rmse, r.focal_error_percent,
+        r.frames_ok >= 0 ? (std::to_string(r.frames_ok) + "/" + std::to_string(r.frames)).c_str()
+                         : "",
+        r.seconds >= 0 ? std::to_string(r.seconds).substr(0, 5).c_str() : "");
     out << line;
   }
   return out.str();
@@ -261,9 +266,12 @@ TEST(InitialModels, RefinementNeverMakesAFrameWorse) {
               << what << ": " << e.name << " (" << FrameStatusName(f.status) << ", "
               << f.num_observations << " observations)";
           if (std::getenv("GTH_REFINE_VERBOSE")) {
-            std::printf("  %-18s %6.3f -> %6.3f deg  %-18s %5d obs %5d anchored %5d verified matches\n",
-                        e.name.c_str(), before.at(e.name), e.rotation_deg,
-                        FrameStatusName(f.status), f.num_observations, f.num_anchored_observations, f.num_verified_matches);
+            std::printf(
+                "  %-18s %6.3f -> %6.3f deg (rotation-aligned %6.3f) %-18s %5d obs %5d anchored "
+                "%5d verified matches\n",
+                e.name.c_str(), before.at(e.name), e.rotation_deg, e.rotation_aligned_deg,
+                FrameStatusName(f.status), f.num_observations, f.num_anchored_observations,
+                f.num_verified_matches);
           }
         }
         // --fixed-focal with the exact focal: no frame worse than before either, and on temple
@@ -294,6 +302,15 @@ TEST(InitialModels, RefinementNeverMakesAFrameWorse) {
         std::printf("%s: %d frames with >= %d verified matches, at most %.3f deg\n", what.c_str(),
                     strong, kStrongFrameMatches, strong_max);
         std::printf("%s: %s\n", what.c_str(), runs.report.Summary().c_str());
+        std::printf(
+            "%s: centre-aligned mean %.3f -> %.3f, rotation-aligned mean %.3f -> %.3f (max %.3f), "
+            "relative %.3f -> %.3f deg\n",
+            what.c_str(), runs.initial.errors.mean_rotation_deg,
+            runs.refined.errors.mean_rotation_deg, runs.initial.errors.mean_rotation_aligned_deg,
+            runs.refined.errors.mean_rotation_aligned_deg,
+            runs.refined.errors.max_rotation_aligned_deg,
+            runs.initial.errors.mean_relative_rotation_deg,
+            runs.refined.errors.mean_relative_rotation_deg);
         rows.push_back(runs.initial);
         rows.push_back(runs.refined);
         if (exact_focal) rows.push_back(runs.fixed_focal);

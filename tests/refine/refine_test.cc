@@ -49,6 +49,26 @@ class RingScene : public ::testing::Test {
   }
   static std::pair<int, int> TrueMatches(const std::vector<VerifiedPair>& verified,
                                          const FeatureMap& features);
+  // Six neighbouring views at their true poses, with their features, selected pairs, verified
+  // matches, and the points triangulated from the verified tracks.
+  struct SixViews {
+    colmap::Reconstruction rec;
+    FeatureMap features;
+    std::vector<ImagePair> pairs;
+    std::vector<VerifiedPair> verified;
+  };
+  static SixViews MakeSixViews() {
+    SixViews six;
+    six.rec = *gt_;
+    while (six.rec.images.size() > 6) six.rec.images.erase(std::prev(six.rec.images.end()));
+    six.features = ExtractFeatures(SiftOptions(), dir_->path().string(), six.rec);
+    six.pairs = SelectPairs(PairSelectionOptions(), six.rec, six.features);
+    six.verified = VerifyMatches(VerificationOptions(), six.rec, six.features,
+                                 MatchPairs(MatchingOptions(), six.pairs, six.features));
+    SetKeypoints(six.features, &six.rec);
+    Triangulate(TriangulationOptions(), BuildTracks(six.verified, 2), &six.rec);
+    return six;
+  }
   static TempDirectory* dir_;
   static colmap::Reconstruction* gt_;
   static testing::TexturedScene* scene_;
@@ -165,19 +185,14 @@ TEST_F(RingScene, VerifiedMatchesAgreeWithTheTrueGeometry) {
 TEST_F(RingScene, GuidedMatchesAgreeWithTheTrueGeometry) {
   // From the true poses and points triangulated from the verified tracks: the windows find more
   // matches than the global ratio test kept, and nearly all of them are true.
-  colmap::Reconstruction part = *gt_;
-  while (part.images.size() > 6) part.images.erase(std::prev(part.images.end()));
-  const FeatureMap features = ExtractFeatures(SiftOptions(), dir_->path().string(), part);
-  const std::vector<ImagePair> pairs = SelectPairs(PairSelectionOptions(), part, features);
-  const std::vector<VerifiedPair> verified = VerifyMatches(
-      VerificationOptions(), part, features, MatchPairs(MatchingOptions(), pairs, features));
-  SetKeypoints(features, &part);
-  Triangulate(TriangulationOptions(), BuildTracks(verified, 2), &part);
+  const SixViews six = MakeSixViews();
+  const colmap::Reconstruction& part = six.rec;
+  const FeatureMap& features = six.features;
   ASSERT_GT(part.points3D.size(), 500u);
   const std::vector<VerifiedPair> guided =
-      GuidedMatches(GuidedMatchingOptions(), 15, part, features, pairs);
+      GuidedMatches(GuidedMatchingOptions(), 15, part, features, six.pairs);
   const auto [good, total] = TrueMatches(guided, features);
-  const auto [verified_good, verified_total] = TrueMatches(verified, features);
+  const auto [verified_good, verified_total] = TrueMatches(six.verified, features);
   std::printf("guided matches: %d of %d true; verified matches: %d of %d true\n", good, total,
               verified_good, verified_total);
   EXPECT_GT(good, verified_good);
@@ -185,8 +200,54 @@ TEST_F(RingScene, GuidedMatchesAgreeWithTheTrueGeometry) {
   for (const VerifiedPair& v : guided) {
     if (v.method == VerificationMethod::kRejected) continue;
     EXPECT_EQ(v.method, VerificationMethod::kGuided);
-    EXPECT_EQ(v.num_matches, static_cast<int>(v.inliers.size()));
+    // num_matches: found in the windows; inliers: those the point-transfer check kept.
+    EXPECT_LE(static_cast<int>(v.inliers.size()), v.num_matches);
   }
+}
+
+TEST_F(RingScene, GuidedMatchesThatContradictThePointsAreDropped) {
+  // The point-transfer check: from the true poses, guided matches land on the points
+  // triangulated from the verified tracks and every pair keeps them. Points moved away (a tenth
+  // of the scene scale, as points triangulated in a wrong geometry would be) make the matches
+  // that see them contradict them: with a third of the points moved those matches go and the
+  // pairs stay; with all of them moved every pair that can be checked is rejected.
+  const SixViews six = MakeSixViews();
+  const colmap::Reconstruction& part = six.rec;
+  const FeatureMap& features = six.features;
+  ASSERT_GT(part.points3D.size(), 500u);
+  auto run = [&](const colmap::Reconstruction& rec, double min_ratio, int* num_pairs) {
+    GuidedMatchingOptions options;
+    options.transfer_min_ratio = min_ratio;
+    int matches = 0;
+    *num_pairs = 0;
+    for (const VerifiedPair& v : GuidedMatches(options, 15, rec, features, six.pairs)) {
+      if (v.method == VerificationMethod::kRejected) continue;
+      ++*num_pairs;
+      matches += static_cast<int>(v.inliers.size());
+    }
+    return matches;
+  };
+  int pairs_unchecked = 0, pairs_checked = 0;
+  const int unchecked = run(part, 0.0, &pairs_unchecked);
+  const int checked = run(part, GuidedMatchingOptions().transfer_min_ratio, &pairs_checked);
+  EXPECT_EQ(pairs_checked, pairs_unchecked);
+  EXPECT_GT(checked, 0.97 * unchecked) << checked << " of " << unchecked;
+  const Eigen::Vector3d shift = 0.1 * testing::SceneScale(*gt_) * Eigen::Vector3d(1, 0, 0);
+  colmap::Reconstruction some = part;
+  int k = 0;
+  for (auto& [id, point] : some.points3D) {
+    if (k++ % 3 == 0) point.xyz += shift;
+  }
+  int pairs_some = 0;
+  const int some_matches = run(some, GuidedMatchingOptions().transfer_min_ratio, &pairs_some);
+  EXPECT_EQ(pairs_some, pairs_unchecked);
+  EXPECT_LT(some_matches, 0.9 * checked) << some_matches << " of " << checked;
+  EXPECT_GT(some_matches, 0.5 * checked) << some_matches << " of " << checked;
+  colmap::Reconstruction all = part;
+  for (auto& [id, point] : all.points3D) point.xyz += shift;
+  int pairs_all = 0;
+  EXPECT_EQ(run(all, GuidedMatchingOptions().transfer_min_ratio, &pairs_all), 0);
+  EXPECT_EQ(pairs_all, 0);
 }
 
 TEST_F(RingScene, AFrameShowingAnotherViewIsHeldAtItsPriorPose) {

@@ -382,6 +382,35 @@ PoseErrors ComparePoses(const colmap::Reconstruction& est, const colmap::Reconst
     sum_sq += pos * pos;
   }
   errors.ate_rmse = std::sqrt(sum_sq / n);
+  // The orientations' own alignment: the chordal mean Q of R_gt^T R_est (R_est = R_gt Q).
+  Eigen::Matrix3d sum = Eigen::Matrix3d::Zero();
+  std::vector<Eigen::Matrix3d> re(n), rg(n);
+  for (size_t i = 0; i < n; ++i) {
+    re[i] = matched[i].first->cam_from_world.rotation.normalized().toRotationMatrix();
+    rg[i] = matched[i].second->cam_from_world.rotation.normalized().toRotationMatrix();
+    sum += rg[i].transpose() * re[i];
+  }
+  Eigen::JacobiSVD<Eigen::Matrix3d> qsvd(sum, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d qd = Eigen::Matrix3d::Identity();
+  if ((qsvd.matrixU() * qsvd.matrixV().transpose()).determinant() < 0) qd(2, 2) = -1;
+  const Eigen::Matrix3d q = qsvd.matrixU() * qd * qsvd.matrixV().transpose();
+  for (size_t i = 0; i < n; ++i) {
+    const double rot =
+        Eigen::AngleAxisd(rg[i].transpose() * re[i] * q.transpose()).angle() * 180 / M_PI;
+    errors.per_image[i].rotation_aligned_deg = rot;
+    errors.mean_rotation_aligned_deg += rot / n;
+    errors.max_rotation_aligned_deg = std::max(errors.max_rotation_aligned_deg, rot);
+  }
+  int pairs = 0;
+  for (size_t i = 0; i < n; ++i) {
+    for (size_t j = i + 1; j < n; ++j) {
+      const Eigen::Matrix3d rel_e = re[i] * re[j].transpose(), rel_g = rg[i] * rg[j].transpose();
+      errors.mean_relative_rotation_deg +=
+          Eigen::AngleAxisd(rel_g.transpose() * rel_e).angle() * 180 / M_PI;
+      ++pairs;
+    }
+  }
+  errors.mean_relative_rotation_deg /= std::max(pairs, 1);
   return errors;
 }
 

@@ -93,7 +93,10 @@ struct PoseErrors {
   struct PerImage {
     std::string name;
     double rotation_deg = 0, position = 0;
+    double rotation_aligned_deg = 0;  // after the best rotation of the orientations alone
   };
+  double mean_rotation_aligned_deg = 0, max_rotation_aligned_deg = 0;
+  double mean_relative_rotation_deg = 0;  // over all pairs: gauge-free
   std::vector<PerImage> per_image;
 };
 // Umeyama Sim(3) of the camera centres est -> gt (images matched by name), then per-image
