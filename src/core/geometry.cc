@@ -73,6 +73,13 @@ std::optional<Sim3d> EstimateSim3Umeyama(const std::vector<Eigen::Vector3d>& src
   return out;
 }
 
+Eigen::Matrix3d NearestRotation(const Eigen::Matrix3d& m) {
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(m, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d s = Eigen::Matrix3d::Identity();
+  if (svd.matrixU().determinant() * svd.matrixV().determinant() < 0) s(2, 2) = -1;
+  return svd.matrixU() * s * svd.matrixV().transpose();
+}
+
 double RotationAngleDeg(const Eigen::Matrix3d& rotation) {
   Eigen::Quaterniond q(rotation);
   q.normalize();

@@ -38,6 +38,10 @@ std::optional<Sim3d> EstimateSim3Umeyama(const std::vector<Eigen::Vector3d>& src
                                          const std::vector<Eigen::Vector3d>& dst,
                                          bool estimate_scale = true);
 
+// The rotation nearest to m in the Frobenius norm (SVD, det +1): rounds a nearly orthonormal
+// matrix, and gives the chordal mean of rotations from their sum.
+Eigen::Matrix3d NearestRotation(const Eigen::Matrix3d& m);
+
 // Rotation angle of R in [0, 180] degrees, computed as 2 atan2(|q.vec|, |q.w|) from the unit
 // quaternion (accurate near 0 and 180, unlike acos((trace - 1) / 2)).
 double RotationAngleDeg(const Eigen::Matrix3d& rotation);

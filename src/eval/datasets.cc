@@ -1,6 +1,5 @@
 #include "eval/datasets.h"
 
-#include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
@@ -11,6 +10,7 @@
 #include <sstream>
 
 #include "core/check.h"
+#include "core/geometry.h"
 
 namespace fs = std::filesystem;
 
@@ -104,14 +104,7 @@ bool ParseDoubles(const std::string& line, std::vector<double>* out) {
 
 // Rounds a 3x3 block to the nearest rotation (the files store float rotations).
 Eigen::Isometry3d PoseFromMatrix(const Eigen::Matrix4d& m) {
-  Eigen::JacobiSVD<Eigen::Matrix3d> svd(m.topLeftCorner<3, 3>(),
-                                        Eigen::ComputeFullU | Eigen::ComputeFullV);
-  Eigen::Matrix3d r = svd.matrixU() * svd.matrixV().transpose();
-  if (r.determinant() < 0) {
-    Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
-    d(2, 2) = -1;
-    r = svd.matrixU() * d * svd.matrixV().transpose();
-  }
+  const Eigen::Matrix3d r = NearestRotation(m.topLeftCorner<3, 3>());
   Eigen::Isometry3d p = Eigen::Isometry3d::Identity();
   p.linear() = r;
   p.translation() = m.topRightCorner<3, 1>();

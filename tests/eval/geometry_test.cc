@@ -70,6 +70,26 @@ TEST(UmeyamaTest, MirroredTargetStillGivesAProperRotation) {
   EXPECT_NEAR(est->rotation.determinant(), 1.0, 1e-12);
 }
 
+TEST(NearestRotationTest, RoundsANoisyRotationAndNeverReflects) {
+  const Eigen::Matrix3d r = AxisAngle(Eigen::Vector3d(0.2, 1, -0.4), 37 * kDeg);
+  Eigen::Matrix3d noisy = r;
+  noisy(0, 1) += 1e-3;
+  noisy(2, 0) -= 2e-3;
+  const Eigen::Matrix3d rounded = NearestRotation(noisy);
+  EXPECT_NEAR((rounded.transpose() * rounded - Eigen::Matrix3d::Identity()).norm(), 0, 1e-12);
+  EXPECT_NEAR(rounded.determinant(), 1, 1e-12);
+  EXPECT_LT(RotationAngleDeg(rounded.transpose() * r), 0.2);
+  EXPECT_GT(RotationAngleDeg(rounded.transpose() * r), 0.0);
+  // A rotation stays itself; a reflection comes back as a proper rotation.
+  EXPECT_NEAR((NearestRotation(r) - r).norm(), 0, 1e-12);
+  const Eigen::Matrix3d mirror = r * Eigen::Vector3d(1, 1, -1).asDiagonal();
+  EXPECT_NEAR(NearestRotation(mirror).determinant(), 1, 1e-12);
+  // The chordal mean of two rotations about one axis is the rotation halfway.
+  const Eigen::Vector3d axis(0, 0, 1);
+  const Eigen::Matrix3d mean = NearestRotation(AxisAngle(axis, 10 * kDeg) + AxisAngle(axis, 30 * kDeg));
+  EXPECT_NEAR(RotationAngleDeg(mean.transpose() * AxisAngle(axis, 20 * kDeg)), 0, 1e-9);
+}
+
 TEST(UmeyamaTest, NoiseGivesResidualAtTheNoiseLevel) {
   // Gaussian noise sigma per axis on the target: the fit must stay close to the truth, and the
   // residual RMS must be close to sigma * sqrt(3) (it can be neither much smaller nor larger).

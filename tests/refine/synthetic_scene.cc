@@ -1,11 +1,12 @@
 #include "synthetic_scene.h"
 
-#include <Eigen/SVD>
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <filesystem>
+#include <limits>
 #include <map>
+#include <optional>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <cstdlib>
@@ -13,6 +14,7 @@
 #include <sstream>
 
 #include "core/check.h"
+#include "core/geometry.h"
 #include "core/parallel.h"
 #include "refine/camera_models.h"
 #include "test_util.h"
@@ -342,38 +344,25 @@ PoseErrors ComparePoses(const colmap::Reconstruction& est, const colmap::Reconst
   PoseErrors errors;
   errors.num_images = static_cast<int>(matched.size());
   if (matched.size() < 3) return errors;
-
-  // Umeyama (1991): dst ~ s R src + t.
+  const std::optional<Sim3d> sim = EstimateSim3Umeyama(src, dst);
+  if (!sim) {
+    // Centres that fix no rotation: errors no bound can pass.
+    errors.max_rotation_deg = errors.mean_rotation_deg = errors.max_position =
+        errors.mean_position = errors.ate_rmse = std::numeric_limits<double>::infinity();
+    return errors;
+  }
+  errors.scale = sim->scale;
   const size_t n = src.size();
-  Eigen::Vector3d mu_s = Eigen::Vector3d::Zero(), mu_d = Eigen::Vector3d::Zero();
-  for (size_t i = 0; i < n; ++i) {
-    mu_s += src[i] / n;
-    mu_d += dst[i] / n;
-  }
-  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-  double var_s = 0;
-  for (size_t i = 0; i < n; ++i) {
-    cov += (dst[i] - mu_d) * (src[i] - mu_s).transpose() / n;
-    var_s += (src[i] - mu_s).squaredNorm() / n;
-  }
-  Eigen::JacobiSVD<Eigen::Matrix3d> svd(cov, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
-  if ((svd.matrixU() * svd.matrixV().transpose()).determinant() < 0) d(2, 2) = -1;
-  const Eigen::Matrix3d rotation = svd.matrixU() * d * svd.matrixV().transpose();
-  const double scale = (svd.singularValues().asDiagonal() * d).trace() / var_s;
-  const Eigen::Vector3d translation = mu_d - scale * rotation * mu_s;
-  errors.scale = scale;
-
+  std::vector<Eigen::Matrix3d> r_est(n), r_gt(n);
+  Eigen::Matrix3d sum = Eigen::Matrix3d::Zero();
   double sum_sq = 0;
   for (size_t i = 0; i < n; ++i) {
-    const double pos = (dst[i] - (scale * rotation * src[i] + translation)).norm();
-    // Estimated camera orientation in gt's frame: R_cam_from_world_est * R^T.
-    const Eigen::Matrix3d r_est =
-        matched[i].first->cam_from_world.rotation.normalized().toRotationMatrix() *
-        rotation.transpose();
-    const Eigen::Matrix3d r_gt =
-        matched[i].second->cam_from_world.rotation.normalized().toRotationMatrix();
-    const double rot = Eigen::AngleAxisd(r_gt.transpose() * r_est).angle() * 180 / M_PI;
+    r_est[i] = matched[i].first->cam_from_world.rotation.normalized().toRotationMatrix();
+    r_gt[i] = matched[i].second->cam_from_world.rotation.normalized().toRotationMatrix();
+    sum += r_gt[i].transpose() * r_est[i];
+    const double pos = (dst[i] - *sim * src[i]).norm();
+    // The estimated orientation in gt's frame: R_cam_from_world_est * R^T.
+    const double rot = RotationAngleDeg(r_gt[i].transpose() * r_est[i] * sim->rotation.transpose());
     errors.per_image.push_back({matched[i].first->name, rot, pos});
     errors.max_rotation_deg = std::max(errors.max_rotation_deg, rot);
     errors.mean_rotation_deg += rot / n;
@@ -383,30 +372,16 @@ PoseErrors ComparePoses(const colmap::Reconstruction& est, const colmap::Reconst
   }
   errors.ate_rmse = std::sqrt(sum_sq / n);
   // The orientations' own alignment: the chordal mean Q of R_gt^T R_est (R_est = R_gt Q).
-  Eigen::Matrix3d sum = Eigen::Matrix3d::Zero();
-  std::vector<Eigen::Matrix3d> re(n), rg(n);
+  const Eigen::Matrix3d q = NearestRotation(sum);
+  int pairs = 0;
   for (size_t i = 0; i < n; ++i) {
-    re[i] = matched[i].first->cam_from_world.rotation.normalized().toRotationMatrix();
-    rg[i] = matched[i].second->cam_from_world.rotation.normalized().toRotationMatrix();
-    sum += rg[i].transpose() * re[i];
-  }
-  Eigen::JacobiSVD<Eigen::Matrix3d> qsvd(sum, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  Eigen::Matrix3d qd = Eigen::Matrix3d::Identity();
-  if ((qsvd.matrixU() * qsvd.matrixV().transpose()).determinant() < 0) qd(2, 2) = -1;
-  const Eigen::Matrix3d q = qsvd.matrixU() * qd * qsvd.matrixV().transpose();
-  for (size_t i = 0; i < n; ++i) {
-    const double rot =
-        Eigen::AngleAxisd(rg[i].transpose() * re[i] * q.transpose()).angle() * 180 / M_PI;
+    const double rot = RotationAngleDeg(r_gt[i].transpose() * r_est[i] * q.transpose());
     errors.per_image[i].rotation_aligned_deg = rot;
     errors.mean_rotation_aligned_deg += rot / n;
     errors.max_rotation_aligned_deg = std::max(errors.max_rotation_aligned_deg, rot);
-  }
-  int pairs = 0;
-  for (size_t i = 0; i < n; ++i) {
     for (size_t j = i + 1; j < n; ++j) {
-      const Eigen::Matrix3d rel_e = re[i] * re[j].transpose(), rel_g = rg[i] * rg[j].transpose();
-      errors.mean_relative_rotation_deg +=
-          Eigen::AngleAxisd(rel_g.transpose() * rel_e).angle() * 180 / M_PI;
+      errors.mean_relative_rotation_deg += RotationAngleDeg(
+          (r_gt[i] * r_gt[j].transpose()).transpose() * (r_est[i] * r_est[j].transpose()));
       ++pairs;
     }
   }
