@@ -210,15 +210,24 @@ bool MatchGuided(const RefineOptions& options, int round, const std::vector<Imag
       options.guided_matching, options.verification.min_num_inliers, rec, features, pairs);
   report->num_pairs_guided = 0;
   report->num_guided_matches = 0;
+  report->num_guided_matches_contradicted = 0;
+  report->num_pairs_guided_contradicted = 0;
   for (const VerifiedPair& v : guided) {
+    const int kept = static_cast<int>(v.inliers.size());
+    if (v.num_matches >= options.verification.min_num_inliers) {
+      report->num_guided_matches_contradicted += v.num_matches - kept;
+      report->num_pairs_guided_contradicted += v.method == VerificationMethod::kRejected;
+    }
     if (v.method == VerificationMethod::kRejected) continue;
     ++report->num_pairs_guided;
-    report->num_guided_matches += static_cast<int>(v.inliers.size());
+    report->num_guided_matches += kept;
   }
   GTH_LOG(kInfo) << "refine: guided matching " << round + 1 << "/"
                  << options.guided_matching.num_rounds << ": " << report->num_guided_matches
-                 << " matches in "
-                 << report->num_pairs_guided << " of " << pairs.size() << " pairs";
+                 << " matches in " << report->num_pairs_guided << " of " << pairs.size()
+                 << " pairs (" << report->num_guided_matches_contradicted
+                 << " contradicted the points, " << report->num_pairs_guided_contradicted
+                 << " pairs rejected)";
   if (report->num_pairs_guided == 0) return false;
   *tracks = BuildTracks(guided, options.triangulation.min_track_length);
   report->num_tracks = static_cast<int>(tracks->size());
@@ -580,6 +589,8 @@ std::string RefineReport::ToJson() const {
   j["num_pairs_ransac"] = num_pairs_ransac;
   j["num_pairs_guided"] = num_pairs_guided;
   j["num_guided_matches"] = num_guided_matches;
+  j["num_guided_matches_contradicted"] = num_guided_matches_contradicted;
+  j["num_pairs_guided_contradicted"] = num_pairs_guided_contradicted;
   j["num_tracks"] = num_tracks;
   j["num_points"] = num_points;
   j["num_observations"] = num_observations;

@@ -87,6 +87,10 @@ struct RefineReport {
   int num_pairs_ransac = 0;        // verified by the RANSAC fallback
   int num_pairs_guided = 0;        // with guided matches (0: guided matching off)
   int num_guided_matches = 0;
+  // Of the last guided matching's pairs with enough window matches: the matches the
+  // point-transfer check removed, and the pairs it rejected (GuidedMatchingOptions::transfer_*).
+  int num_guided_matches_contradicted = 0;
+  int num_pairs_guided_contradicted = 0;
   int num_tracks = 0;
   int num_points = 0;  // in the refined model
   int num_observations = 0;

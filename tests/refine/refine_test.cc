@@ -135,6 +135,13 @@ TEST_F(RingScene, RecoversPosesFromThreeDegreesAndTenPercentOfTheBaseline) {
   EXPECT_EQ(j["frames"].size(), 16u);
   EXPECT_EQ(j["frames"][0]["status"], "ok");
   EXPECT_EQ(j["num_frames_ok"], 16);
+  // Near the true geometry the point-transfer check removes few guided matches.
+  std::printf("point-transfer check: %d of %d guided matches removed, %d pairs rejected\n",
+              report.num_guided_matches_contradicted, report.num_guided_matches,
+              report.num_pairs_guided_contradicted);
+  EXPECT_EQ(j["num_guided_matches_contradicted"], report.num_guided_matches_contradicted);
+  EXPECT_EQ(j["num_pairs_guided_contradicted"], report.num_pairs_guided_contradicted);
+  EXPECT_LT(report.num_guided_matches_contradicted, 0.03 * report.num_guided_matches);
 }
 
 // Of the accepted pairs' matches, how many are true correspondences (the keypoint cast onto the
