@@ -7,12 +7,13 @@
 #include <cstring>
 
 #include "core/check.h"
+#include "core/log.h"
 #include "core/parallel.h"
 #include "core/timer.h"
 #include "models/vggt_heads.h"
-#include "nn/linear_bf16.h"
 #include "nn/conv.h"
 #include "nn/gemm.h"
+#include "nn/linear_bf16.h"
 #include "nn/ops.h"
 
 namespace gth::models {
@@ -61,7 +62,11 @@ DinoWeights BindDino(WeightBinder* b, const std::string& p, const DinoShape& sh)
 }
 
 VggtModel VggtModel::Load(VggtConfig config, const WeightSource& source, bool bf16) {
-  if (bf16) nn::RequireBf16Matmul("--bf16");
+  if (bf16) {
+    nn::RequireBf16Matmul("--bf16");
+    const std::string slower = nn::Bf16SlowerWarning("--bf16");
+    if (!slower.empty()) GTH_LOG(kWarning) << slower;
+  }
   config.ResolveFromWeights(source);
   VggtModel m;
   m.config_ = config;

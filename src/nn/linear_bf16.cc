@@ -1,13 +1,20 @@
 #include "nn/linear_bf16.h"
 
+#include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <dnnl.hpp>
+#include <functional>
+#include <iomanip>
+#include <limits>
 #include <map>
+#include <sstream>
 #include <tuple>
 #include <unordered_map>
 
 #include "core/check.h"
 #include "core/parallel.h"
+#include "core/timer.h"
 #include "nn/dnnl_engine.h"
 #include "nn/gemm.h"
 
@@ -126,6 +133,58 @@ void MatmulBf16(bool trans_b, int64_t m, int64_t n, int64_t k, float alpha, cons
   p.matmul.execute(stream, args);
   stream.wait();
   AddFlops(2 * m * n * k);
+}
+
+const Bf16Rates& MeasureBf16Rates() {
+  static const Bf16Rates rates = [] {
+    constexpr int64_t m = 512, n = 1024, k = 1024;
+    std::vector<float> a(m * k), b(n * k), c32(m * n), c16(m * n);
+    uint32_t state = 12345;  // fixed inputs in [-1, 1): the same probe on every run
+    for (std::vector<float>* v : {&a, &b}) {
+      for (float& x : *v) {
+        state = state * 1664525u + 1013904223u;
+        x = static_cast<float>(state >> 8) / static_cast<float>(1 << 23) - 1.0f;
+      }
+    }
+    std::vector<uint16_t> ab(a.size()), bb(b.size());
+    ConvertToBf16(a.data(), static_cast<int64_t>(a.size()), ab.data());
+    ConvertToBf16(b.data(), static_cast<int64_t>(b.size()), bb.data());
+    auto best = [](const std::function<void()>& run) {
+      run();  // warm-up: kernel generation, first touch
+      double seconds = std::numeric_limits<double>::max();
+      for (int i = 0; i < 3; ++i) {
+        const Timer timer;
+        run();
+        seconds = std::min(seconds, timer.Seconds());
+      }
+      return 2.0 * m * n * k / seconds * 1e-9;
+    };
+    Bf16Rates r;
+    r.f32_gflops = best(
+        [&] { Gemm(false, true, m, n, k, 1.0f, a.data(), k, b.data(), k, 0.0f, c32.data(), n); });
+    r.bf16_gflops = best(
+        [&] { MatmulBf16(true, m, n, k, 1.0f, ab.data(), k, bb.data(), k, false, c16.data(), n); });
+    float scale = 0, error = 0;
+    for (size_t i = 0; i < c32.size(); ++i) {
+      scale = std::max(scale, std::fabs(c32[i]));
+      error = std::max(error, std::fabs(c16[i] - c32[i]));
+    }
+    r.max_relative_error = scale > 0 ? error / scale : 0;
+    return r;
+  }();
+  return rates;
+}
+
+std::string Bf16SlowerWarning(const std::string& what) {
+  const Bf16Rates& r = MeasureBf16Rates();
+  if (r.bf16_gflops >= r.f32_gflops) return {};
+  std::ostringstream out;
+  out << std::fixed << std::setprecision(0) << what << ": this CPU runs bf16 products at "
+      << r.bf16_gflops << " GFLOP/s against " << r.f32_gflops << " in float32 (oneDNN's "
+      << IsaName(dnnl::get_effective_cpu_isa())
+      << " kernels): the run will be slower than without it; it still halves the transformer's "
+         "weight memory";
+  return out.str();
 }
 
 LinearBf16::LinearBf16(const Tensor& w, const Tensor& b) : in_(w.dim(1)), out_(w.dim(0)) {

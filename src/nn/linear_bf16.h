@@ -38,6 +38,21 @@ bool Bf16MatmulSupported(std::string* why = nullptr);
 // Throws gth::Error ("<what>: <why>") when Bf16MatmulSupported() is false.
 void RequireBf16Matmul(const std::string& what);
 
+// This CPU's rate for float32 and bf16 products (GFLOP/s on all threads, best of three 512 x 1024
+// x 1024 products after a warm-up), measured once per process, and the bf16 product's largest
+// deviation from the float32 one relative to its largest value. AVX512-BF16 is not faster
+// everywhere: where a bf16 dot product instruction does no more work per cycle than two float32
+// FMAs and there is no AMX, the bf16 path only adds conversions (an Intel Xeon of 2026-12-20 ran
+// these products at about half the float32 rate; Zen 4 at about 1.4x). Needs
+// Bf16MatmulSupported().
+struct Bf16Rates {
+  double f32_gflops = 0, bf16_gflops = 0, max_relative_error = 0;
+};
+const Bf16Rates& MeasureBf16Rates();
+// A one-line warning for `what` (e.g. "--bf16") when the measured bf16 rate is below the
+// float32 one; empty otherwise. Needs Bf16MatmulSupported().
+std::string Bf16SlowerWarning(const std::string& what);
+
 // c[m, n] = alpha * a[m, k] op(b) + bias (+ c when accumulate): a, b bf16 row-major with leading
 // dims, op(b) = b [k, n] or, trans_b, b^T with b [n, k]; bias [n] float32 or null; float32
 // accumulation and output. Inside a ParallelFor it runs on the calling thread (the attention's

@@ -1,4 +1,4 @@
-gth_add_test(NAME tools/gth_sfm_test SRCS gth_sfm_test.cc LIBS gth_colmap gth_core gth_image gth_image_test_util opencv_core opencv_imgcodecs opencv_imgproc nlohmann_json::nlohmann_json)
+gth_add_test(NAME tools/gth_sfm_test SRCS gth_sfm_test.cc LIBS gth_colmap gth_core gth_image gth_nn gth_image_test_util opencv_core opencv_imgcodecs opencv_imgproc nlohmann_json::nlohmann_json)
 add_dependencies(gth_tools_gth_sfm_test gth-sfm gth-refine gth-compare)
 if(GTH_MPI_FOUND AND GTH_MPIEXEC)
   target_compile_definitions(gth_tools_gth_sfm_test PRIVATE GTH_MPIEXEC="${GTH_MPIEXEC}")

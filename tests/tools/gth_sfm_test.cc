@@ -1,22 +1,22 @@
 // gth-sfm as a user runs it: the tiny fixture model on real images, COLMAP reading the output,
 // and every bad input answered with one line naming the problem, a non-zero exit and no output.
 #include <gtest/gtest.h>
-
 #include <signal.h>
 #include <sys/types.h>
 
 #include <chrono>
 #include <filesystem>
-#include <thread>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <thread>
 
 #include "colmap_plugin/reconstruction_io.h"
 #include "core/fs.h"
 #include "image/image.h"
 #include "image/image_test_util.h"
+#include "nn/linear_bf16.h"
 #include "test_util.h"
 
 namespace fs = std::filesystem;
@@ -436,6 +436,28 @@ TEST_F(GthSfm, Bf16WithoutAvx512FailsAtOnceSayingWhy) {
   EXPECT_NE(out.find("oneDNN found AVX2"), std::string::npos) << out;
   EXPECT_EQ(std::count(out.begin(), out.end(), '\n'), 1) << out;
   EXPECT_FALSE(fs::exists(tmp_.path() / "out"));
+}
+
+// Where it has them, --bf16 runs, and warns in one line when this CPU's bf16 products measure
+// slower than its float32 ones (both rates measured here too; only asserted where they differ
+// by more than a fifth, so that two processes' measurements agree).
+TEST_F(GthSfm, Bf16RunsAndWarnsWhereItIsSlower) {
+  std::string why;
+  if (!nn::Bf16MatmulSupported(&why)) GTEST_SKIP() << why;
+  std::string out;
+  ASSERT_EQ(
+      Sfm(Images(1).string() + " -o " + (tmp_.path() / "out").string() + TinyModel() + " --bf16",
+          &out),
+      0)
+      << out;
+  EXPECT_TRUE(fs::is_regular_file(tmp_.path() / "out" / "report.json"));
+  const nn::Bf16Rates& r = nn::MeasureBf16Rates();
+  const bool warned =
+      out.find("warning: --bf16: this CPU runs bf16 products at ") != std::string::npos;
+  if (r.bf16_gflops < 0.8 * r.f32_gflops) EXPECT_TRUE(warned) << out;
+  if (r.bf16_gflops > 1.2 * r.f32_gflops) EXPECT_FALSE(warned) << out;
+  std::printf("bf16 %.0f GFLOP/s, float32 %.0f: %s\n", r.bf16_gflops, r.f32_gflops,
+              warned ? "warned" : "no warning");
 }
 
 // ------------------------------------------------------------------ failing before the compute

@@ -75,7 +75,9 @@ int Run(int argc, char** argv) {
   app.add_option("--retain", retain, "Keep the layers the heads read in memory, on disk (a temporary file in $TMPDIR), or auto (disk only when memory would not fit)")
       ->check(CLI::IsMember({"auto", "memory", "disk"}));
   app.add_option("--memory-fraction", o.memory_fraction, "Refuse runs whose estimated peak exceeds this fraction of available memory");
-  app.add_flag("--bf16", o.bf16, "bf16 matrix products in the transformer (faster on AVX512-BF16 CPUs; see README for the error)");
+  app.add_flag("--bf16", o.bf16,
+               "bf16 matrix products in the transformer (faster where bf16 outruns float32, e.g. "
+               "Zen 4; warns where it does not; see README for the error)");
   bool layer_major = false;
   app.add_option("--batch", o.batch, "Frames per batch when streaming (the anchors first, then the other frames against their cached keys; 0 = all at once)");
   app.add_flag("--layer-major", layer_major, "Run all frames layer by layer instead of streaming them (more memory; the same result)");
