@@ -454,8 +454,12 @@ TEST_F(GthSfm, Bf16RunsAndWarnsWhereItIsSlower) {
   const nn::Bf16Rates& r = nn::MeasureBf16Rates();
   const bool warned =
       out.find("warning: --bf16: this CPU runs bf16 products at ") != std::string::npos;
-  if (r.bf16_gflops < 0.8 * r.f32_gflops) EXPECT_TRUE(warned) << out;
-  if (r.bf16_gflops > 1.2 * r.f32_gflops) EXPECT_FALSE(warned) << out;
+  if (r.bf16_gflops < 0.8 * r.f32_gflops) {
+    EXPECT_TRUE(warned) << out;
+  }
+  if (r.bf16_gflops > 1.2 * r.f32_gflops) {
+    EXPECT_FALSE(warned) << out;
+  }
   std::printf("bf16 %.0f GFLOP/s, float32 %.0f: %s\n", r.bf16_gflops, r.f32_gflops,
               warned ? "warned" : "no warning");
 }
