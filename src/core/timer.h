@@ -1,6 +1,8 @@
 #pragma once
 
+#include <algorithm>
 #include <chrono>
+#include <limits>
 
 namespace gth {
 
@@ -16,5 +18,19 @@ class Timer {
  private:
   std::chrono::steady_clock::time_point start_;
 };
+
+// The shortest wall-clock time of `reps` calls of `run`, after one warm-up call that is not
+// timed (kernel generation, first touch of the buffers).
+template <typename F>
+double BestSeconds(int reps, F&& run) {
+  run();
+  double best = std::numeric_limits<double>::max();
+  for (int r = 0; r < reps; ++r) {
+    const Timer timer;
+    run();
+    best = std::min(best, timer.Seconds());
+  }
+  return best;
+}
 
 }  // namespace gth

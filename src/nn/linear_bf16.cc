@@ -4,9 +4,7 @@
 #include <cmath>
 #include <cstring>
 #include <dnnl.hpp>
-#include <functional>
 #include <iomanip>
-#include <limits>
 #include <map>
 #include <sstream>
 #include <tuple>
@@ -149,21 +147,16 @@ const Bf16Rates& MeasureBf16Rates() {
     std::vector<uint16_t> ab(a.size()), bb(b.size());
     ConvertToBf16(a.data(), static_cast<int64_t>(a.size()), ab.data());
     ConvertToBf16(b.data(), static_cast<int64_t>(b.size()), bb.data());
-    auto best = [](const std::function<void()>& run) {
-      run();  // warm-up: kernel generation, first touch
-      double seconds = std::numeric_limits<double>::max();
-      for (int i = 0; i < 3; ++i) {
-        const Timer timer;
-        run();
-        seconds = std::min(seconds, timer.Seconds());
-      }
-      return 2.0 * m * n * k / seconds * 1e-9;
-    };
+    const double flops = 2.0 * m * n * k;
     Bf16Rates r;
-    r.f32_gflops = best(
-        [&] { Gemm(false, true, m, n, k, 1.0f, a.data(), k, b.data(), k, 0.0f, c32.data(), n); });
-    r.bf16_gflops = best(
-        [&] { MatmulBf16(true, m, n, k, 1.0f, ab.data(), k, bb.data(), k, false, c16.data(), n); });
+    r.f32_gflops =
+        1e-9 * flops / BestSeconds(3, [&] {
+          Gemm(false, true, m, n, k, 1.0f, a.data(), k, b.data(), k, 0.0f, c32.data(), n);
+        });
+    r.bf16_gflops =
+        1e-9 * flops / BestSeconds(3, [&] {
+          MatmulBf16(true, m, n, k, 1.0f, ab.data(), k, bb.data(), k, false, c16.data(), n);
+        });
     float scale = 0, error = 0;
     for (size_t i = 0; i < c32.size(); ++i) {
       scale = std::max(scale, std::fabs(c32[i]));

@@ -43,7 +43,7 @@ void RequireBf16Matmul(const std::string& what);
 // deviation from the float32 one relative to its largest value. AVX512-BF16 is not faster
 // everywhere: where a bf16 dot product instruction does no more work per cycle than two float32
 // FMAs and there is no AMX, the bf16 path only adds conversions (an Intel Xeon of 2026-12-20 ran
-// these products at about half the float32 rate; Zen 4 at about 1.4x). Needs
+// these products at 0.6 to 0.75x the float32 rate; Zen 4 ran the encoder's at 1.45x). Needs
 // Bf16MatmulSupported().
 struct Bf16Rates {
   double f32_gflops = 0, bf16_gflops = 0, max_relative_error = 0;

@@ -14,13 +14,9 @@ namespace gth::bench {
 
 double MeasureGemmPeak(int n, int reps) {
   std::vector<float> a(static_cast<size_t>(n) * n, 0.5f), b(a.size(), 0.25f), c(a.size());
-  nn::Gemm(false, true, n, n, n, 1.0f, a.data(), n, b.data(), n, 0.0f, c.data(), n);  // warm-up, JIT
-  double best = 1e30;
-  for (int r = 0; r < reps; ++r) {
-    Timer t;
+  const double best = BestSeconds(reps, [&] {
     nn::Gemm(false, true, n, n, n, 1.0f, a.data(), n, b.data(), n, 0.0f, c.data(), n);
-    best = std::min(best, t.Seconds());
-  }
+  });
   return 2.0 * n * n * n / best / 1e9;
 }
 

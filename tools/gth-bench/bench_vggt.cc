@@ -269,17 +269,10 @@ int BenchAttention(const std::vector<int>& keys, int nq) {
     a.head_dim = d;
     a.scale = 0.125f;
     std::vector<gth::nn::AttentionGroup> groups{{0, nq, {{0, nk}}}};
-    auto time = [&](bool use_bf16, Tensor* o) {  // best of 3 after a warm-up
+    auto time = [&](bool use_bf16, Tensor* o) {
       a.bf16 = use_bf16;
       a.out = o->data();
-      gth::nn::MultiHeadAttention(a, groups);
-      double best = 1e30;
-      for (int r = 0; r < 3; ++r) {
-        gth::Timer t;
-        gth::nn::MultiHeadAttention(a, groups);
-        best = std::min(best, t.Seconds());
-      }
-      return best;
+      return gth::BestSeconds(3, [&] { gth::nn::MultiHeadAttention(a, groups); });
     };
     const double sec = time(false, &out), gf = 4.0 * nq * nk * c / 1e9;
     std::printf("%8d %10.3f %10.1f %7.0f%%", nk, sec, gf / sec, 100 * gf / sec / peak);
@@ -332,12 +325,9 @@ int BenchGemm() {
     for (auto& sh : shapes) {
       std::vector<float> a(static_cast<size_t>(sh[0]) * sh[2], 0.5f), b(static_cast<size_t>(sh[1]) * sh[2], 0.25f),
           c(static_cast<size_t>(sh[0]) * sh[1]);
-      double best = 1e30;
-      for (int r = 0; r < 4; ++r) {
-        gth::Timer t;
+      const double best = gth::BestSeconds(3, [&] {
         gth::nn::Gemm(false, true, sh[0], sh[1], sh[2], 1.0f, a.data(), sh[2], b.data(), sh[2], 0.0f, c.data(), sh[1]);
-        if (r) best = std::min(best, t.Seconds());
-      }
+      });
       std::printf("%5d x %5d x %5d: %7.1f GFLOP/s\n", sh[0], sh[1], sh[2], 2.0 * sh[0] * sh[1] * sh[2] / best / 1e9);
     }
     return 0;
