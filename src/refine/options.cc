@@ -47,8 +47,10 @@ void VerificationOptions::Check() const {
                    "verification.refine_start_error_px", refine_start_error_px);
   GTH_CHECK_OPTION(refine_prior_sigma_deg >= 0, "verification.refine_prior_sigma_deg",
                    refine_prior_sigma_deg);
-  GTH_CHECK_OPTION(refine_min_front_ratio >= 0 && refine_min_front_ratio <= 1,
-                   "verification.refine_min_front_ratio", refine_min_front_ratio);
+  GTH_CHECK_OPTION(min_front_ratio >= 0 && min_front_ratio <= 1, "verification.min_front_ratio",
+                   min_front_ratio);
+  GTH_CHECK_OPTION(ransac_max_rotation_change_deg > 0,
+                   "verification.ransac_max_rotation_change_deg", ransac_max_rotation_change_deg);
   GTH_CHECK_OPTION(ransac_confidence > 0 && ransac_confidence < 1, "verification.ransac_confidence",
                    ransac_confidence);
   GTH_CHECK_OPTION(ransac_min_iterations > 0, "verification.ransac_min_iterations",

@@ -58,9 +58,13 @@ struct MatchingOptions {
 //     scale halved from `refine_start_error_px` down to `ransac_max_error_px` (graduated
 //     non-convexity), tied to the initial pose by a prior of `refine_prior_sigma_deg`, and
 //     inliers counted at `ransac_max_error_px`. Of those inliers whose rays meet at >= 1 degree,
-//     at least `refine_min_front_ratio` must triangulate in front of both cameras: a spurious
+//     at least `min_front_ratio` must triangulate in front of both cameras: a spurious
 //     minimum that fits wrong matches (repeated structure) puts a good part of them behind.
-//  3. If that fails too, an essential matrix is estimated by RANSAC (normalised 8-point).
+//  3. If that fails too, an essential matrix is estimated by RANSAC (normalised 8-point). Its
+//     relative pose counts only if it turns the pair by at most `ransac_max_rotation_change_deg`
+//     against the initial one and `min_front_ratio` of its inliers are in front: on lego, the
+//     RANSAC fits that passed without these checks were back-to-back geometries (166 to 180
+//     degrees from the initial pose) and 60-degree turns, every match wrong.
 // Steps 2 and 3 must reach `min_num_inliers` and `min_inlier_ratio`.
 struct VerificationOptions {
   double initial_pose_max_error_px = 4.0;      // > 0
@@ -68,11 +72,12 @@ struct VerificationOptions {
   bool refine_initial_pose = true;             // step 2
   double refine_start_error_px = 64;           // >= ransac_max_error_px
   double refine_prior_sigma_deg = 5;           // prior on the initial pose, 0 = none, >= 0
-  double refine_min_front_ratio = 0.95;        // cheirality of the re-fit's inliers, [0, 1]
+  double min_front_ratio = 0.95;               // cheirality of steps 2 and 3's inliers, [0, 1]
   double ransac_max_error_px = 4.0;            // Sampson distance (COLMAP: 4 px), > 0
   double ransac_confidence = 0.9999;           // (0, 1)
   int ransac_min_iterations = 50;              // > 0
   int ransac_max_iterations = 2000;            // >= ransac_min_iterations
+  double ransac_max_rotation_change_deg = 20;  // > 0 (as AcceptanceOptions' change)
   int min_num_inliers = 15;                    // a pair with fewer inliers is rejected, >= 8
   double min_inlier_ratio = 0.2;               // inliers / matches for RANSAC results, [0, 1]
   uint64_t seed = 11;                          // RANSAC sampling (per pair: seed + pair index)

@@ -60,8 +60,9 @@ struct VerifiedPair {
   int num_matches = 0;                   // before verification
   double initial_pose_inlier_ratio = 0;  // fraction explained by the initial relative pose
   std::vector<FeatureMatch> inliers;     // empty when rejected
-  // The relative pose cam2_from_cam1 that explains the inliers (translation of unit norm), when
-  // the method gives one (initial or re-estimated pose; not RANSAC's essential matrix).
+  // The relative pose cam2_from_cam1 that explains the inliers (translation of unit norm): the
+  // initial, re-estimated or guided-matching pose, or the decomposition of RANSAC's essential
+  // matrix.
   bool has_relative_pose = false;
   Eigen::Matrix3d relative_rotation = Eigen::Matrix3d::Identity();
   Eigen::Vector3d relative_translation = Eigen::Vector3d::Zero();

@@ -221,6 +221,37 @@ double FractionInFront(const std::vector<Eigen::Vector2d>& x1,
   return counted > 0 ? static_cast<double>(in_front) / counted : 1.0;
 }
 
+bool RelativePoseFromEssential(const Eigen::Matrix3d& essential,
+                               const std::vector<Eigen::Vector2d>& x1,
+                               const std::vector<Eigen::Vector2d>& x2,
+                               Eigen::Matrix3d* rotation,
+                               Eigen::Vector3d* translation) {
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(essential, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d u = svd.matrixU();
+  Eigen::Matrix3d v = svd.matrixV();
+  if (u.determinant() < 0) u = -u;
+  if (v.determinant() < 0) v = -v;
+  Eigen::Matrix3d w;
+  w << 0, -1, 0, 1, 0, 0, 0, 0, 1;
+  // E = [t]x R has four decompositions; the true one puts the points in front of both cameras.
+  int best = -1;
+  for (const Eigen::Matrix3d& r : {Eigen::Matrix3d(u * w * v.transpose()),
+                                   Eigen::Matrix3d(u * w.transpose() * v.transpose())}) {
+    for (const double sign : {1.0, -1.0}) {
+      const Eigen::Vector3d t = sign * u.col(2);
+      int counted = 0;
+      const double fraction = FractionInFront(x1, x2, r, t, kCheiralityMinAngleDeg, &counted);
+      const int in_front = static_cast<int>(std::lround(fraction * counted));
+      if (in_front > best) {
+        best = in_front;
+        *rotation = r;
+        *translation = t;
+      }
+    }
+  }
+  return best > 0 && rotation->allFinite() && translation->allFinite();
+}
+
 std::vector<char> RansacEssential(const std::vector<Eigen::Vector2d>& x1,
                                   const std::vector<Eigen::Vector2d>& x2,
                                   double max_error,
@@ -355,6 +386,19 @@ std::vector<VerifiedPair> VerifyMatches(const VerificationOptions& options,
         }
       }
       out.initial_pose_inlier_ratio = static_cast<double>(count) / n;
+      // The correspondences `mask` selects, and the fraction of them in front of both cameras.
+      auto masked_points = [&](std::vector<Eigen::Vector2d>* p1, std::vector<Eigen::Vector2d>* p2) {
+        for (int i = 0; i < n; ++i) {
+          if (!mask[i]) continue;
+          p1->push_back(x1[i]);
+          p2->push_back(x2[i]);
+        }
+      };
+      auto front_ratio = [&](const Eigen::Matrix3d& r, const Eigen::Vector3d& t) {
+        std::vector<Eigen::Vector2d> p1, p2;
+        masked_points(&p1, &p2);
+        return FractionInFront(p1, p2, r, t, kCheiralityMinAngleDeg);
+      };
       auto accept = [&](int inliers) {
         return inliers >= options.min_num_inliers &&
                static_cast<double>(inliers) / n >= options.min_inlier_ratio;
@@ -397,15 +441,8 @@ std::vector<VerifiedPair> VerifyMatches(const VerificationOptions& options,
           // already rejects (repeated structure), and their best epipolar fit lies tens of
           // degrees away with about min_num_inliers "inliers", 15-45% of them behind a camera.
           // Genuine inliers triangulate in front of both cameras.
-          std::vector<Eigen::Vector2d> inliers1, inliers2;
-          for (int i = 0; i < n; ++i) {
-            if (!mask[i]) continue;
-            inliers1.push_back(x1[i]);
-            inliers2.push_back(x2[i]);
-          }
           const bool cheiral =
-              FractionInFront(inliers1, inliers2, refined_rotation, refined_translation,
-                              kCheiralityMinAngleDeg) >= options.refine_min_front_ratio;
+              front_ratio(refined_rotation, refined_translation) >= options.min_front_ratio;
           if (accept(count) && cheiral) {
             out.method = VerificationMethod::kRefinedPose;
             out.has_relative_pose = true;
@@ -416,11 +453,31 @@ std::vector<VerifiedPair> VerifyMatches(const VerificationOptions& options,
       }
       if (out.method == VerificationMethod::kRejected) {
         // 2. Fallback: the pose is off (or the matches are); estimate the geometry from the data.
+        Eigen::Matrix3d essential;
         mask = RansacEssential(x1, x2, options.ransac_max_error_px / focal,
                                options.ransac_confidence, options.ransac_min_iterations,
-                               options.ransac_max_iterations, options.seed + p);
+                               options.ransac_max_iterations, options.seed + p, &essential);
         count = static_cast<int>(std::count(mask.begin(), mask.end(), 1));
-        if (accept(count)) out.method = VerificationMethod::kRansac;
+        // RANSAC knows nothing of the initial model: on repeated structure its best fit can be a
+        // geometry that turns the pair by tens of degrees or puts the views back to back. A
+        // feed-forward model is degrees off, so its relative rotation bounds the fit's, and
+        // genuine inliers triangulate in front of both cameras.
+        std::vector<Eigen::Vector2d> inliers1, inliers2;
+        masked_points(&inliers1, &inliers2);
+        Eigen::Matrix3d ransac_rotation;
+        Eigen::Vector3d ransac_translation;
+        if (accept(count) && RelativePoseFromEssential(essential, inliers1, inliers2,
+                                                       &ransac_rotation, &ransac_translation)) {
+          const double change_deg =
+              Eigen::AngleAxisd(ransac_rotation * rotation.transpose()).angle() * 180 / M_PI;
+          if (change_deg <= options.ransac_max_rotation_change_deg &&
+              front_ratio(ransac_rotation, ransac_translation) >= options.min_front_ratio) {
+            out.method = VerificationMethod::kRansac;
+            out.has_relative_pose = true;
+            out.relative_rotation = ransac_rotation;
+            out.relative_translation = ransac_translation;
+          }
+        }
       }
       if (out.method != VerificationMethod::kRejected) {
         for (int i = 0; i < n; ++i) {

@@ -60,6 +60,14 @@ double FractionInFront(const std::vector<Eigen::Vector2d>& x1,
                        const Eigen::Vector3d& translation,
                        double min_angle_deg,
                        int* num_counted = nullptr);
+// The relative pose cam2_from_cam1 of an essential matrix: of its four decompositions, the one
+// that puts the most correspondences (rays meeting at >= 1 degree) in front of both cameras;
+// the translation has unit norm. False when no correspondence is counted in front.
+bool RelativePoseFromEssential(const Eigen::Matrix3d& essential,
+                               const std::vector<Eigen::Vector2d>& x1,
+                               const std::vector<Eigen::Vector2d>& x2,
+                               Eigen::Matrix3d* rotation,
+                               Eigen::Vector3d* translation);
 // RANSAC around EssentialEightPoint. `max_error` is a Sampson distance in normalised units.
 // Returns the inlier mask of the best model (refined on its inliers), all false on failure.
 std::vector<char> RansacEssential(const std::vector<Eigen::Vector2d>& x1,

@@ -9,6 +9,7 @@
 #include "refine/camera_models.h"
 #include "refine/tracks.h"
 #include "refine/triangulation.h"
+#include "refine/types.h"
 #include "refine/verification.h"
 #include "synthetic_scene.h"
 #include "test_util.h"
@@ -102,6 +103,88 @@ TEST(Verification, RansacSeparatesInliersFromOutliers) {
   }
   EXPECT_GT(inliers, 150);
   EXPECT_GE(agree, static_cast<int>(mask.size()) - 6);
+}
+
+TEST(Verification, EssentialDecompositionRecoversThePose) {
+  const TwoView tv = MakeTwoView(40, 0, 0, 6);
+  for (const double sign : {1.0, -1.0}) {  // E is defined up to sign (and scale)
+    Eigen::Matrix3d rotation;
+    Eigen::Vector3d translation;
+    ASSERT_TRUE(RelativePoseFromEssential(sign * 3 * EssentialFromPose(tv.rotation, tv.translation),
+                                          tv.x1, tv.x2, &rotation, &translation));
+    EXPECT_LT(RotationErrorDeg(rotation, tv.rotation), 1e-6);
+    EXPECT_LT((translation - tv.translation).norm(), 1e-9);
+  }
+  Eigen::Matrix3d rotation;
+  Eigen::Vector3d translation;
+  EXPECT_FALSE(RelativePoseFromEssential(EssentialFromPose(tv.rotation, tv.translation), {}, {},
+                                         &rotation, &translation));
+}
+
+// Two images of the TwoView scene whose initial poses turn the pair by `start_error_deg`, step 2
+// of the verification off so that step 3 (RANSAC) decides.
+VerifiedPair VerifyFromTurnedStart(double start_error_deg, double max_change_deg, bool* has_pose) {
+  const TwoView tv = MakeTwoView(120, 0.2 / 500, 0.2, 7);
+  colmap::Reconstruction rec;
+  colmap::Camera camera;
+  camera.camera_id = 1;
+  camera.model_id = colmap::CameraModelId::kSimplePinhole;
+  camera.width = 1000;
+  camera.height = 800;
+  camera.params = {500, 500, 400};
+  rec.cameras[1] = camera;
+  const Eigen::Matrix3d start =
+      Eigen::AngleAxisd(start_error_deg * M_PI / 180, Eigen::Vector3d(0.2, 1, -0.3).normalized()) *
+      tv.rotation;
+  for (image_t id : {1, 2}) {
+    colmap::Image image;
+    image.image_id = id;
+    image.camera_id = 1;
+    image.name = std::to_string(id) + ".png";
+    if (id == 2) {
+      image.cam_from_world.rotation = Eigen::Quaterniond(start);
+      image.cam_from_world.translation = tv.translation;
+    }
+    rec.images[id] = image;
+  }
+  FeatureMap features;
+  PairMatches matches;
+  matches.pair.image_id1 = 1;
+  matches.pair.image_id2 = 2;
+  for (size_t i = 0; i < tv.x1.size(); ++i) {
+    features[1].keypoints.push_back(
+        Eigen::Vector2d(500 + 500 * tv.x1[i].x(), 400 + 500 * tv.x1[i].y()));
+    features[2].keypoints.push_back(
+        Eigen::Vector2d(500 + 500 * tv.x2[i].x(), 400 + 500 * tv.x2[i].y()));
+    matches.matches.push_back({static_cast<uint32_t>(i), static_cast<uint32_t>(i)});
+  }
+  VerificationOptions options;
+  options.refine_initial_pose = false;
+  options.ransac_max_rotation_change_deg = max_change_deg;
+  const std::vector<VerifiedPair> verified = VerifyMatches(options, rec, features, {matches});
+  GTH_CHECK(verified.size() == 1);
+  *has_pose = verified[0].has_relative_pose &&
+              RotationErrorDeg(verified[0].relative_rotation, tv.rotation) < 0.5 &&
+              (verified[0].relative_translation - tv.translation).norm() < 0.02;
+  return verified[0];
+}
+
+TEST(Verification, RansacPosesFarFromTheInitialOneAreRejected) {
+  // 10 degrees off: RANSAC's pose (the true one) is within 20 degrees of the start and kept.
+  bool has_pose = false;
+  VerifiedPair v = VerifyFromTurnedStart(10, 20, &has_pose);
+  EXPECT_EQ(v.method, VerificationMethod::kRansac);
+  EXPECT_TRUE(has_pose);
+  EXPECT_GT(v.inliers.size(), 80u);
+  // 40 degrees off: the same fit would turn the pair by 40 degrees; a feed-forward model is not
+  // that far off, so the fit is taken for a wrong geometry and the pair rejected.
+  v = VerifyFromTurnedStart(40, 20, &has_pose);
+  EXPECT_EQ(v.method, VerificationMethod::kRejected);
+  EXPECT_TRUE(v.inliers.empty());
+  // Unless the bound allows it.
+  v = VerifyFromTurnedStart(40, 60, &has_pose);
+  EXPECT_EQ(v.method, VerificationMethod::kRansac);
+  EXPECT_TRUE(has_pose);
 }
 
 TEST(Verification, RefineRelativePoseRecoversFromADegreesOffStart) {

@@ -18,6 +18,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <map>
+#include <set>
 #include <sstream>
 
 #include "colmap_plugin/database.h"
@@ -98,6 +99,9 @@ struct Row {
   double focal_error_percent = 0;
   double seconds = -1;
   int frames_ok = -1, frames = 0;
+  // The same model aligned on the centres of the frames gth refine adjusted (its held frames keep
+  // the initial centres, up to 10% of the scene scale off, which turn a fit on all centres).
+  testing::PoseErrors errors_on_adjusted;
 };
 
 double FocalErrorPercent(const colmap::Reconstruction& est, const colmap::Reconstruction& gt) {
@@ -107,15 +111,22 @@ double FocalErrorPercent(const colmap::Reconstruction& est, const colmap::Recons
 std::string Table(const std::vector<Row>& rows) {
   std::ostringstream out;
   char line[512];
-  out << "| scene | initial model | seed | method | rotation mean / max (deg) | rotation-aligned "
-         "mean / max | relative mean | ATE | focal error | frames adjusted | time s |\n"
-         "|---|---|---|---|---|---|---|---|---|---|---|\n";
+  out << "| scene | initial model | seed | method | rotation mean / max (deg) | aligned on the "
+         "adjusted frames mean / max | rotation-aligned mean / max | relative mean | ATE | focal "
+         "error | frames adjusted | time s |\n"
+         "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (const Row& r : rows) {
+    char on_adjusted[64] = "";
+    if (r.errors_on_adjusted.num_images > 0) {
+      std::snprintf(on_adjusted, sizeof(on_adjusted), "%.3f / %.3f",
+                    r.errors_on_adjusted.mean_rotation_deg, r.errors_on_adjusted.max_rotation_deg);
+    }
     std::snprintf(
         line, sizeof(line),
-        "| %s | %s | %llu | %s | %.3f / %.3f | %.3f / %.3f | %.3f | %.5f | %+.2f%% | %s | %s |\n",
+        "| %s | %s | %llu | %s | %.3f / %.3f | %s | %.3f / %.3f | %.3f | %.5f | %+.2f%% | %s | %s "
+        "|\n",
         r.scene.c_str(), r.c.Name().c_str(), static_cast<unsigned long long>(r.seed),
-        r.method.c_str(), r.errors.mean_rotation_deg, r.errors.max_rotation_deg,
+        r.method.c_str(), r.errors.mean_rotation_deg, r.errors.max_rotation_deg, on_adjusted,
         r.errors.mean_rotation_aligned_deg, r.errors.max_rotation_aligned_deg,
         r.errors.mean_relative_rotation_deg, r.errors.ate_rmse, r.focal_error_percent,
         r.frames_ok >= 0 ? (std::to_string(r.frames_ok) + "/" + std::to_string(r.frames)).c_str()
@@ -124,6 +135,14 @@ std::string Table(const std::vector<Row>& rows) {
     out << line;
   }
   return out.str();
+}
+
+std::set<std::string> AdjustedFrames(const RefineReport& report) {
+  std::set<std::string> names;
+  for (const FrameReport& f : report.frames) {
+    if (f.status == FrameStatus::kOk) names.insert(f.name);
+  }
+  return names;
 }
 
 struct SceneRuns {
@@ -218,12 +237,23 @@ SceneRuns RunCase(const std::string& scene, const Case& c, uint64_t seed, bool w
     colmap::Reconstruction rec = initial;
     Timer timer;
     *report = RefineReconstruction(options, root + "/images", &rec);
+    const double seconds = timer.Seconds();
     EXPECT_TRUE(colmap::ValidateReconstruction(rec).empty()) << scene;
-    return Row{scene, method, c, seed, testing::ComparePoses(rec, gt), FocalErrorPercent(rec, gt),
-               timer.Seconds(), report->num_frames_ok, report->num_images};
+    Row row{scene,
+            method,
+            c,
+            seed,
+            testing::ComparePoses(rec, gt),
+            FocalErrorPercent(rec, gt),
+            seconds,
+            report->num_frames_ok,
+            report->num_images};
+    row.errors_on_adjusted = testing::ComparePoses(rec, gt, AdjustedFrames(*report));
+    return row;
   };
   RefineOptions base;
   runs.refined = refine(base, "**gth refine**", &runs.report);
+  runs.initial.errors_on_adjusted = testing::ComparePoses(initial, gt, AdjustedFrames(runs.report));
   if (with_fixed_focal) {
     RefineOptions fixed = base;
     fixed.bundle_adjustment.refine_focal_length = false;
@@ -260,18 +290,28 @@ TEST(InitialModels, RefinementNeverMakesAFrameWorse) {
         for (const auto& e : runs.initial.errors.per_image) before[e.name] = e.rotation_deg;
         std::map<std::string, const FrameReport*> frame_of;
         for (const FrameReport& f : runs.report.frames) frame_of[f.name] = &f;
+        std::map<std::string, double> before_on_adjusted, after_on_adjusted;
+        for (const auto& e : runs.initial.errors_on_adjusted.per_image) {
+          before_on_adjusted[e.name] = e.rotation_deg;
+        }
+        for (const auto& e : runs.refined.errors_on_adjusted.per_image) {
+          after_on_adjusted[e.name] = e.rotation_deg;
+        }
+        int worse = 0, worse_on_adjusted = 0;
         for (const auto& e : runs.refined.errors.per_image) {
           const FrameReport& f = *frame_of.at(e.name);
+          worse += e.rotation_deg > before.at(e.name) + 0.1;
+          worse_on_adjusted += after_on_adjusted.at(e.name) > before_on_adjusted.at(e.name) + 0.1;
           EXPECT_LE(e.rotation_deg, before.at(e.name) + 0.1)
               << what << ": " << e.name << " (" << FrameStatusName(f.status) << ", "
               << f.num_observations << " observations)";
           if (std::getenv("GTH_REFINE_VERBOSE")) {
             std::printf(
-                "  %-18s %6.3f -> %6.3f deg (rotation-aligned %6.3f) %-18s %5d obs %5d anchored "
-                "%5d verified matches\n",
-                e.name.c_str(), before.at(e.name), e.rotation_deg, e.rotation_aligned_deg,
-                FrameStatusName(f.status), f.num_observations, f.num_anchored_observations,
-                f.num_verified_matches);
+                "  %-18s %6.3f -> %6.3f deg (aligned on the adjusted frames %6.3f -> %6.3f, "
+                "rotation-aligned %6.3f) %-18s %5d obs %5d anchored %5d verified matches\n",
+                e.name.c_str(), before.at(e.name), e.rotation_deg, before_on_adjusted.at(e.name),
+                after_on_adjusted.at(e.name), e.rotation_aligned_deg, FrameStatusName(f.status),
+                f.num_observations, f.num_anchored_observations, f.num_verified_matches);
           }
         }
         // --fixed-focal with the exact focal: no frame worse than before either, and on temple
@@ -302,6 +342,12 @@ TEST(InitialModels, RefinementNeverMakesAFrameWorse) {
         std::printf("%s: %d frames with >= %d verified matches, at most %.3f deg\n", what.c_str(),
                     strong, kStrongFrameMatches, strong_max);
         std::printf("%s: %s\n", what.c_str(), runs.report.Summary().c_str());
+        std::printf(
+            "%s: frames more than 0.1 deg worse than they started: %d (aligned on the adjusted "
+            "frames: %d); aligned on the adjusted frames, mean %.3f -> %.3f deg\n",
+            what.c_str(), worse, worse_on_adjusted,
+            runs.initial.errors_on_adjusted.mean_rotation_deg,
+            runs.refined.errors_on_adjusted.mean_rotation_deg);
         std::printf(
             "%s: centre-aligned mean %.3f -> %.3f, rotation-aligned mean %.3f -> %.3f (max %.3f), "
             "relative %.3f -> %.3f deg\n",

@@ -329,10 +329,12 @@ std::vector<std::string> EnvWords(const char* name, const char* fallback) {
   return words;
 }
 
-PoseErrors ComparePoses(const colmap::Reconstruction& est, const colmap::Reconstruction& gt) {
+PoseErrors ComparePoses(const colmap::Reconstruction& est,
+                        const colmap::Reconstruction& gt,
+                        const std::set<std::string>& align_on) {
   std::map<std::string, const colmap::Image*> gt_by_name;
   for (const auto& [id, image] : gt.images) gt_by_name[image.name] = &image;
-  std::vector<Eigen::Vector3d> src, dst;
+  std::vector<Eigen::Vector3d> src, dst, align_src, align_dst;
   std::vector<std::pair<const colmap::Image*, const colmap::Image*>> matched;
   for (const auto& [id, image] : est.images) {
     auto it = gt_by_name.find(image.name);
@@ -340,11 +342,15 @@ PoseErrors ComparePoses(const colmap::Reconstruction& est, const colmap::Reconst
     matched.emplace_back(&image, it->second);
     src.push_back(CameraCenter(image.cam_from_world));
     dst.push_back(CameraCenter(it->second->cam_from_world));
+    if (align_on.empty() || align_on.count(image.name)) {
+      align_src.push_back(src.back());
+      align_dst.push_back(dst.back());
+    }
   }
   PoseErrors errors;
   errors.num_images = static_cast<int>(matched.size());
-  if (matched.size() < 3) return errors;
-  const std::optional<Sim3d> sim = EstimateSim3Umeyama(src, dst);
+  if (align_src.size() < 3) return errors;
+  const std::optional<Sim3d> sim = EstimateSim3Umeyama(align_src, align_dst);
   if (!sim) {
     // Centres that fix no rotation: errors no bound can pass.
     errors.max_rotation_deg = errors.mean_rotation_deg = errors.max_position =

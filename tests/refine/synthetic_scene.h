@@ -6,6 +6,7 @@
 #include <Eigen/Core>
 #include <cstdint>
 #include <memory>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -101,6 +102,9 @@ struct PoseErrors {
 };
 // Umeyama Sim(3) of the camera centres est -> gt (images matched by name), then per-image
 // rotation and centre errors in gt's frame and units.
-PoseErrors ComparePoses(const colmap::Reconstruction& est, const colmap::Reconstruction& gt);
+// `align_on`: the names whose centres fit the Sim(3) (empty: all).
+PoseErrors ComparePoses(const colmap::Reconstruction& est,
+                        const colmap::Reconstruction& gt,
+                        const std::set<std::string>& align_on = {});
 
 }  // namespace gth::refine::testing
