@@ -218,12 +218,12 @@ Row RunColmapKnownPoses(const std::string& scene, const colmap::Reconstruction& 
   const double seconds = timer.Seconds();
   if (!ok) {
     return {scene, "colmap point_triangulator + bundle_adjuster: no model", c, seed, {}, 0,
-            seconds, -1, static_cast<int>(gt.images.size())};
+            seconds, -1, static_cast<int>(gt.images.size()), {}};
   }
   const colmap::Reconstruction adjusted = colmap::ReadReconstruction(ba.string());
   return {scene, "colmap point_triangulator + bundle_adjuster", c, seed,
           testing::ComparePoses(adjusted, gt), FocalErrorPercent(adjusted, gt), seconds, -1,
-          static_cast<int>(gt.images.size())};
+          static_cast<int>(gt.images.size()), {}};
 }
 
 SceneRuns RunCase(const std::string& scene, const Case& c, uint64_t seed, bool with_fixed_focal) {
@@ -232,7 +232,7 @@ SceneRuns RunCase(const std::string& scene, const Case& c, uint64_t seed, bool w
   const colmap::Reconstruction initial = MakeInitialModel(gt, c, seed);
   SceneRuns runs;
   runs.initial = {scene, "initial model", c, seed, testing::ComparePoses(initial, gt),
-                  FocalErrorPercent(initial, gt), -1, -1, static_cast<int>(gt.images.size())};
+                  FocalErrorPercent(initial, gt), -1, -1, static_cast<int>(gt.images.size()), {}};
   auto refine = [&](const RefineOptions& options, const std::string& method, RefineReport* report) {
     colmap::Reconstruction rec = initial;
     Timer timer;
@@ -247,7 +247,7 @@ SceneRuns RunCase(const std::string& scene, const Case& c, uint64_t seed, bool w
             FocalErrorPercent(rec, gt),
             seconds,
             report->num_frames_ok,
-            report->num_images};
+            report->num_images, {}};
     row.errors_on_adjusted = testing::ComparePoses(rec, gt, AdjustedFrames(*report));
     return row;
   };
