@@ -386,18 +386,13 @@ std::vector<VerifiedPair> VerifyMatches(const VerificationOptions& options,
         }
       }
       out.initial_pose_inlier_ratio = static_cast<double>(count) / n;
-      // The correspondences `mask` selects, and the fraction of them in front of both cameras.
+      // The correspondences `mask` selects.
       auto masked_points = [&](std::vector<Eigen::Vector2d>* p1, std::vector<Eigen::Vector2d>* p2) {
         for (int i = 0; i < n; ++i) {
           if (!mask[i]) continue;
           p1->push_back(x1[i]);
           p2->push_back(x2[i]);
         }
-      };
-      auto front_ratio = [&](const Eigen::Matrix3d& r, const Eigen::Vector3d& t) {
-        std::vector<Eigen::Vector2d> p1, p2;
-        masked_points(&p1, &p2);
-        return FractionInFront(p1, p2, r, t, kCheiralityMinAngleDeg);
       };
       auto accept = [&](int inliers) {
         return inliers >= options.min_num_inliers &&
@@ -441,8 +436,11 @@ std::vector<VerifiedPair> VerifyMatches(const VerificationOptions& options,
           // already rejects (repeated structure), and their best epipolar fit lies tens of
           // degrees away with about min_num_inliers "inliers", 15-45% of them behind a camera.
           // Genuine inliers triangulate in front of both cameras.
-          const bool cheiral =
-              front_ratio(refined_rotation, refined_translation) >= options.min_front_ratio;
+          std::vector<Eigen::Vector2d> inliers1, inliers2;
+          masked_points(&inliers1, &inliers2);
+          const bool cheiral = FractionInFront(inliers1, inliers2, refined_rotation,
+                                               refined_translation,
+                                               kCheiralityMinAngleDeg) >= options.min_front_ratio;
           if (accept(count) && cheiral) {
             out.method = VerificationMethod::kRefinedPose;
             out.has_relative_pose = true;
@@ -463,7 +461,7 @@ std::vector<VerifiedPair> VerifyMatches(const VerificationOptions& options,
         // feed-forward model is degrees off, so its relative rotation bounds the fit's, and
         // genuine inliers triangulate in front of both cameras.
         std::vector<Eigen::Vector2d> inliers1, inliers2;
-        masked_points(&inliers1, &inliers2);
+        if (accept(count)) masked_points(&inliers1, &inliers2);
         Eigen::Matrix3d ransac_rotation;
         Eigen::Vector3d ransac_translation;
         if (accept(count) && RelativePoseFromEssential(essential, inliers1, inliers2,
@@ -471,7 +469,8 @@ std::vector<VerifiedPair> VerifyMatches(const VerificationOptions& options,
           const double change_deg =
               Eigen::AngleAxisd(ransac_rotation * rotation.transpose()).angle() * 180 / M_PI;
           if (change_deg <= options.ransac_max_rotation_change_deg &&
-              front_ratio(ransac_rotation, ransac_translation) >= options.min_front_ratio) {
+              FractionInFront(inliers1, inliers2, ransac_rotation, ransac_translation,
+                              kCheiralityMinAngleDeg) >= options.min_front_ratio) {
             out.method = VerificationMethod::kRansac;
             out.has_relative_pose = true;
             out.relative_rotation = ransac_rotation;
