@@ -189,6 +189,10 @@ void RefineOptions::Check() const {
                    radial_min_gain);
   GTH_CHECK_OPTION(radial_max_focal_change > 0, "radial_max_focal_change",
                    radial_max_focal_change);
+  GTH_CHECK_OPTION(num_retriangulation_rounds >= 0, "num_retriangulation_rounds",
+                   num_retriangulation_rounds);
+  GTH_CHECK_OPTION(retriangulation_min_change_deg >= 0, "retriangulation_min_change_deg",
+                   retriangulation_min_change_deg);
 }
 
 #undef GTH_CHECK_OPTION

@@ -384,8 +384,8 @@ RefineReport RefineReconstruction(const RefineOptions& options,
     for (auto& [id, rms] : initial.image_rms_px) frames.at(id)->initial_rms_px = rms;
   }
 
-  // 7-8: adjust; match again in the adjusted geometry (or just triangulate again), adjust once
-  // more; then the radial rule.
+  // 7-9: adjust; triangulate the tracks again from the adjusted poses and adjust, a few times;
+  // match again in the adjusted geometry and adjust once more per round; then the radial rule.
   timer.Restart();
   double other_seconds = 0;  // triangulation and guided matching inside this stage
   auto adjust = [&](const BundleAdjustmentOptions& o, colmap::Reconstruction* r) {
@@ -393,24 +393,50 @@ RefineReport RefineReconstruction(const RefineOptions& options,
   };
   TriangulationOptions final_triangulation = options.triangulation;
   final_triangulation.max_reproj_error_px = options.bundle_adjustment.max_reproj_error_px;
+  auto triangulate_and_adjust = [&](const std::string& what) {
+    Timer stage;
+    const TriangulationStats stats =
+        Triangulate(final_triangulation, tracks, rec, excluded, &features);
+    other_seconds += stage.Seconds();
+    GTH_LOG(kInfo) << "refine: " << what << ": " << stats.num_points << " points from "
+                   << stats.num_tracks << " tracks";
+    ExcludeWeakFrames(min_observations, frames, &excluded, rec);
+    if (!rec->points3D.empty()) {
+      adjust(ba_options, rec);
+      ExcludeWeakFrames(min_observations, frames, &excluded, rec);
+    }
+  };
   if (!rec->points3D.empty()) {
     adjust(ba_options, rec);
     ExcludeWeakFrames(min_observations, frames, &excluded, rec);
-    const int rounds = options.guided_matching.enabled ? options.guided_matching.num_rounds : 1;
+    for (int round = 0; round < options.num_retriangulation_rounds && !rec->points3D.empty();
+         ++round) {
+      std::map<image_t, Eigen::Matrix3d> before;
+      for (const auto& [id, image] : rec->images) {
+        if (!excluded.count(id)) before[id] = image.cam_from_world.rotation.toRotationMatrix();
+      }
+      triangulate_and_adjust("triangulation from the adjusted poses " + std::to_string(round + 1) +
+                             "/" + std::to_string(options.num_retriangulation_rounds));
+      double largest_change = 0;
+      for (const auto& [id, rotation] : before) {
+        if (excluded.count(id)) continue;
+        largest_change =
+            std::max(largest_change,
+                     RotationAngleDeg(rec->images.at(id).cam_from_world.rotation.toRotationMatrix(),
+                                      rotation));
+      }
+      GTH_LOG(kInfo) << "refine: the round turned the cameras by at most " << largest_change
+                     << " deg";
+      if (largest_change <= options.retriangulation_min_change_deg) break;
+    }
+    const int rounds = options.guided_matching.enabled ? options.guided_matching.num_rounds : 0;
     for (int round = 0; round < rounds && !rec->points3D.empty(); ++round) {
       Timer stage;
-      bool guided_tracks = false;
-      if (options.guided_matching.enabled) {
-        guided_tracks = MatchGuided(options, round, pairs, features, excluded, *rec, &report, &tracks);
-      }
-      if (!options.retriangulate && !guided_tracks) break;
-      Triangulate(final_triangulation, tracks, rec, excluded, &features);
+      const bool matched =
+          MatchGuided(options, round, pairs, features, excluded, *rec, &report, &tracks);
       other_seconds += stage.Seconds();
-      ExcludeWeakFrames(min_observations, frames, &excluded, rec);
-      if (!rec->points3D.empty()) {
-        adjust(ba_options, rec);
-        ExcludeWeakFrames(min_observations, frames, &excluded, rec);
-      }
+      if (!matched) break;
+      triangulate_and_adjust("triangulation of the guided tracks");
     }
   }
   bool any_undistorted = false;
@@ -445,7 +471,7 @@ RefineReport RefineReconstruction(const RefineOptions& options,
                              (any_undistorted ? "" : " (the cameras have distortion terms)");
   }
 
-  // 9: acceptance. A rejected frame's observations go, the rest is adjusted again without it.
+  // 10: acceptance. A rejected frame's observations go, the rest is adjusted again without it.
   for (int pass = 0; pass < 3 && !rec->points3D.empty(); ++pass) {
     std::set<image_t> accepted;
     for (const auto& [id, frame] : frames) {

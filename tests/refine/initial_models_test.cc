@@ -4,7 +4,8 @@
 // every rotation turned by exactly r degrees and every centre moved by exactly c times the scene
 // scale (RMS distance of the centres from their centroid), in random directions. Refined with the
 // defaults (priors, shared camera, acceptance), then compared with the ground truth after a Sim(3)
-// alignment of the camera centres.
+// alignment of the camera centres. Asserted: no frame ends more than 0.1 degree worse than it
+// started; temple's mean error and focal; lego's well-matched frames within 0.5 degree.
 //
 // Environment: GTH_REFINE_SCENES (default "templeSparseRing lego dinoSparseRing"),
 // GTH_REFINE_CASES (default the CI subset; "r:c:f" = rotation degrees, centre percent, focal
@@ -331,16 +332,23 @@ TEST(InitialModels, RefinementNeverMakesAFrameWorse) {
                 << what;
           }
         }
-        // Frames with many matches (the threshold the README's table uses) and their errors.
+        // Frames with many matches (the threshold the README's table uses) and their errors; the
+        // issue's target for them on lego: 0.5 degrees.
         int strong = 0;
-        double strong_max = 0;
+        double strong_max = 0, strong_max_on_adjusted = 0;
         for (const auto& e : runs.refined.errors.per_image) {
           if (frame_of.at(e.name)->num_verified_matches < kStrongFrameMatches) continue;
           ++strong;
           strong_max = std::max(strong_max, e.rotation_deg);
+          strong_max_on_adjusted = std::max(strong_max_on_adjusted, after_on_adjusted.at(e.name));
         }
-        std::printf("%s: %d frames with >= %d verified matches, at most %.3f deg\n", what.c_str(),
-                    strong, kStrongFrameMatches, strong_max);
+        std::printf(
+            "%s: %d frames with >= %d verified matches, at most %.3f deg (aligned on the adjusted "
+            "frames: %.3f)\n",
+            what.c_str(), strong, kStrongFrameMatches, strong_max, strong_max_on_adjusted);
+        if (scene == "lego") {
+          EXPECT_LE(strong_max, 0.5) << what;
+        }
         std::printf("%s: %s\n", what.c_str(), runs.report.Summary().c_str());
         std::printf(
             "%s: frames more than 0.1 deg worse than they started: %d (aligned on the adjusted "

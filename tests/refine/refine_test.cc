@@ -464,6 +464,15 @@ TEST(RefineDegenerate, BadInputIsAnErrorNamingTheProblem) {
   } catch (const gth::Error& e) {
     EXPECT_NE(std::string(e.what()).find("matching.max_ratio"), std::string::npos) << e.what();
   }
+  bad = RefineOptions();
+  bad.num_retriangulation_rounds = -1;
+  try {
+    RefineReconstruction(bad, s.dir.path().string(), &rec);
+    FAIL() << "expected gth::Error";
+  } catch (const gth::Error& e) {
+    EXPECT_NE(std::string(e.what()).find("num_retriangulation_rounds"), std::string::npos)
+        << e.what();
+  }
   // An empty model is not an error: nothing to do, said so.
   colmap::Reconstruction empty;
   const RefineReport report = RefineReconstruction(RefineOptions(), s.dir.path().string(), &empty);
