@@ -234,12 +234,14 @@ struct RefineOptions {
   RadialRule radial = RadialRule::kAuto;
   double radial_min_gain = 0.1;          // [0, 1)
   double radial_max_focal_change = 0.05;  // relative, > 0
-  // After the first adjustment, the first matching's tracks are triangulated again from the
-  // adjusted poses with the final thresholds and adjusted again, this many times, before guided
-  // matching: each round recovers observations that the previous, less accurate poses rejected.
-  // Guided matching straight after the first adjustment searched windows that were still 1 to 2
-  // degrees off on lego and took look-alikes that then held the model there. The rounds stop
-  // early once one turns no adjusted camera by more than retriangulation_min_change_deg.
+  // After the first adjustment, the first matching's matches are verified again against the
+  // adjusted relative poses, their tracks triangulated from the adjusted poses with the final
+  // thresholds and adjusted again, this many times, before guided matching: each round replaces
+  // inliers of the less accurate poses (look-alikes among them) and recovers observations they
+  // rejected. Guided matching straight after the first adjustment searched windows that were
+  // still 1 to 2 degrees off on lego and took look-alikes that then held the model there. The
+  // rounds stop early once one turns no adjusted camera by more than
+  // retriangulation_min_change_deg.
   int num_retriangulation_rounds = 3;           // >= 0
   double retriangulation_min_change_deg = 0.1;  // >= 0
   void Check() const;

@@ -384,10 +384,12 @@ RefineReport RefineReconstruction(const RefineOptions& options,
     for (auto& [id, rms] : initial.image_rms_px) frames.at(id)->initial_rms_px = rms;
   }
 
-  // 7-9: adjust; triangulate the tracks again from the adjusted poses and adjust, a few times;
-  // match again in the adjusted geometry and adjust once more per round; then the radial rule.
+  // 7-9: adjust; verify the matches again in the adjusted geometry, triangulate their tracks
+  // and adjust, a few times; match again in the adjusted geometry and adjust once more per
+  // round; then the radial rule.
   timer.Restart();
-  double other_seconds = 0;  // triangulation and guided matching inside this stage
+  double other_seconds = 0;     // triangulation and guided matching inside this stage
+  double reverify_seconds = 0;  // verification inside this stage
   auto adjust = [&](const BundleAdjustmentOptions& o, colmap::Reconstruction* r) {
     report.adjustments.push_back(BundleAdjust(o, r, {}, use_priors));
   };
@@ -415,8 +417,20 @@ RefineReport RefineReconstruction(const RefineOptions& options,
       for (const auto& [id, image] : rec->images) {
         if (!excluded.count(id)) before[id] = image.cam_from_world.rotation.toRotationMatrix();
       }
-      triangulate_and_adjust("triangulation from the adjusted poses " + std::to_string(round + 1) +
-                             "/" + std::to_string(options.num_retriangulation_rounds));
+      // The first tracks hold the inliers of relative poses degrees off; the adjusted ones tell
+      // the true matches from the look-alikes that fitted those poses.
+      Timer stage;
+      const std::vector<VerifiedPair> again =
+          VerifyMatches(options.verification, *rec, features, matches);
+      tracks = BuildTracks(again, options.triangulation.min_track_length);
+      reverify_seconds += stage.Seconds();
+      const auto num_verified = std::count_if(
+          again.begin(), again.end(),
+          [](const VerifiedPair& v) { return v.method != VerificationMethod::kRejected; });
+      triangulate_and_adjust("round " + std::to_string(round + 1) + "/" +
+                             std::to_string(options.num_retriangulation_rounds) +
+                             " in the adjusted geometry, " + std::to_string(num_verified) +
+                             " pairs verified");
       double largest_change = 0;
       for (const auto& [id, rotation] : before) {
         if (excluded.count(id)) continue;
@@ -520,8 +534,9 @@ RefineReport RefineReconstruction(const RefineOptions& options,
     if (!rec->points3D.empty()) adjust(ba_options, rec);
     ExcludeWeakFrames(min_observations, frames, &excluded, rec);
   }
-  report.seconds.bundle_adjustment = timer.Seconds() - other_seconds;
+  report.seconds.bundle_adjustment = timer.Seconds() - other_seconds - reverify_seconds;
   report.seconds.triangulation += other_seconds;
+  report.seconds.verification += reverify_seconds;
   for (const BundleAdjustmentSummary& s : report.adjustments) {
     report.num_iterations += s.num_iterations;
     report.num_solves += static_cast<int>(s.rounds.size());
