@@ -27,9 +27,10 @@ constexpr const char* kUsage = R"(usage: %s <model_dir> --images <dir> -o <out_d
 Refines a COLMAP sparse model (any, e.g. gth-sfm's feed-forward model or COLMAP's own) by bundle
 adjustment: SIFT features in every image, matching between pairs chosen from the initial poses
 and descriptor similarity, geometric verification, tracks, triangulation from the initial poses,
-and a robust Ceres bundle adjustment in several rounds with outlier removal. The input model's
-points are replaced by the new tracks. Frames that match nothing keep their initial pose and are
-marked in the report.
+and a robust Ceres bundle adjustment with soft priors on the initial poses and focal lengths;
+then, in the adjusted geometry, the matches verified and triangulated again and guided matching,
+each followed by another adjustment. The input model's points are replaced by the new tracks.
+Frames that do not match well enough keep their prior pose and are marked in the report.
 
 arguments:
   <model_dir>                 folder with cameras, images, points3D (.bin or .txt)
