@@ -109,10 +109,6 @@ void AddRadialDistortion(colmap::Reconstruction* rec) {
 
 namespace {
 
-double RotationAngleDeg(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) {
-  return Eigen::AngleAxisd(a * b.transpose()).angle() * 180.0 / M_PI;
-}
-
 bool HasDistortion(const colmap::Camera& camera) {
   return !GetCameraModelInfo(camera.model_id).radial_idx.empty();
 }
@@ -185,7 +181,7 @@ Sim3d InitialToRefined(const std::map<image_t, colmap::Rigid3d>& initial,
 std::pair<double, double> PoseChange(const Sim3d& sim, const colmap::Rigid3d& initial,
                                      const colmap::Rigid3d& refined) {
   const Eigen::Matrix3d carried = initial.rotation.toRotationMatrix() * sim.rotation.transpose();
-  return {RotationAngleDeg(refined.rotation.toRotationMatrix(), carried),
+  return {RotationAngleDeg(refined.rotation.toRotationMatrix() * carried.transpose()),
           (CameraCenter(refined) - sim * CameraCenter(initial)).norm()};
 }
 
@@ -434,10 +430,10 @@ RefineReport RefineReconstruction(const RefineOptions& options,
       double largest_change = 0;
       for (const auto& [id, rotation] : before) {
         if (excluded.count(id)) continue;
-        largest_change =
-            std::max(largest_change,
-                     RotationAngleDeg(rec->images.at(id).cam_from_world.rotation.toRotationMatrix(),
-                                      rotation));
+        largest_change = std::max(
+            largest_change,
+            RotationAngleDeg(rec->images.at(id).cam_from_world.rotation.toRotationMatrix() *
+                             rotation.transpose()));
       }
       GTH_LOG(kInfo) << "refine: the round turned the cameras by at most " << largest_change
                      << " deg";
@@ -570,7 +566,7 @@ RefineReport RefineReconstruction(const RefineOptions& options,
     frames.at(id)->prior_held_pose = true;
   }
   report.alignment_scale = sim.scale;
-  report.alignment_rotation_deg = Eigen::AngleAxisd(sim.rotation).angle() * 180 / M_PI;
+  report.alignment_rotation_deg = RotationAngleDeg(sim.rotation);
 
   // Final numbers.
   const ReprojectionStats final_stats = ComputeReprojectionStats(*rec);

@@ -12,6 +12,7 @@
 #include <random>
 
 #include "core/check.h"
+#include "core/geometry.h"
 #include "core/log.h"
 #include "core/parallel.h"
 #include "refine/bundle_adjustment.h"
@@ -466,8 +467,7 @@ std::vector<VerifiedPair> VerifyMatches(const VerificationOptions& options,
         Eigen::Vector3d ransac_translation;
         if (accept(count) && RelativePoseFromEssential(essential, inliers1, inliers2,
                                                        &ransac_rotation, &ransac_translation)) {
-          const double change_deg =
-              Eigen::AngleAxisd(ransac_rotation * rotation.transpose()).angle() * 180 / M_PI;
+          const double change_deg = RotationAngleDeg(ransac_rotation * rotation.transpose());
           if (change_deg <= options.ransac_max_rotation_change_deg &&
               FractionInFront(inliers1, inliers2, ransac_rotation, ransac_translation,
                               kCheiralityMinAngleDeg) >= options.min_front_ratio) {
