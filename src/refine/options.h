@@ -60,11 +60,12 @@ struct MatchingOptions {
 //     inliers counted at `ransac_max_error_px`. Of those inliers whose rays meet at >= 1 degree,
 //     at least `min_front_ratio` must triangulate in front of both cameras: a spurious
 //     minimum that fits wrong matches (repeated structure) puts a good part of them behind.
-//  3. If that fails too, an essential matrix is estimated by RANSAC (normalised 8-point). Its
-//     relative pose counts only if it turns the pair by at most `ransac_max_rotation_change_deg`
-//     against the initial one and `min_front_ratio` of its inliers are in front: on lego, the
-//     RANSAC fits that passed without these checks were back-to-back geometries (166 to 180
-//     degrees from the initial pose) and 60-degree turns, every match wrong.
+//  3. If that fails too (and `ransac` is set), an essential matrix is estimated by RANSAC
+//     (normalised 8-point). Its relative pose counts only if it turns the pair by at most
+//     `ransac_max_rotation_change_deg` against the initial one and `min_front_ratio` of its
+//     inliers are in front: on lego, the RANSAC fits that passed without these checks were
+//     back-to-back geometries (166 to 180 degrees from the initial pose) and 60-degree turns,
+//     every match wrong.
 // Steps 2 and 3 must reach `min_num_inliers` and `min_inlier_ratio`.
 struct VerificationOptions {
   double initial_pose_max_error_px = 4.0;      // > 0
@@ -73,6 +74,7 @@ struct VerificationOptions {
   double refine_start_error_px = 64;           // >= ransac_max_error_px
   double refine_prior_sigma_deg = 5;           // prior on the initial pose, 0 = none, >= 0
   double min_front_ratio = 0.95;               // cheirality of steps 2 and 3's inliers, [0, 1]
+  bool ransac = true;                          // step 3
   double ransac_max_error_px = 4.0;            // Sampson distance (COLMAP: 4 px), > 0
   double ransac_confidence = 0.9999;           // (0, 1)
   int ransac_min_iterations = 50;              // > 0
@@ -241,7 +243,9 @@ struct RefineOptions {
   // rejected. Guided matching straight after the first adjustment searched windows that were
   // still 1 to 2 degrees off on lego and took look-alikes that then held the model there. The
   // rounds stop early once one turns no adjusted camera by more than
-  // retriangulation_min_change_deg.
+  // retriangulation_min_change_deg. These verifications run steps 1 and 2 only: RANSAC knows
+  // nothing of the poses, so it would repeat the first verification's fits, which the adjusted
+  // relative pose or its re-fit replace (on lego it was two thirds of the verification time).
   int num_retriangulation_rounds = 3;           // >= 0
   double retriangulation_min_change_deg = 0.1;  // >= 0
   void Check() const;

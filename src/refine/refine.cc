@@ -407,6 +407,9 @@ RefineReport RefineReconstruction(const RefineOptions& options,
   if (!rec->points3D.empty()) {
     adjust(ba_options, rec);
     ExcludeWeakFrames(min_observations, frames, &excluded, rec);
+    // Against the adjusted poses, without RANSAC (see RefineOptions::num_retriangulation_rounds).
+    VerificationOptions reverification = options.verification;
+    reverification.ransac = false;
     for (int round = 0; round < options.num_retriangulation_rounds && !rec->points3D.empty();
          ++round) {
       std::map<image_t, Eigen::Matrix3d> before;
@@ -417,7 +420,7 @@ RefineReport RefineReconstruction(const RefineOptions& options,
       // the true matches from the look-alikes that fitted those poses.
       Timer stage;
       const std::vector<VerifiedPair> again =
-          VerifyMatches(options.verification, *rec, features, matches);
+          VerifyMatches(reverification, *rec, features, matches);
       tracks = BuildTracks(again, options.triangulation.min_track_length);
       reverify_seconds += stage.Seconds();
       const auto num_verified = std::count_if(

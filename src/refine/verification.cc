@@ -450,8 +450,8 @@ std::vector<VerifiedPair> VerifyMatches(const VerificationOptions& options,
           }
         }
       }
-      if (out.method == VerificationMethod::kRejected) {
-        // 2. Fallback: the pose is off (or the matches are); estimate the geometry from the data.
+      if (out.method == VerificationMethod::kRejected && options.ransac) {
+        // 3. Fallback: the pose is off (or the matches are); estimate the geometry from the data.
         Eigen::Matrix3d essential;
         mask = RansacEssential(x1, x2, options.ransac_max_error_px / focal,
                                options.ransac_confidence, options.ransac_min_iterations,

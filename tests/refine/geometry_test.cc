@@ -122,8 +122,11 @@ TEST(Verification, EssentialDecompositionRecoversThePose) {
 }
 
 // Two images of the TwoView scene whose initial poses turn the pair by `start_error_deg`, step 2
-// of the verification off so that step 3 (RANSAC) decides.
-VerifiedPair VerifyFromTurnedStart(double start_error_deg, double max_change_deg, bool* has_pose) {
+// of the verification off so that step 3 (RANSAC, unless `ransac` is false) decides.
+VerifiedPair VerifyFromTurnedStart(double start_error_deg,
+                                   double max_change_deg,
+                                   bool* has_pose,
+                                   bool ransac = true) {
   const TwoView tv = MakeTwoView(120, 0.2 / 500, 0.2, 7);
   colmap::Reconstruction rec;
   colmap::Camera camera;
@@ -161,6 +164,7 @@ VerifiedPair VerifyFromTurnedStart(double start_error_deg, double max_change_deg
   VerificationOptions options;
   options.refine_initial_pose = false;
   options.ransac_max_rotation_change_deg = max_change_deg;
+  options.ransac = ransac;
   const std::vector<VerifiedPair> verified = VerifyMatches(options, rec, features, {matches});
   GTH_CHECK(verified.size() == 1);
   *has_pose = verified[0].has_relative_pose &&
@@ -185,6 +189,11 @@ TEST(Verification, RansacPosesFarFromTheInitialOneAreRejected) {
   v = VerifyFromTurnedStart(40, 60, &has_pose);
   EXPECT_EQ(v.method, VerificationMethod::kRansac);
   EXPECT_TRUE(has_pose);
+  // Without step 3 (the verifications in the adjusted geometry) the pair that only RANSAC
+  // verified is rejected.
+  v = VerifyFromTurnedStart(10, 20, &has_pose, false);
+  EXPECT_EQ(v.method, VerificationMethod::kRejected);
+  EXPECT_TRUE(v.inliers.empty());
 }
 
 TEST(Verification, RefineRelativePoseRecoversFromADegreesOffStart) {

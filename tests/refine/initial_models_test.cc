@@ -298,21 +298,29 @@ TEST(InitialModels, RefinementNeverMakesAFrameWorse) {
         for (const auto& e : runs.refined.errors_on_adjusted.per_image) {
           after_on_adjusted[e.name] = e.rotation_deg;
         }
-        int worse = 0, worse_on_adjusted = 0;
+        std::map<std::string, double> before_rotation_aligned;
+        for (const auto& e : runs.initial.errors.per_image) {
+          before_rotation_aligned[e.name] = e.rotation_aligned_deg;
+        }
+        int worse = 0, worse_on_adjusted = 0, worse_rotation_aligned = 0;
         for (const auto& e : runs.refined.errors.per_image) {
           const FrameReport& f = *frame_of.at(e.name);
           worse += e.rotation_deg > before.at(e.name) + 0.1;
           worse_on_adjusted += after_on_adjusted.at(e.name) > before_on_adjusted.at(e.name) + 0.1;
+          worse_rotation_aligned +=
+              e.rotation_aligned_deg > before_rotation_aligned.at(e.name) + 0.1;
           EXPECT_LE(e.rotation_deg, before.at(e.name) + 0.1)
               << what << ": " << e.name << " (" << FrameStatusName(f.status) << ", "
               << f.num_observations << " observations)";
           if (std::getenv("GTH_REFINE_VERBOSE")) {
             std::printf(
                 "  %-18s %6.3f -> %6.3f deg (aligned on the adjusted frames %6.3f -> %6.3f, "
-                "rotation-aligned %6.3f) %-18s %5d obs %5d anchored %5d verified matches\n",
+                "rotation-aligned %6.3f -> %6.3f) %-18s %5d obs %5d anchored %5d verified "
+                "matches\n",
                 e.name.c_str(), before.at(e.name), e.rotation_deg, before_on_adjusted.at(e.name),
-                after_on_adjusted.at(e.name), e.rotation_aligned_deg, FrameStatusName(f.status),
-                f.num_observations, f.num_anchored_observations, f.num_verified_matches);
+                after_on_adjusted.at(e.name), before_rotation_aligned.at(e.name),
+                e.rotation_aligned_deg, FrameStatusName(f.status), f.num_observations,
+                f.num_anchored_observations, f.num_verified_matches);
           }
         }
         // --fixed-focal with the exact focal: no frame worse than before either, and on temple
@@ -352,8 +360,9 @@ TEST(InitialModels, RefinementNeverMakesAFrameWorse) {
         std::printf("%s: %s\n", what.c_str(), runs.report.Summary().c_str());
         std::printf(
             "%s: frames more than 0.1 deg worse than they started: %d (aligned on the adjusted "
-            "frames: %d); aligned on the adjusted frames, mean %.3f -> %.3f deg\n",
-            what.c_str(), worse, worse_on_adjusted,
+            "frames: %d, rotation-aligned: %d); aligned on the adjusted frames, mean %.3f -> %.3f "
+            "deg\n",
+            what.c_str(), worse, worse_on_adjusted, worse_rotation_aligned,
             runs.initial.errors_on_adjusted.mean_rotation_deg,
             runs.refined.errors_on_adjusted.mean_rotation_deg);
         std::printf(
