@@ -312,6 +312,12 @@ TEST(InitialModels, RefinementNeverMakesAFrameWorse) {
           EXPECT_LE(e.rotation_deg, before.at(e.name) + 0.1)
               << what << ": " << e.name << " (" << FrameStatusName(f.status) << ", "
               << f.num_observations << " observations)";
+          // Gauge-free (aligned on the orientations): every adjusted frame, dino's too, whose
+          // centres the matches do not determine (README).
+          if (f.status == FrameStatus::kOk) {
+            EXPECT_LE(e.rotation_aligned_deg, before_rotation_aligned.at(e.name) + 0.1)
+                << what << ": " << e.name << ", rotation-aligned";
+          }
           if (std::getenv("GTH_REFINE_VERBOSE")) {
             std::printf(
                 "  %-18s %6.3f -> %6.3f deg (aligned on the adjusted frames %6.3f -> %6.3f, "
