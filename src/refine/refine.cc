@@ -164,25 +164,52 @@ std::map<image_t, int> AnchoredObservations(const colmap::Reconstruction& rec) {
   return counts;
 }
 
-// The similarity from the initial cameras onto the refined ones over `images` (camera centres);
-// identity when they do not determine one.
-Sim3d InitialToRefined(const std::map<image_t, colmap::Rigid3d>& initial,
-                       const colmap::Reconstruction& rec, const std::set<image_t>& images) {
-  std::vector<Eigen::Vector3d> src, dst;
-  for (image_t id : images) {
-    src.push_back(CameraCenter(initial.at(id)));
-    dst.push_back(CameraCenter(rec.images.at(id).cam_from_world));
+// How the initial model lies in the refined one, from the frames in `images`: the similarity of
+// their camera centres, and the world rotation W that best carries their orientations
+// (R_refined ~ R_initial W^T, the chordal mean). A frame carried by W keeps its orientation
+// relative to the others' (its rotation error on the orientations' own alignment); the centres'
+// rotation differs from W by what the initial errors average to (0.2 to 3.8 deg on the bench).
+struct InitialInRefined {
+  Sim3d centers;  // identity when the centres do not determine one
+  Eigen::Matrix3d orientation = Eigen::Matrix3d::Identity();
+
+  // The initial pose carried into the refined model.
+  colmap::Rigid3d Carry(const colmap::Rigid3d& initial) const {
+    colmap::Rigid3d pose;
+    pose.rotation =
+        Eigen::Quaterniond(initial.rotation.toRotationMatrix() * orientation.transpose());
+    pose.translation = -(pose.rotation * (centers * CameraCenter(initial)));
+    return pose;
   }
-  return EstimateSim3Umeyama(src, dst).value_or(Sim3d());
+};
+
+InitialInRefined InitialToRefined(const std::map<image_t, colmap::Rigid3d>& initial,
+                                  const colmap::Reconstruction& rec,
+                                  const std::set<image_t>& images) {
+  std::vector<Eigen::Vector3d> src, dst;
+  Eigen::Matrix3d sum = Eigen::Matrix3d::Zero();
+  for (image_t id : images) {
+    const colmap::Rigid3d& refined = rec.images.at(id).cam_from_world;
+    src.push_back(CameraCenter(initial.at(id)));
+    dst.push_back(CameraCenter(refined));
+    sum += refined.rotation.toRotationMatrix().transpose() *
+           initial.at(id).rotation.toRotationMatrix();
+  }
+  InitialInRefined placement;
+  placement.centers = EstimateSim3Umeyama(src, dst).value_or(Sim3d());
+  if (!images.empty()) placement.orientation = NearestRotation(sum);
+  return placement;
 }
 
 // Rotation (degrees) and centre change (model units of rec) of each image against its initial
-// pose carried by `sim`.
-std::pair<double, double> PoseChange(const Sim3d& sim, const colmap::Rigid3d& initial,
+// pose carried by `placement`.
+std::pair<double, double> PoseChange(const InitialInRefined& placement,
+                                     const colmap::Rigid3d& initial,
                                      const colmap::Rigid3d& refined) {
-  const Eigen::Matrix3d carried = initial.rotation.toRotationMatrix() * sim.rotation.transpose();
-  return {RotationAngleDeg(refined.rotation.toRotationMatrix() * carried.transpose()),
-          (CameraCenter(refined) - sim * CameraCenter(initial)).norm()};
+  const colmap::Rigid3d carried = placement.Carry(initial);
+  return {RotationAngleDeg(refined.rotation.toRotationMatrix() *
+                           carried.rotation.toRotationMatrix().transpose()),
+          (CameraCenter(refined) - CameraCenter(carried)).norm()};
 }
 
 // Guided matching in rec's geometry over the first selection's pairs and each image's nearest
@@ -495,14 +522,15 @@ RefineReport RefineReconstruction(const RefineOptions& options,
     for (const auto& [id, rms] : stats.image_rms_px) frame_rms.push_back(rms);
     const double max_rms =
         std::max(options.acceptance.max_rms_px, options.acceptance.rms_factor * UpperMedian(frame_rms));
-    const Sim3d sim = InitialToRefined(initial_poses, *rec, accepted);
+    const InitialInRefined placement = InitialToRefined(initial_poses, *rec, accepted);
+    const double model_scale = scale * placement.centers.scale;
     const std::map<image_t, int> anchored_counts = AnchoredObservations(*rec);
     bool rejected = false;
     for (image_t id : accepted) {
       FrameReport* frame = frames.at(id);
       const double rms = stats.image_rms_px.count(id) ? stats.image_rms_px.at(id) : 0;
       const auto [rotation, center] =
-          PoseChange(sim, initial_poses.at(id), rec->images.at(id).cam_from_world);
+          PoseChange(placement, initial_poses.at(id), rec->images.at(id).cam_from_world);
       std::ostringstream reason;
       reason << std::setprecision(3);
       const int anchored = anchored_counts.count(id) ? anchored_counts.at(id) : 0;
@@ -514,9 +542,9 @@ RefineReport RefineReconstruction(const RefineOptions& options,
         frame->status = FrameStatus::kHighError;
         reason << "RMS reprojection error " << rms << " px (at most " << max_rms << " px)";
       } else if (rotation > options.acceptance.max_rotation_change_deg ||
-                 center > options.acceptance.max_position_change * scale * sim.scale) {
+                 center > options.acceptance.max_position_change * model_scale) {
         frame->status = FrameStatus::kUnsupportedChange;
-        reason << "moved " << rotation << " deg and " << center / (scale * sim.scale)
+        reason << "moved " << rotation << " deg and " << center / model_scale
                << " scene scales from its initial pose (at most "
                << options.acceptance.max_rotation_change_deg << " deg, "
                << options.acceptance.max_position_change << ")";
@@ -547,29 +575,26 @@ RefineReport RefineReconstruction(const RefineOptions& options,
     GTH_LOG(kWarning) << "refine: " << report.warnings.back();
   }
 
-  // Prior-held poses: the initial pose carried by the similarity of the accepted cameras.
+  // Prior-held poses: where the initial model put the frame relative to the accepted ones, in the
+  // refined model (with priors that map stays near the identity); the initial pose itself when
+  // fewer than three accepted frames determine the map.
   std::set<image_t> accepted;
   for (const auto& [id, frame] : frames) {
     if (!excluded.count(id)) accepted.insert(id);
   }
-  // The initial pose carried by the similarity of the adjusted cameras' centres (when three or
-  // more determine one): where the initial model put the frame relative to the others, in the
-  // refined model's frame (with priors that similarity stays near the identity).
   const bool carried = accepted.size() >= 3;
-  const Sim3d sim = carried ? InitialToRefined(initial_poses, *rec, accepted) : Sim3d();
+  const InitialInRefined placement =
+      carried ? InitialToRefined(initial_poses, *rec, accepted) : InitialInRefined();
   for (image_t id : excluded) {
     const colmap::Rigid3d& initial = initial_poses.at(id);
-    colmap::Rigid3d& pose = rec->images.at(id).cam_from_world;
-    pose = initial;
-    if (carried) {
-      pose.rotation =
-          Eigen::Quaterniond(initial.rotation.toRotationMatrix() * sim.rotation.transpose());
-      pose.translation = -(pose.rotation * (sim * CameraCenter(initial)));
-    }
+    rec->images.at(id).cam_from_world = carried ? placement.Carry(initial) : initial;
     frames.at(id)->prior_held_pose = true;
   }
-  report.alignment_scale = sim.scale;
-  report.alignment_rotation_deg = RotationAngleDeg(sim.rotation);
+  report.alignment_scale = placement.centers.scale;
+  report.alignment_rotation_deg = RotationAngleDeg(placement.centers.rotation);
+  report.alignment_orientation_rotation_deg = RotationAngleDeg(placement.orientation);
+  report.alignment_disagreement_deg =
+      RotationAngleDeg(placement.orientation * placement.centers.rotation.transpose());
 
   // Final numbers.
   const ReprojectionStats final_stats = ComputeReprojectionStats(*rec);
@@ -584,9 +609,9 @@ RefineReport RefineReconstruction(const RefineOptions& options,
         final_stats.image_observations.count(id) ? final_stats.image_observations.at(id) : 0;
     frame->final_rms_px = final_stats.image_rms_px.count(id) ? final_stats.image_rms_px.at(id) : 0;
     const auto [rotation, center] =
-        PoseChange(sim, initial_poses.at(id), rec->images.at(id).cam_from_world);
+        PoseChange(placement, initial_poses.at(id), rec->images.at(id).cam_from_world);
     frame->rotation_change_deg = rotation;
-    frame->center_change = center / (scale * sim.scale);
+    frame->center_change = center / (scale * placement.centers.scale);
     if (frame->status == FrameStatus::kOk) changes.push_back(rotation);
     report.num_frames_ok += frame->status == FrameStatus::kOk;
     if (frame->status != FrameStatus::kOk) {
@@ -695,6 +720,8 @@ std::string RefineReport::ToJson() const {
   j["scene_scale"] = scene_scale;
   j["alignment"] = {{"scale", alignment_scale},
                     {"rotation_deg", alignment_rotation_deg},
+                    {"orientation_rotation_deg", alignment_orientation_rotation_deg},
+                    {"disagreement_deg", alignment_disagreement_deg},
                     {"median_rotation_change_deg", median_rotation_change_deg}};
   j["seconds"] = {{"features", seconds.features},
                   {"pairs", seconds.pairs},
@@ -746,6 +773,10 @@ std::string RefineReport::Summary() const {
   if (!radial_decision.empty()) out << "refine: radial distortion " << radial_decision << "\n";
   out << "refine: RMS reprojection error " << initial_rms_px << " px -> " << final_rms_px << " px, "
       << num_iterations << " iterations in " << num_solves << " solves\n";
+  out << "refine: the initial model in the refined one: its centres turned "
+      << alignment_rotation_deg << " deg (scale " << alignment_scale << "), its orientations "
+      << alignment_orientation_rotation_deg << " deg, " << alignment_disagreement_deg
+      << " deg apart\n";
   out << std::setprecision(2) << "refine: time " << seconds.total << " s (features "
       << seconds.features << ", matching " << seconds.matching << ", verification "
       << seconds.verification << ", triangulation " << seconds.triangulation

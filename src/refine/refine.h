@@ -107,9 +107,12 @@ struct RefineReport {
   std::string radial_decision;   // e.g. "added: median error 0.52 -> 0.41 px"
   double scene_scale = 0;        // RMS distance of the initial centres from their centroid
   bool priors = false;           // soft priors used
-  // Similarity from the initial cameras onto the refined accepted ones (camera centres): how far
-  // the whole model moved (with priors it stays near the identity).
+  // How the initial model lies in the refined one, from the accepted frames (with priors near the
+  // identity): the similarity of their centres (scale, rotation), the rotation that carries their
+  // orientations, and the angle between the two rotations. A prior-held frame gets its centre
+  // from the first, its orientation from the second.
   double alignment_scale = 1, alignment_rotation_deg = 0;
+  double alignment_orientation_rotation_deg = 0, alignment_disagreement_deg = 0;
   double median_rotation_change_deg = 0;  // accepted frames, after the alignment
   std::vector<BundleAdjustmentSummary> adjustments;  // one per pass
   StageSeconds seconds;

@@ -3,9 +3,11 @@
 // (fx = fy = the true mean focal times 1 + focal error, principal point at the image centre),
 // every rotation turned by exactly r degrees and every centre moved by exactly c times the scene
 // scale (RMS distance of the centres from their centroid), in random directions. Refined with the
-// defaults (priors, shared camera, acceptance), then compared with the ground truth after a Sim(3)
-// alignment of the camera centres. Asserted: no frame ends more than 0.1 degree worse than it
-// started; temple's mean error and focal; lego's well-matched frames within 0.5 degree.
+// defaults (priors, shared camera, acceptance), then compared with the ground truth after the
+// rotation that best aligns the orientations (gauge-free) and after Sim(3) alignments of the
+// camera centres (all of them, the adjusted frames'). Asserted: no frame ends more than 0.1 degree
+// worse than it started on the orientation alignment; temple's mean error (all centres) and
+// focal; lego's well-matched frames within 0.5 degree (orientation alignment).
 //
 // Environment: GTH_REFINE_SCENES (default "templeSparseRing lego dinoSparseRing"),
 // GTH_REFINE_CASES (default the CI subset; "r:c:f" = rotation degrees, centre percent, focal
@@ -103,6 +105,9 @@ struct Row {
   // The same model aligned on the centres of the frames gth refine adjusted (its held frames keep
   // the initial centres, up to 10% of the scene scale off, which turn a fit on all centres).
   testing::PoseErrors errors_on_adjusted;
+  // The largest error of the frames with many verified matches on the orientation alignment of
+  // the adjusted frames (gth refine's rows and the initial model's; -1 elsewhere).
+  double strong_max_deg = -1;
 };
 
 double FocalErrorPercent(const colmap::Reconstruction& est, const colmap::Reconstruction& gt) {
@@ -113,26 +118,33 @@ std::string Table(const std::vector<Row>& rows) {
   std::ostringstream out;
   char line[512];
   out << "| scene | initial model | seed | method | rotation mean / max (deg) | aligned on the "
-         "adjusted frames mean / max | rotation-aligned mean / max | relative mean | ATE | focal "
-         "error | frames adjusted | time s |\n"
-         "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+         "adjusted frames mean / max | rotation-aligned mean / max | rotation-aligned on the "
+         "adjusted frames mean / max | well-matched frames max (the same) | relative mean | ATE | "
+         "focal error | frames adjusted | time s |\n"
+         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (const Row& r : rows) {
-    char on_adjusted[64] = "";
+    char on_adjusted[64] = "", orientations_on_adjusted[64] = "", strong[32] = "";
     if (r.errors_on_adjusted.num_images > 0) {
       std::snprintf(on_adjusted, sizeof(on_adjusted), "%.3f / %.3f",
                     r.errors_on_adjusted.mean_rotation_deg, r.errors_on_adjusted.max_rotation_deg);
+      std::snprintf(orientations_on_adjusted, sizeof(orientations_on_adjusted), "%.3f / %.3f",
+                    r.errors_on_adjusted.mean_rotation_aligned_deg,
+                    r.errors_on_adjusted.max_rotation_aligned_deg);
     }
-    std::snprintf(
-        line, sizeof(line),
-        "| %s | %s | %llu | %s | %.3f / %.3f | %s | %.3f / %.3f | %.3f | %.5f | %+.2f%% | %s | %s "
-        "|\n",
-        r.scene.c_str(), r.c.Name().c_str(), static_cast<unsigned long long>(r.seed),
-        r.method.c_str(), r.errors.mean_rotation_deg, r.errors.max_rotation_deg, on_adjusted,
-        r.errors.mean_rotation_aligned_deg, r.errors.max_rotation_aligned_deg,
-        r.errors.mean_relative_rotation_deg, r.errors.ate_rmse, r.focal_error_percent,
-        r.frames_ok >= 0 ? (std::to_string(r.frames_ok) + "/" + std::to_string(r.frames)).c_str()
-                         : "",
-        r.seconds >= 0 ? std::to_string(r.seconds).substr(0, 5).c_str() : "");
+    if (r.strong_max_deg >= 0) std::snprintf(strong, sizeof(strong), "%.3f", r.strong_max_deg);
+    std::snprintf(line, sizeof(line),
+                  "| %s | %s | %llu | %s | %.3f / %.3f | %s | %.3f / %.3f | %s | %s | %.3f | %.5f "
+                  "| %+.2f%% | "
+                  "%s | %s |\n",
+                  r.scene.c_str(), r.c.Name().c_str(), static_cast<unsigned long long>(r.seed),
+                  r.method.c_str(), r.errors.mean_rotation_deg, r.errors.max_rotation_deg,
+                  on_adjusted, r.errors.mean_rotation_aligned_deg,
+                  r.errors.max_rotation_aligned_deg, orientations_on_adjusted, strong,
+                  r.errors.mean_relative_rotation_deg, r.errors.ate_rmse, r.focal_error_percent,
+                  r.frames_ok >= 0
+                      ? (std::to_string(r.frames_ok) + "/" + std::to_string(r.frames)).c_str()
+                      : "",
+                  r.seconds >= 0 ? std::to_string(r.seconds).substr(0, 5).c_str() : "");
     out << line;
   }
   return out.str();
@@ -269,6 +281,14 @@ SceneRuns RunCase(const std::string& scene, const Case& c, uint64_t seed, bool w
   return runs;
 }
 
+// One figure of each frame, by name.
+std::map<std::string, double> ByName(const testing::PoseErrors& errors,
+                                     double testing::PoseErrors::PerImage::*figure) {
+  std::map<std::string, double> values;
+  for (const auto& e : errors.per_image) values[e.name] = e.*figure;
+  return values;
+}
+
 // "Enough verified matches" for the per-frame figure on lego: the frames whose initial matching
 // verified at least this many inliers over their pairs.
 constexpr int kStrongFrameMatches = 150;
@@ -287,53 +307,62 @@ TEST(InitialModels, RefinementNeverMakesAFrameWorse) {
         const bool exact_focal = c.focal_percent == 0;
         SceneRuns runs = RunCase(scene, c, seed, exact_focal);
         const std::string what = scene + ", " + c.Name() + ", seed " + seed_word;
-        std::map<std::string, double> before;
-        for (const auto& e : runs.initial.errors.per_image) before[e.name] = e.rotation_deg;
+        using PerImage = testing::PoseErrors::PerImage;
         std::map<std::string, const FrameReport*> frame_of;
         for (const FrameReport& f : runs.report.frames) frame_of[f.name] = &f;
-        std::map<std::string, double> before_on_adjusted, after_on_adjusted;
-        for (const auto& e : runs.initial.errors_on_adjusted.per_image) {
-          before_on_adjusted[e.name] = e.rotation_deg;
-        }
-        for (const auto& e : runs.refined.errors_on_adjusted.per_image) {
-          after_on_adjusted[e.name] = e.rotation_deg;
-        }
-        std::map<std::string, double> before_rotation_aligned;
-        for (const auto& e : runs.initial.errors.per_image) {
-          before_rotation_aligned[e.name] = e.rotation_aligned_deg;
-        }
-        int worse = 0, worse_on_adjusted = 0, worse_rotation_aligned = 0;
-        for (const auto& e : runs.refined.errors.per_image) {
-          const FrameReport& f = *frame_of.at(e.name);
-          worse += e.rotation_deg > before.at(e.name) + 0.1;
-          worse_on_adjusted += after_on_adjusted.at(e.name) > before_on_adjusted.at(e.name) + 0.1;
-          worse_rotation_aligned +=
-              e.rotation_aligned_deg > before_rotation_aligned.at(e.name) + 0.1;
-          EXPECT_LE(e.rotation_deg, before.at(e.name) + 0.1)
-              << what << ": " << e.name << " (" << FrameStatusName(f.status) << ", "
-              << f.num_observations << " observations)";
-          // Gauge-free (aligned on the orientations): every adjusted frame, dino's too, whose
-          // centres the matches do not determine (README).
-          if (f.status == FrameStatus::kOk) {
-            EXPECT_LE(e.rotation_aligned_deg, before_rotation_aligned.at(e.name) + 0.1)
-                << what << ": " << e.name << ", rotation-aligned";
+        // Each frame's rotation error before and after on four alignments: the orientations' own
+        // (gauge-free) over all frames (the never-worse check) and over the adjusted frames (the
+        // 0.5 deg check), the centres of all frames and of the adjusted frames.
+        struct Measure {
+          const char* name;
+          std::map<std::string, double> before, after;
+          int worse = 0;
+          double strong_max_before = 0, strong_max = 0;  // over the well-matched frames
+        };
+        Measure measures[] = {
+            {"the orientations", ByName(runs.initial.errors, &PerImage::rotation_aligned_deg),
+             ByName(runs.refined.errors, &PerImage::rotation_aligned_deg)},
+            {"the adjusted frames' orientations",
+             ByName(runs.initial.errors_on_adjusted, &PerImage::rotation_aligned_deg),
+             ByName(runs.refined.errors_on_adjusted, &PerImage::rotation_aligned_deg)},
+            {"all centres", ByName(runs.initial.errors, &PerImage::rotation_deg),
+             ByName(runs.refined.errors, &PerImage::rotation_deg)},
+            {"the adjusted frames' centres",
+             ByName(runs.initial.errors_on_adjusted, &PerImage::rotation_deg),
+             ByName(runs.refined.errors_on_adjusted, &PerImage::rotation_deg)}};
+        const Measure& orientations = measures[0];
+        const Measure& orientations_of_adjusted = measures[1];
+        int strong = 0;
+        for (const auto& [name, f] : frame_of) {
+          const bool is_strong = f->num_verified_matches >= kStrongFrameMatches;
+          strong += is_strong;
+          std::string line = "  " + name;
+          for (Measure& m : measures) {
+            m.worse += m.after.at(name) > m.before.at(name) + 0.1;
+            if (is_strong) {
+              m.strong_max_before = std::max(m.strong_max_before, m.before.at(name));
+              m.strong_max = std::max(m.strong_max, m.after.at(name));
+            }
+            char cell[64];
+            std::snprintf(cell, sizeof(cell), " %6.3f -> %6.3f", m.before.at(name),
+                          m.after.at(name));
+            line += cell;
           }
+          EXPECT_LE(orientations.after.at(name), orientations.before.at(name) + 0.1)
+              << what << ": " << name << " (" << FrameStatusName(f->status) << ", "
+              << f->num_observations << " observations)";
           if (std::getenv("GTH_REFINE_VERBOSE")) {
-            std::printf(
-                "  %-18s %6.3f -> %6.3f deg (aligned on the adjusted frames %6.3f -> %6.3f, "
-                "rotation-aligned %6.3f -> %6.3f) %-18s %5d obs %5d anchored %5d verified "
-                "matches\n",
-                e.name.c_str(), before.at(e.name), e.rotation_deg, before_on_adjusted.at(e.name),
-                after_on_adjusted.at(e.name), before_rotation_aligned.at(e.name),
-                e.rotation_aligned_deg, FrameStatusName(f.status), f.num_observations,
-                f.num_anchored_observations, f.num_verified_matches);
+            std::printf("%s deg  %-12s %5d obs %5d anchored %5d verified matches\n", line.c_str(),
+                        FrameStatusName(f->status), f->num_observations,
+                        f->num_anchored_observations, f->num_verified_matches);
           }
         }
         // --fixed-focal with the exact focal: no frame worse than before either, and on temple
         // (where the adjustment determines the poses) at least as good as the free focal.
         if (exact_focal) {
           for (const auto& e : runs.fixed_focal.errors.per_image) {
-            EXPECT_LE(e.rotation_deg, before.at(e.name) + 0.1) << what << " --fixed-focal: " << e.name;
+            EXPECT_LE(e.rotation_aligned_deg, orientations.before.at(e.name) + 0.1)
+                << what << " --fixed-focal: " << e.name;
           }
         }
         if (scene == "templeSparseRing") {
@@ -346,31 +375,31 @@ TEST(InitialModels, RefinementNeverMakesAFrameWorse) {
                 << what;
           }
         }
-        // Frames with many matches (the threshold the README's table uses) and their errors; the
-        // issue's target for them on lego: 0.5 degrees.
-        int strong = 0;
-        double strong_max = 0, strong_max_on_adjusted = 0;
-        for (const auto& e : runs.refined.errors.per_image) {
-          if (frame_of.at(e.name)->num_verified_matches < kStrongFrameMatches) continue;
-          ++strong;
-          strong_max = std::max(strong_max, e.rotation_deg);
-          strong_max_on_adjusted = std::max(strong_max_on_adjusted, after_on_adjusted.at(e.name));
+        // The frames with many matches (the threshold the README's table uses); the issue's
+        // target for them on lego, 0.5 degrees, on the alignment of the frames refinement adjusted
+        // (the held ones keep the initial model's errors, which would turn any fit through them).
+        std::string line = what + ": " + std::to_string(strong) +
+                           " frames with >= " + std::to_string(kStrongFrameMatches) +
+                           " verified matches, at most";
+        for (const Measure& m : measures) {
+          char cell[96];
+          std::snprintf(cell, sizeof(cell), " %.3f deg aligned on %s,", m.strong_max, m.name);
+          line += cell;
         }
-        std::printf(
-            "%s: %d frames with >= %d verified matches, at most %.3f deg (aligned on the adjusted "
-            "frames: %.3f)\n",
-            what.c_str(), strong, kStrongFrameMatches, strong_max, strong_max_on_adjusted);
+        line.pop_back();
+        std::printf("%s\n", line.c_str());
+        runs.initial.strong_max_deg = orientations_of_adjusted.strong_max_before;
+        runs.refined.strong_max_deg = orientations_of_adjusted.strong_max;
         if (scene == "lego") {
-          EXPECT_LE(strong_max, 0.5) << what;
+          EXPECT_LE(orientations_of_adjusted.strong_max, 0.5) << what;
         }
         std::printf("%s: %s\n", what.c_str(), runs.report.Summary().c_str());
-        std::printf(
-            "%s: frames more than 0.1 deg worse than they started: %d (aligned on the adjusted "
-            "frames: %d, rotation-aligned: %d); aligned on the adjusted frames, mean %.3f -> %.3f "
-            "deg\n",
-            what.c_str(), worse, worse_on_adjusted, worse_rotation_aligned,
-            runs.initial.errors_on_adjusted.mean_rotation_deg,
-            runs.refined.errors_on_adjusted.mean_rotation_deg);
+        line = what + ": frames more than 0.1 deg worse than they started:";
+        for (const Measure& m : measures) {
+          line += " " + std::to_string(m.worse) + " aligned on " + m.name + ",";
+        }
+        line.pop_back();
+        std::printf("%s\n", line.c_str());
         std::printf(
             "%s: centre-aligned mean %.3f -> %.3f, rotation-aligned mean %.3f -> %.3f (max %.3f), "
             "relative %.3f -> %.3f deg\n",

@@ -347,6 +347,7 @@ TEST(RefineDegenerate, AFrameThatMatchesNothingKeepsItsInitialPose) {
   colmap::Reconstruction rec = s.gt;
   testing::PerturbPoses(3.0, 0.1 * testing::MedianBaseline(s.gt), 6, &rec);
   const colmap::Rigid3d initial = rec.images.at(4).cam_from_world;
+  const testing::PoseErrors initial_errors = testing::ComparePoses(rec, s.gt);
   const RefineReport report = RefineReconstruction(RefineOptions(), s.dir.path().string(), &rec);
   const FrameReport& bad = report.frames.at(3);
   ASSERT_EQ(bad.image_id, 4u);
@@ -354,12 +355,25 @@ TEST(RefineDegenerate, AFrameThatMatchesNothingKeepsItsInitialPose) {
   EXPECT_TRUE(bad.prior_held_pose);
   EXPECT_EQ(bad.num_features, 0);
   EXPECT_EQ(bad.num_observations, 0);
-  // Its prior pose: the initial pose carried by the similarity between the initial and refined
-  // centres of the other frames (on this short arc of noisy centres, a couple of degrees).
+  // Its prior pose: the initial pose carried into the refined model, its centre by the similarity
+  // of the other frames' centres, its orientation by the rotation of their orientations.
   EXPECT_LT(bad.rotation_change_deg, 1e-9);
   EXPECT_LT(bad.center_change, 1e-9);
   EXPECT_LT(rec.images.at(4).cam_from_world.rotation.angularDistance(initial.rotation) * 180 / M_PI,
-            report.alignment_rotation_deg + 1e-6);
+            report.alignment_orientation_rotation_deg + 1e-6);
+  // So it keeps its orientation error: on the orientations' own alignment within 0.1 deg of where
+  // it started. On this short arc of noisy centres the centres' similarity turns by 1.9 deg
+  // against the orientations (`alignment_disagreement_deg`); carrying the orientation with it
+  // took this error from 3.24 to 3.92 deg.
+  const testing::PoseErrors final_errors = testing::ComparePoses(rec, s.gt);
+  ASSERT_EQ(final_errors.per_image.at(3).name, s.gt.images.at(4).name);
+  EXPECT_NEAR(final_errors.per_image.at(3).rotation_aligned_deg,
+              initial_errors.per_image.at(3).rotation_aligned_deg, 0.1);
+  std::printf(
+      "held frame, orientation-aligned error %.3f -> %.3f deg; centres and orientations "
+      "disagree by %.3f deg\n",
+      initial_errors.per_image.at(3).rotation_aligned_deg,
+      final_errors.per_image.at(3).rotation_aligned_deg, report.alignment_disagreement_deg);
   EXPECT_FALSE(bad.reason.empty());
   EXPECT_EQ(report.num_frames_ok, 5);
   // The others are refined (relative to each other: frame 4 stays out of the alignment). Five

@@ -365,7 +365,9 @@ PoseErrors ComparePoses(const colmap::Reconstruction& est,
   for (size_t i = 0; i < n; ++i) {
     r_est[i] = matched[i].first->cam_from_world.rotation.normalized().toRotationMatrix();
     r_gt[i] = matched[i].second->cam_from_world.rotation.normalized().toRotationMatrix();
-    sum += r_gt[i].transpose() * r_est[i];
+    if (align_on.empty() || align_on.count(matched[i].first->name)) {
+      sum += r_gt[i].transpose() * r_est[i];
+    }
     const double pos = (dst[i] - *sim * src[i]).norm();
     // The estimated orientation in gt's frame: R_cam_from_world_est * R^T.
     const double rot = RotationAngleDeg(r_gt[i].transpose() * r_est[i] * sim->rotation.transpose());
@@ -377,7 +379,8 @@ PoseErrors ComparePoses(const colmap::Reconstruction& est,
     sum_sq += pos * pos;
   }
   errors.ate_rmse = std::sqrt(sum_sq / n);
-  // The orientations' own alignment: the chordal mean Q of R_gt^T R_est (R_est = R_gt Q).
+  // The orientations' own alignment: the chordal mean Q of R_gt^T R_est (R_est = R_gt Q) over the
+  // images of `align_on`.
   const Eigen::Matrix3d q = NearestRotation(sum);
   int pairs = 0;
   for (size_t i = 0; i < n; ++i) {

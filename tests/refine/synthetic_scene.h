@@ -102,7 +102,8 @@ struct PoseErrors {
 };
 // Umeyama Sim(3) of the camera centres est -> gt (images matched by name), then per-image
 // rotation and centre errors in gt's frame and units.
-// `align_on`: the names whose centres fit the Sim(3) (empty: all).
+// `align_on`: the names whose centres fit the Sim(3) and whose orientations fit the rotation of
+// `rotation_aligned_deg` (empty: all).
 PoseErrors ComparePoses(const colmap::Reconstruction& est,
                         const colmap::Reconstruction& gt,
                         const std::set<std::string>& align_on = {});
