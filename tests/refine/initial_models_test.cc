@@ -6,8 +6,9 @@
 // defaults (priors, shared camera, acceptance), then compared with the ground truth after the
 // rotation that best aligns the orientations (gauge-free) and after Sim(3) alignments of the
 // camera centres (all of them, the adjusted frames'). Asserted: no frame ends more than 0.1 degree
-// worse than it started on the orientation alignment; temple's mean error (all centres) and
-// focal; lego's well-matched frames within 0.5 degree (orientation alignment).
+// worse than it started on the orientation alignment; --fixed-focal with the exact focal as good
+// as the free focal; temple's mean error (all centres) and focal; lego's well-matched frames
+// within 0.5 degree (orientation alignment of the adjusted frames).
 //
 // Environment: GTH_REFINE_SCENES (default "templeSparseRing lego dinoSparseRing"),
 // GTH_REFINE_CASES (default the CI subset; "r:c:f" = rotation degrees, centre percent, focal
@@ -357,13 +358,16 @@ TEST(InitialModels, RefinementNeverMakesAFrameWorse) {
                         f->num_anchored_observations, f->num_verified_matches);
           }
         }
-        // --fixed-focal with the exact focal: no frame worse than before either, and on temple
-        // (where the adjustment determines the poses) at least as good as the free focal.
+        // --fixed-focal with the exact focal: no frame worse than before either, and at least as
+        // good as the free focal on every scene (to 0.02 deg, aligned on the orientations).
         if (exact_focal) {
           for (const auto& e : runs.fixed_focal.errors.per_image) {
             EXPECT_LE(e.rotation_aligned_deg, orientations.before.at(e.name) + 0.1)
                 << what << " --fixed-focal: " << e.name;
           }
+          EXPECT_LE(runs.fixed_focal.errors.mean_rotation_aligned_deg,
+                    runs.refined.errors.mean_rotation_aligned_deg + 0.02)
+              << what << " --fixed-focal";
         }
         if (scene == "templeSparseRing") {
           EXPECT_LE(runs.refined.errors.mean_rotation_deg, 0.85) << what;
