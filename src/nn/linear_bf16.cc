@@ -5,6 +5,7 @@
 #include <cstring>
 #include <dnnl.hpp>
 #include <iomanip>
+#include <limits>
 #include <map>
 #include <sstream>
 #include <tuple>
@@ -147,16 +148,33 @@ const Bf16Rates& MeasureBf16Rates() {
     std::vector<uint16_t> ab(a.size()), bb(b.size());
     ConvertToBf16(a.data(), static_cast<int64_t>(a.size()), ab.data());
     ConvertToBf16(b.data(), static_cast<int64_t>(b.size()), bb.data());
+    const auto f32 = [&] {
+      Gemm(false, true, m, n, k, 1.0f, a.data(), k, b.data(), k, 0.0f, c32.data(), n);
+    };
+    const auto bf16 = [&] {
+      MatmulBf16(true, m, n, k, 1.0f, ab.data(), k, bb.data(), k, false, c16.data(), n);
+    };
+    // A product takes 1 to 10 ms, and a scheduler slice lost to another process is as long: the
+    // two alternate, so that both see the same load, for 0.3 s (at least 20 times each), and the
+    // best of each is kept. With the best of 3 of each in turn, a 2-core Zen 5 running one other
+    // busy process measured 135 and 138 GFLOP/s where they are 850 and 325, so that whether
+    // --bf16 warned was a coin toss; now 790 to 850 and 290 to 330 there.
+    f32();
+    bf16();
+    double f32_best = std::numeric_limits<double>::infinity(), bf16_best = f32_best;
+    const Timer total;
+    for (int rep = 0; rep < 20 || (total.Seconds() < 0.3 && rep < 1000); ++rep) {
+      Timer timer;
+      f32();
+      f32_best = std::min(f32_best, timer.Seconds());
+      timer.Restart();
+      bf16();
+      bf16_best = std::min(bf16_best, timer.Seconds());
+    }
     const double flops = 2.0 * m * n * k;
     Bf16Rates r;
-    r.f32_gflops =
-        1e-9 * flops / BestSeconds(3, [&] {
-          Gemm(false, true, m, n, k, 1.0f, a.data(), k, b.data(), k, 0.0f, c32.data(), n);
-        });
-    r.bf16_gflops =
-        1e-9 * flops / BestSeconds(3, [&] {
-          MatmulBf16(true, m, n, k, 1.0f, ab.data(), k, bb.data(), k, false, c16.data(), n);
-        });
+    r.f32_gflops = 1e-9 * flops / f32_best;
+    r.bf16_gflops = 1e-9 * flops / bf16_best;
     float scale = 0, error = 0;
     for (size_t i = 0; i < c32.size(); ++i) {
       scale = std::max(scale, std::fabs(c32[i]));
