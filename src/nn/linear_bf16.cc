@@ -4,10 +4,12 @@
 #include <cmath>
 #include <cstring>
 #include <dnnl.hpp>
+#include <exception>
 #include <iomanip>
 #include <limits>
 #include <map>
 #include <sstream>
+#include <thread>
 #include <tuple>
 #include <unordered_map>
 
@@ -134,53 +136,76 @@ void MatmulBf16(bool trans_b, int64_t m, int64_t n, int64_t k, float alpha, cons
   AddFlops(2 * m * n * k);
 }
 
-const Bf16Rates& MeasureBf16Rates() {
-  static const Bf16Rates rates = [] {
-    constexpr int64_t m = 512, n = 1024, k = 1024;
-    std::vector<float> a(m * k), b(n * k), c32(m * n), c16(m * n);
-    uint32_t state = 12345;  // fixed inputs in [-1, 1): the same probe on every run
-    for (std::vector<float>* v : {&a, &b}) {
-      for (float& x : *v) {
-        state = state * 1664525u + 1013904223u;
-        x = static_cast<float>(state >> 8) / static_cast<float>(1 << 23) - 1.0f;
-      }
+namespace {
+
+// The probe of MeasureBf16Rates, on the calling thread's OpenMP settings.
+Bf16Rates ProbeBf16Rates() {
+  constexpr int64_t m = 512, n = 1024, k = 1024;
+  std::vector<float> a(m * k), b(n * k), c32(m * n), c16(m * n);
+  uint32_t state = 12345;  // fixed inputs in [-1, 1): the same probe on every run
+  for (std::vector<float>* v : {&a, &b}) {
+    for (float& x : *v) {
+      state = state * 1664525u + 1013904223u;
+      x = static_cast<float>(state >> 8) / static_cast<float>(1 << 23) - 1.0f;
     }
-    std::vector<uint16_t> ab(a.size()), bb(b.size());
-    ConvertToBf16(a.data(), static_cast<int64_t>(a.size()), ab.data());
-    ConvertToBf16(b.data(), static_cast<int64_t>(b.size()), bb.data());
-    const auto f32 = [&] {
-      Gemm(false, true, m, n, k, 1.0f, a.data(), k, b.data(), k, 0.0f, c32.data(), n);
-    };
-    const auto bf16 = [&] {
-      MatmulBf16(true, m, n, k, 1.0f, ab.data(), k, bb.data(), k, false, c16.data(), n);
-    };
-    // A product takes 1 to 10 ms, and a scheduler slice lost to another process is as long: the
-    // two alternate, so that both see the same load, for 0.3 s (at least 20 times each), and the
-    // best of each is kept. With the best of 3 of each in turn, a 2-core Zen 5 running one other
-    // busy process measured 135 and 138 GFLOP/s where they are 850 and 325, so that whether
-    // --bf16 warned was a coin toss; now 790 to 850 and 290 to 330 there.
+  }
+  std::vector<uint16_t> ab(a.size()), bb(b.size());
+  ConvertToBf16(a.data(), static_cast<int64_t>(a.size()), ab.data());
+  ConvertToBf16(b.data(), static_cast<int64_t>(b.size()), bb.data());
+  const auto f32 = [&] {
+    Gemm(false, true, m, n, k, 1.0f, a.data(), k, b.data(), k, 0.0f, c32.data(), n);
+  };
+  const auto bf16 = [&] {
+    MatmulBf16(true, m, n, k, 1.0f, ab.data(), k, bb.data(), k, false, c16.data(), n);
+  };
+  // A product takes 2 to 7 ms on one thread, a scheduler slice lost to another process as long:
+  // the two alternate, so that both see the same load, for 0.3 s (at least 20 times each), and
+  // the best of each is kept.
+  f32();
+  bf16();
+  double f32_best = std::numeric_limits<double>::infinity(), bf16_best = f32_best;
+  const Timer total;
+  for (int rep = 0; rep < 20 || (total.Seconds() < 0.3 && rep < 1000); ++rep) {
+    Timer timer;
     f32();
+    f32_best = std::min(f32_best, timer.Seconds());
+    timer.Restart();
     bf16();
-    double f32_best = std::numeric_limits<double>::infinity(), bf16_best = f32_best;
-    const Timer total;
-    for (int rep = 0; rep < 20 || (total.Seconds() < 0.3 && rep < 1000); ++rep) {
-      Timer timer;
-      f32();
-      f32_best = std::min(f32_best, timer.Seconds());
-      timer.Restart();
-      bf16();
-      bf16_best = std::min(bf16_best, timer.Seconds());
-    }
-    const double flops = 2.0 * m * n * k;
+    bf16_best = std::min(bf16_best, timer.Seconds());
+  }
+  const double flops = 2.0 * m * n * k;
+  Bf16Rates r;
+  r.f32_gflops = 1e-9 * flops / f32_best;
+  r.bf16_gflops = 1e-9 * flops / bf16_best;
+  float scale = 0, error = 0;
+  for (size_t i = 0; i < c32.size(); ++i) {
+    scale = std::max(scale, std::fabs(c32[i]));
+    error = std::max(error, std::fabs(c16[i] - c32[i]));
+  }
+  r.max_relative_error = scale > 0 ? error / scale : 0;
+  return r;
+}
+
+}  // namespace
+
+const Bf16Rates& MeasureBf16Rates() {
+  // One thread, a thread of its own (its OpenMP setting and its primitive cache go with it): a
+  // multi-threaded product waits at its barrier for whichever thread another process holds, and
+  // on 2 cores with one other busy process both products measured the same 134 to 138 GFLOP/s
+  // (where they are 850 and 325 on both threads of a Zen 5), so --bf16 warned by chance.
+  static const Bf16Rates rates = [] {
     Bf16Rates r;
-    r.f32_gflops = 1e-9 * flops / f32_best;
-    r.bf16_gflops = 1e-9 * flops / bf16_best;
-    float scale = 0, error = 0;
-    for (size_t i = 0; i < c32.size(); ++i) {
-      scale = std::max(scale, std::fabs(c32[i]));
-      error = std::max(error, std::fabs(c16[i] - c32[i]));
-    }
-    r.max_relative_error = scale > 0 ? error / scale : 0;
+    std::exception_ptr error;
+    std::thread probe([&] {
+      try {
+        SetNumThreads(1);
+        r = ProbeBf16Rates();
+      } catch (...) {
+        error = std::current_exception();
+      }
+    });
+    probe.join();
+    if (error) std::rethrow_exception(error);
     return r;
   }();
   return rates;
@@ -191,8 +216,8 @@ std::string Bf16SlowerWarning(const std::string& what) {
   if (r.bf16_gflops >= r.f32_gflops) return {};
   std::ostringstream out;
   out << std::fixed << std::setprecision(0) << what << ": this CPU runs bf16 products at "
-      << r.bf16_gflops << " GFLOP/s against " << r.f32_gflops << " in float32 (oneDNN's "
-      << IsaName(dnnl::get_effective_cpu_isa())
+      << r.bf16_gflops << " GFLOP/s against " << r.f32_gflops
+      << " in float32 on one thread (oneDNN's " << IsaName(dnnl::get_effective_cpu_isa())
       << " kernels): the run will be slower than without it; it still halves the transformer's "
          "weight memory";
   return out.str();

@@ -38,8 +38,9 @@ bool Bf16MatmulSupported(std::string* why = nullptr);
 // Throws gth::Error ("<what>: <why>") when Bf16MatmulSupported() is false.
 void RequireBf16Matmul(const std::string& what);
 
-// This CPU's rate for float32 and bf16 products (GFLOP/s on all threads, best of three 512 x 1024
-// x 1024 products after a warm-up), measured once per process, and the bf16 product's largest
+// This CPU's rate for float32 and bf16 products (GFLOP/s on one thread, the best of 512 x 1024 x
+// 1024 products alternating for 0.3 s after a warm-up), measured once per process on a thread of
+// its own, and the bf16 product's largest
 // deviation from the float32 one relative to its largest value. AVX512-BF16 is not faster
 // everywhere: where a bf16 dot product instruction does no more work per cycle than two float32
 // FMAs and there is no AMX, the bf16 path only adds conversions (an Intel Xeon of 2026-12-20 ran
