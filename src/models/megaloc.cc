@@ -4,15 +4,13 @@
 #include <cfenv>
 #include <cmath>
 #include <cstring>
-#include <nlohmann/json.hpp>
 #include <vector>
 
 #include "core/check.h"
-#include "models/config_json.h"
 #include "core/fs.h"
 #include "core/log.h"
 #include "core/timer.h"
-#include "models/vggt_heads.h"
+#include "models/config_reader.h"
 #include "nn/conv.h"
 #include "nn/gemm.h"
 #include "nn/ops.h"
@@ -20,8 +18,6 @@
 namespace gth::models {
 
 namespace {
-
-using nlohmann::json;
 
 // Python's round() of a non-negative double: to nearest, halves to even (the default IEEE rounding
 // mode of nearbyint).
@@ -65,48 +61,27 @@ MegalocConfig MegalocConfig::FromJsonFile(const std::string& path) {
 }
 
 MegalocConfig MegalocConfig::FromJsonText(const std::string& text, const std::string& label) {
-  const json j = ParseModelConfig(text, label, "megaloc");
   MegalocConfig c;
-  std::set<std::string>* set = &c.declared;
-  auto section = [&](const char* name) -> const json* {
-    auto it = j.find(name);
-    if (it == j.end()) return nullptr;
-    GTH_USER_CHECK(it->is_object()) << label << ": '" << name << "' is not an object";
-    return &*it;
-  };
-  if (const json* s = section("backbone")) {
-    Backbone& b = c.backbone;
-    ReadConfigKey(*s, "backbone", "embed_dim", &b.embed_dim, label, set);
-    ReadConfigKey(*s, "backbone", "depth", &b.depth, label, set);
-    ReadConfigKey(*s, "backbone", "num_heads", &b.num_heads, label, set);
-    ReadConfigKey(*s, "backbone", "patch_size", &b.patch_size, label, set);
-    ReadConfigKey(*s, "backbone", "img_size", &b.img_size, label, set);
-    ReadConfigKey(*s, "backbone", "layernorm_eps", &b.eps, label, set);
-    ReadConfigKey(*s, "backbone", "interpolate_offset", &b.interpolate_offset, label, set);
-    ReadConfigKey(*s, "backbone", "interpolate_antialias", &b.interpolate_antialias, label, set);
-    double ratio = 0;
-    ReadConfigKey(*s, "backbone", "mlp_ratio", &ratio, label, set);
-    if (set->count("backbone.mlp_ratio")) b.mlp_hidden = static_cast<int>(b.embed_dim * ratio);
-  }
-  if (const json* s = section("salad")) {
-    Salad& a = c.salad;
-    ReadConfigKey(*s, "salad", "num_clusters", &a.num_clusters, label, set);
-    ReadConfigKey(*s, "salad", "cluster_dim", &a.cluster_dim, label, set);
-    ReadConfigKey(*s, "salad", "token_dim", &a.token_dim, label, set);
-    ReadConfigKey(*s, "salad", "mlp_dim", &a.mlp_dim, label, set);
-    ReadConfigKey(*s, "salad", "sinkhorn_iters", &a.sinkhorn_iters, label, set);
-  }
-  ReadConfigKey(j, "", "feat_dim", &c.feat_dim, label, set);
-  for (auto it = j.begin(); it != j.end(); ++it) {
-    static const std::set<std::string> known = {"model", "backbone", "salad", "feat_dim", "input"};
-    if (!known.count(it.key()))
-      GTH_LOG(kDebug) << label << ": ignoring config key '" << it.key() << "'";
-  }
-  try {
-    c.Check();
-  } catch (const Error& e) {
-    GTH_FAIL() << label << ": " << e.what();
-  }
+  const ConfigReader r(text, label, "megaloc", &c.declared);
+  Backbone& b = c.backbone;
+  r.Read("backbone", "embed_dim", &b.embed_dim);
+  r.Read("backbone", "depth", &b.depth);
+  r.Read("backbone", "num_heads", &b.num_heads);
+  r.Read("backbone", "patch_size", &b.patch_size);
+  r.Read("backbone", "img_size", &b.img_size);
+  r.Read("backbone", "layernorm_eps", &b.eps);
+  r.Read("backbone", "interpolate_offset", &b.interpolate_offset);
+  r.Read("backbone", "interpolate_antialias", &b.interpolate_antialias);
+  r.ReadMlpRatio("backbone", b.embed_dim, &b.mlp_hidden);
+  Salad& a = c.salad;
+  r.Read("salad", "num_clusters", &a.num_clusters);
+  r.Read("salad", "cluster_dim", &a.cluster_dim);
+  r.Read("salad", "token_dim", &a.token_dim);
+  r.Read("salad", "mlp_dim", &a.mlp_dim);
+  r.Read("salad", "sinkhorn_iters", &a.sinkhorn_iters);
+  r.Read("", "feat_dim", &c.feat_dim);
+  r.LogUnknownKeys({"model", "backbone", "salad", "feat_dim", "input"});
+  CheckConfig(c, label);
   return c;
 }
 
@@ -154,50 +129,32 @@ MegalocModel MegalocModel::Load(const WeightSource& source, MegalocConfig config
   MegalocConfig::Salad& a = config.salad;
   if (!source.synthetic()) {
     // Widths from the tensor shapes; what the config file declared must agree.
-    const MegalocConfig declared = config;
-    GTH_USER_CHECK(source.Find(bp + "cls_token", &shape))
-        << label
-        << ": no tensor 'backbone.cls_token' or 'backbone.model.cls_token' (not a MegaLoc "
-           "checkpoint?)";
-    b.embed_dim = static_cast<int>(RequireShape(source, bp + "cls_token", 3)[2]);
-    b.patch_size = static_cast<int>(RequireShape(source, bp + "patch_embed.proj.weight", 4)[2]);
-    int depth = 0;
-    while (source.Find(bp + "blocks." + std::to_string(depth) + ".norm1.weight", &shape)) ++depth;
-    b.depth = depth;
-    b.mlp_hidden = static_cast<int>(RequireShape(source, bp + "blocks.0.mlp.fc1.weight", 2)[0]);
-    const Shape pe = RequireShape(source, bp + "pos_embed", 3);
-    int64_t grid = 0;
-    while ((grid + 1) * (grid + 1) <= pe[1] - 1) ++grid;
-    GTH_USER_CHECK(grid * grid == pe[1] - 1)
-        << label << ": " << bp << "pos_embed length " << pe[1] << " is not 1 + a square grid";
-    b.img_size = static_cast<int>(grid * b.patch_size);
-    a.mlp_dim = static_cast<int>(RequireShape(source, sp + "score.0.weight", 4)[0]);
-    a.num_clusters = static_cast<int>(RequireShape(source, sp + "score.3.weight", 4)[0]);
-    a.cluster_dim = static_cast<int>(RequireShape(source, sp + "cluster_features.3.weight", 4)[0]);
-    a.token_dim = static_cast<int>(RequireShape(source, sp + "token_features.2.weight", 2)[0]);
-    config.feat_dim = static_cast<int>(RequireShape(source, "aggregator.linear.weight", 2)[0]);
-    auto agree = [&](const char* key, int from_config, int from_weights) {
-      GTH_USER_CHECK(!declared.declared.count(key) || from_config == from_weights)
-          << label << ": the config says " << key << " = " << from_config
-          << " but the weights have " << from_weights
-          << " (config and weights belong to different models)";
-    };
-    agree("backbone.embed_dim", declared.backbone.embed_dim, b.embed_dim);
-    agree("backbone.depth", declared.backbone.depth, b.depth);
-    agree("backbone.mlp_ratio", declared.backbone.mlp_hidden, b.mlp_hidden);
-    agree("backbone.patch_size", declared.backbone.patch_size, b.patch_size);
-    agree("backbone.img_size", declared.backbone.img_size, b.img_size);
-    agree("salad.num_clusters", declared.salad.num_clusters, a.num_clusters);
-    agree("salad.cluster_dim", declared.salad.cluster_dim, a.cluster_dim);
-    agree("salad.token_dim", declared.salad.token_dim, a.token_dim);
-    agree("salad.mlp_dim", declared.salad.mlp_dim, a.mlp_dim);
-    agree("feat_dim", declared.feat_dim, config.feat_dim);
+    const MegalocConfig d = config;
+    const WeightShapes w(source, d.declared);
+    GTH_USER_CHECK(w.Has(bp + "cls_token"))
+        << label << ": no tensor 'backbone.cls_token' or 'backbone.model.cls_token' (not a MegaLoc checkpoint?)";
+    b.embed_dim = w.Dim(bp + "cls_token", 3, 2);
+    b.patch_size = w.Dim(bp + "patch_embed.proj.weight", 4, 2);
+    b.depth = w.CountBlocks(bp + "blocks.");
+    b.mlp_hidden = w.Dim(bp + "blocks.0.mlp.fc1.weight", 2, 0);
+    b.img_size = w.PosEmbedGrid(bp + "pos_embed") * b.patch_size;
+    a.mlp_dim = w.Dim(sp + "score.0.weight", 4, 0);
+    a.num_clusters = w.Dim(sp + "score.3.weight", 4, 0);
+    a.cluster_dim = w.Dim(sp + "cluster_features.3.weight", 4, 0);
+    a.token_dim = w.Dim(sp + "token_features.2.weight", 2, 0);
+    config.feat_dim = w.Dim("aggregator.linear.weight", 2, 0);
+    w.Agree("backbone.embed_dim", d.backbone.embed_dim, b.embed_dim);
+    w.Agree("backbone.depth", d.backbone.depth, b.depth);
+    w.Agree("backbone.mlp_ratio", d.backbone.mlp_hidden, b.mlp_hidden);
+    w.Agree("backbone.patch_size", d.backbone.patch_size, b.patch_size);
+    w.Agree("backbone.img_size", d.backbone.img_size, b.img_size);
+    w.Agree("salad.num_clusters", d.salad.num_clusters, a.num_clusters);
+    w.Agree("salad.cluster_dim", d.salad.cluster_dim, a.cluster_dim);
+    w.Agree("salad.token_dim", d.salad.token_dim, a.token_dim);
+    w.Agree("salad.mlp_dim", d.salad.mlp_dim, a.mlp_dim);
+    w.Agree("feat_dim", d.feat_dim, config.feat_dim);
   }
-  try {
-    config.Check();
-  } catch (const Error& e) {
-    GTH_FAIL() << label << ": " << e.what();
-  }
+  CheckConfig(config, label);
   m.config_ = config;
 
   WeightBinder binder(source);

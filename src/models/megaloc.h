@@ -23,7 +23,7 @@
 #include <string>
 
 #include "core/tensor.h"
-#include "models/vggt.h"
+#include "models/dino.h"
 #include "models/weights.h"
 
 namespace gth::models {

@@ -7,7 +7,6 @@
 
 #include "core/check.h"
 #include "core/parallel.h"
-#include "models/vggt_heads.h"  // BindBlock
 #include "nn/ops.h"
 #include "nn/rope.h"
 

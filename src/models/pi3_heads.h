@@ -8,11 +8,28 @@
 #include <vector>
 
 #include "core/tensor.h"
-#include "hunt/token_grid.h"
-#include "models/pi3.h"
+#include "models/blocks.h"
+#include "models/pi3_config.h"
 #include "models/weights.h"
+#include "nn/transformer.h"
 
 namespace gth::models {
+
+struct Pi3HeadDecoderWeights {
+  Tensor projects_w, projects_b;  // [D, 2C], [D]
+  std::vector<nn::BlockWeights> blocks;
+  Tensor linear_out_w, linear_out_b;  // [out, D], [out]
+};
+
+struct Pi3CameraHeadWeights {
+  struct ResConv {
+    Tensor w1, b1, w2, b2, w3, b3;  // each Linear dim -> dim
+  };
+  std::vector<ResConv> res_conv;          // 2
+  Tensor mlp0_w, mlp0_b, mlp2_w, mlp2_b;  // more_mlps.0 / .2
+  Tensor fc_t_w, fc_t_b;                  // [3, dim]
+  Tensor fc_rot_w, fc_rot_b;              // [9, dim]
+};
 
 Pi3HeadDecoderWeights BindPi3HeadDecoder(WeightBinder* b,
                                          const std::string& prefix,

@@ -15,53 +15,15 @@
 #include <vector>
 
 #include "core/tensor.h"
-#include "hunt/token_grid.h"
+#include "models/blocks.h"
+#include "models/dino.h"
 #include "models/layer_store.h"
 #include "models/vggt_config.h"
-#include "nn/workspace.h"
+#include "models/vggt_heads.h"
 #include "models/weights.h"
 #include "nn/transformer.h"
 
 namespace gth::models {
-
-struct DinoWeights {
-  Tensor patch_w, patch_b;  // [C, 3, p, p], [C]
-  Tensor cls_token;         // [1, 1, C]
-  Tensor pos_embed;         // [1, 1 + G*G, C]
-  Tensor register_tokens;   // [1, R, C]
-  std::vector<nn::BlockWeights> blocks;
-  Tensor norm_w, norm_b;
-};
-
-struct CameraHeadWeights {
-  Tensor empty_pose_tokens;  // [1, 1, 9]
-  Tensor embed_pose_w, embed_pose_b;
-  Tensor modulation_w, modulation_b;  // poseLN_modulation.1: [3D, D]
-  std::vector<nn::BlockWeights> trunk;
-  Tensor token_norm_w, token_norm_b;
-  Tensor trunk_norm_w, trunk_norm_b;
-  Tensor branch_fc1_w, branch_fc1_b, branch_fc2_w, branch_fc2_b;
-};
-
-struct Conv {
-  Tensor w, b;  // b may be undefined
-};
-
-struct DptHeadWeights {
-  Tensor norm_w, norm_b;
-  Conv projects[4];
-  Conv resize0, resize1, resize3;  // ConvTranspose x4, ConvTranspose x2, Conv stride 2
-  Conv layer_rn[4];                // no bias
-  struct Rcu {
-    Conv conv1, conv2;
-  };
-  struct Fusion {
-    bool has_rcu1 = true;
-    Rcu rcu1, rcu2;
-    Conv out_conv;
-  } refinenet[4];  // refinenet1..4 at index 0..3
-  Conv output_conv1, output_conv2a, output_conv2b;
-};
 
 class VggtModel {
  public:
@@ -98,12 +60,6 @@ class VggtModel {
 };
 
 using hunt::TokenGrid;
-
-// Chooses how global layer `layer` attends (a layout over the S*P tokens); called before each
-// global block with the hidden state entering it ([S*P, C]).
-using GlobalAttentionFn = std::function<nn::AttentionLayout(
-    int layer, const TokenGrid& grid, const Tensor& hidden, const nn::BlockWeights& block,
-    const nn::Rope2d& rope, const int32_t* positions)>;
 
 struct VggtRunOptions {
   // Aggregator outputs to return besides those the heads need.
@@ -145,35 +101,6 @@ VggtOutputs RunVggt(const VggtModel& model, const Tensor& images, const VggtRunO
 // DINO patch tokens after the final norm: [S, h*w, C].
 Tensor RunDino(const VggtModel& model, const Tensor& images);
 
-// The DINOv2 encoder with registers, shared with Pi3 (its `encoder.*`): the key names under
-// `prefix` are the same in both checkpoints (VGGT "aggregator.patch_embed.", Pi3 "encoder.").
-// MegaLoc's backbone ("backbone.") is the same encoder without registers.
-// `grid` is the side of the learned position-embedding grid (img_size / patch_size).
-struct DinoShape {
-  int64_t dim = 1024, mlp_hidden = 4096;
-  int depth = 24, num_heads = 16, num_register_tokens = 4, patch_size = 14;
-  int64_t grid = 37;
-  // num_register_tokens = 0 binds no register_tokens tensor (MegaLoc's DINOv2 has none).
-};
-DinoWeights BindDino(WeightBinder* b, const std::string& prefix, const DinoShape& shape);
-// How the encoder runs: heads, LayerNorm eps and the per-channel input normalisation.
-struct DinoRunSpec {
-  int num_heads = 16;
-  float eps = 1e-6f;
-  float mean[3] = {0.485f, 0.456f, 0.406f};  // ImageNet
-  float std[3] = {0.229f, 0.224f, 0.225f};
-  // DINOv2's interpolate_pos_encoding for grids other than the native square one: antialias =
-  // true (VGGT, Pi3) resizes to (h, w) with antialiased bicubic (offset must be 0); antialias =
-  // false is the original DINOv2's (MegaLoc's) scale-factor bicubic, scale (h + offset) / grid.
-  double interpolate_offset = 0.0;
-  bool interpolate_antialias = true;
-};
-// images [S, 3, H, W] in [0, 1] -> normalised patch tokens [S, h*w, C] (CLS and registers
-// dropped). Patch size, grid and register count are taken from the weights' shapes.
-// `cls_tokens` (may be null) receives the normalised CLS tokens [S, C].
-Tensor RunDinoEncoder(const DinoWeights& d, const DinoRunSpec& spec, const Tensor& images,
-                      Tensor* cls_tokens = nullptr);
-
 // The aggregator's input [B*P, C] for frames `frame_ids` (their indices in the whole sequence:
 // frame 0 takes the first camera/register slot, every other frame the second) from their patch
 // tokens [B, h*w, C].
@@ -188,16 +115,5 @@ void RunAggregator(const VggtModel& model, const hunt::TokenGrid& grid, Tensor* 
 // (depth and point heads) when those heads run.
 std::set<int> LayersToKeep(const VggtConfig& config, std::set<int> extra, bool camera, bool depth, bool point);
 
-// RoPE positions of every token of an alternating-attention grid (VGGT, Pi3): patch (row + 1,
-// col + 1), special tokens (0, 0), the same in every frame; [num_tokens][2] = (y, x).
-std::vector<int32_t> TokenPositions(const TokenGrid& grid);
-// The aggregated tokens [P, 2C] of one frame at DPT level `level` (0..3).
-using DptFrameInput = std::function<Tensor(int level, int64_t frame)>;
-// DPT head -> [S, out_dim, H, W] before activation; frames are processed one at a time. Its maps
-// live in `workspace` (a local one when null): pass the run's to reuse them across calls.
-Tensor RunDptHead(const DptHeadWeights& w, const VggtConfig& config, const DptFrameInput& input,
-                  const TokenGrid& grid, int64_t image_h, int64_t image_w, nn::Workspace* workspace = nullptr);
-// Bytes of the DPT head's workspace for images of image_h x image_w (both heads share one).
-int64_t DptWorkspaceBytes(const VggtConfig& config, int64_t image_h, int64_t image_w);
 
 }  // namespace gth::models

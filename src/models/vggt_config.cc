@@ -1,189 +1,127 @@
 #include "models/vggt_config.h"
 
-#include <nlohmann/json.hpp>
 #include <set>
 
 #include "core/check.h"
-#include "models/config_json.h"
 #include "core/fs.h"
-#include "core/log.h"
+#include "models/config_reader.h"
 #include "models/weights.h"
 
 namespace gth::models {
-
-namespace {
-
-using nlohmann::json;
-
-}  // namespace
 
 VggtConfig VggtConfig::FromJsonFile(const std::string& path) {
   return FromJsonText(ReadTextFile(path), path);
 }
 
 VggtConfig VggtConfig::FromJsonText(const std::string& text, const std::string& label) {
-  const json j = ParseModelConfig(text, label, "vggt");
   VggtConfig c;
-  std::set<std::string>& set = c.declared;
-  ReadConfigKey(j, "", "patch_size", &c.patch_size, label, &set);
-  ReadConfigKey(j, "", "img_size", &c.img_size, label, &set);
+  const ConfigReader r(text, label, "vggt", &c.declared);
+  r.Read("", "patch_size", &c.patch_size);
+  r.Read("", "img_size", &c.img_size);
   // Hugging Face config.json: flat constructor kwargs.
-  if (j.contains("embed_dim")) {
-    ReadConfigKey(j, "", "embed_dim", &c.aggregator.embed_dim, label, &set);
+  if (r.Read("", "embed_dim", &c.aggregator.embed_dim)) {
     c.dino.embed_dim = c.aggregator.embed_dim;
     c.camera_head.dim_in = 2 * c.aggregator.embed_dim;
   }
-  ReadConfigKey(j, "", "enable_camera", &c.enable_camera, label, &set);
-  ReadConfigKey(j, "", "enable_depth", &c.enable_depth, label, &set);
-  ReadConfigKey(j, "", "enable_point", &c.enable_point, label, &set);
-  auto section = [&](const char* name) -> const json* {
-    auto it = j.find(name);
-    if (it == j.end()) return nullptr;
-    GTH_USER_CHECK(it->is_object()) << label << ": '" << name << "' is not an object";
-    return &*it;
-  };
-  auto mlp = [&](const json& s, const char* sec, int embed, int* hidden) {
-    if (s.contains("mlp_ratio")) {
-      double r = 0;
-      ReadConfigKey(s, sec, "mlp_ratio", &r, label, &set);
-      *hidden = static_cast<int>(embed * r);
-    }
-  };
-  if (const json* s = section("dino")) {
-    ReadConfigKey(*s, "dino", "embed_dim", &c.dino.embed_dim, label, &set);
-    ReadConfigKey(*s, "dino", "depth", &c.dino.depth, label, &set);
-    ReadConfigKey(*s, "dino", "num_heads", &c.dino.num_heads, label, &set);
-    ReadConfigKey(*s, "dino", "num_register_tokens", &c.dino.num_register_tokens, label, &set);
-    ReadConfigKey(*s, "dino", "layernorm_eps", &c.dino.eps, label, &set);
-    mlp(*s, "dino", c.dino.embed_dim, &c.dino.mlp_hidden);
-    if (s->contains("interpolate_antialias")) {
-      GTH_USER_CHECK((*s)["interpolate_antialias"] == true) << label << ": only interpolate_antialias=true is supported";
-    }
-    if (s->contains("interpolate_offset")) {
-      GTH_USER_CHECK((*s)["interpolate_offset"] == 0.0) << label << ": only interpolate_offset=0 is supported";
-    }
+  r.Read("", "enable_camera", &c.enable_camera);
+  r.Read("", "enable_depth", &c.enable_depth);
+  r.Read("", "enable_point", &c.enable_point);
+  if (r.HasSection("dino")) {
+    r.Read("dino", "embed_dim", &c.dino.embed_dim);
+    r.Read("dino", "depth", &c.dino.depth);
+    r.Read("dino", "num_heads", &c.dino.num_heads);
+    r.Read("dino", "num_register_tokens", &c.dino.num_register_tokens);
+    r.Read("dino", "layernorm_eps", &c.dino.eps);
+    r.ReadMlpRatio("dino", c.dino.embed_dim, &c.dino.mlp_hidden);
+    r.RequireIfPresent("dino", "interpolate_antialias", true);
+    r.RequireIfPresent("dino", "interpolate_offset", 0.0);
   }
-  if (const json* s = section("aggregator")) {
-    ReadConfigKey(*s, "aggregator", "embed_dim", &c.aggregator.embed_dim, label, &set);
-    ReadConfigKey(*s, "aggregator", "depth", &c.aggregator.depth, label, &set);
-    ReadConfigKey(*s, "aggregator", "num_heads", &c.aggregator.num_heads, label, &set);
-    ReadConfigKey(*s, "aggregator", "num_register_tokens", &c.aggregator.num_register_tokens, label, &set);
-    ReadConfigKey(*s, "aggregator", "qk_norm", &c.aggregator.qk_norm, label, &set);
-    ReadConfigKey(*s, "aggregator", "rope_freq", &c.aggregator.rope_freq, label, &set);
-    ReadConfigKey(*s, "aggregator", "layernorm_eps", &c.aggregator.eps, label, &set);
-    mlp(*s, "aggregator", c.aggregator.embed_dim, &c.aggregator.mlp_hidden);
+  if (r.HasSection("aggregator")) {
+    r.Read("aggregator", "embed_dim", &c.aggregator.embed_dim);
+    r.Read("aggregator", "depth", &c.aggregator.depth);
+    r.Read("aggregator", "num_heads", &c.aggregator.num_heads);
+    r.Read("aggregator", "num_register_tokens", &c.aggregator.num_register_tokens);
+    r.Read("aggregator", "qk_norm", &c.aggregator.qk_norm);
+    r.Read("aggregator", "rope_freq", &c.aggregator.rope_freq);
+    r.Read("aggregator", "layernorm_eps", &c.aggregator.eps);
+    r.ReadMlpRatio("aggregator", c.aggregator.embed_dim, &c.aggregator.mlp_hidden);
     c.camera_head.dim_in = 2 * c.aggregator.embed_dim;
   }
-  if (const json* s = section("camera_head")) {
-    ReadConfigKey(*s, "camera_head", "dim_in", &c.camera_head.dim_in, label, &set);
-    ReadConfigKey(*s, "camera_head", "trunk_depth", &c.camera_head.trunk_depth, label, &set);
-    ReadConfigKey(*s, "camera_head", "num_heads", &c.camera_head.num_heads, label, &set);
-    ReadConfigKey(*s, "camera_head", "iterations", &c.camera_head.iterations, label, &set);
-    mlp(*s, "camera_head", c.camera_head.dim_in, &c.camera_head.mlp_hidden);
-  }
+  r.Read("camera_head", "dim_in", &c.camera_head.dim_in);
+  r.Read("camera_head", "trunk_depth", &c.camera_head.trunk_depth);
+  r.Read("camera_head", "num_heads", &c.camera_head.num_heads);
+  r.Read("camera_head", "iterations", &c.camera_head.iterations);
+  r.ReadMlpRatio("camera_head", c.camera_head.dim_in, &c.camera_head.mlp_hidden);
   c.camera_head.branch_hidden = c.camera_head.dim_in / 2;
-  if (const json* s = section("dpt_head")) {
-    ReadConfigKey(*s, "dpt_head", "features", &c.dpt.features, label, &set);
-    ReadConfigKey(*s, "dpt_head", "out_channels", &c.dpt.out_channels, label, &set);
-    ReadConfigKey(*s, "dpt_head", "intermediate_layer_idx", &c.dpt.layers, label, &set);
-  }
+  r.Read("dpt_head", "features", &c.dpt.features);
+  r.Read("dpt_head", "out_channels", &c.dpt.out_channels);
+  r.Read("dpt_head", "intermediate_layer_idx", &c.dpt.layers);
   for (auto [name, out] : {std::pair{"depth_head", &c.depth_head}, {"point_head", &c.point_head}}) {
-    if (const json* s = section(name)) {
-      ReadConfigKey(*s, name, "output_dim", &out->output_dim, label, &set);
-      ReadConfigKey(*s, name, "activation", &out->activation, label, &set);
-      ReadConfigKey(*s, name, "conf_activation", &out->conf_activation, label, &set);
-    }
+    r.Read(name, "output_dim", &out->output_dim);
+    r.Read(name, "activation", &out->activation);
+    r.Read(name, "conf_activation", &out->conf_activation);
   }
-  for (auto it = j.begin(); it != j.end(); ++it) {
-    static const std::set<std::string> known = {
-        "model", "patch_size", "img_size", "embed_dim", "enable_camera", "enable_depth",
-        "enable_point", "enable_track", "dino", "aggregator", "camera_head", "dpt_head",
-        "depth_head", "point_head"};
-    if (!known.count(it.key())) GTH_LOG(kDebug) << label << ": ignoring config key '" << it.key() << "'";
-  }
-  c.Check();
+  r.LogUnknownKeys({"model", "patch_size", "img_size", "embed_dim", "enable_camera", "enable_depth", "enable_point",
+                    "enable_track", "dino", "aggregator", "camera_head", "dpt_head", "depth_head", "point_head"});
+  CheckConfig(c, label);
   return c;
 }
 
 void VggtConfig::ResolveFromWeights(const WeightSource& source) {
   if (source.synthetic()) return;
-  const std::string& w = source.label();
-  // Counts blocks "prefix.N." present in the checkpoint.
-  auto count_blocks = [&](const std::string& prefix) {
-    int n = 0;
-    Shape s;
-    while (source.Find(prefix + std::to_string(n) + ".norm1.weight", &s)) ++n;
-    return n;
-  };
-  const VggtConfig declared_values = *this;
-  Shape s = RequireShape(source, "aggregator.patch_embed.cls_token", 3);
-  dino.embed_dim = static_cast<int>(s[2]);
-  s = RequireShape(source, "aggregator.patch_embed.patch_embed.proj.weight", 4);
-  patch_size = static_cast<int>(s[2]);
-  dino.depth = count_blocks("aggregator.patch_embed.blocks.");
-  dino.mlp_hidden = static_cast<int>(RequireShape(source, "aggregator.patch_embed.blocks.0.mlp.fc1.weight", 2)[0]);
-  dino.num_register_tokens = static_cast<int>(RequireShape(source, "aggregator.patch_embed.register_tokens", 3)[1]);
-  s = RequireShape(source, "aggregator.camera_token", 4);
-  aggregator.embed_dim = static_cast<int>(s[3]);
-  aggregator.num_register_tokens = static_cast<int>(RequireShape(source, "aggregator.register_token", 4)[2]);
-  aggregator.depth = count_blocks("aggregator.frame_blocks.");
-  aggregator.mlp_hidden = static_cast<int>(RequireShape(source, "aggregator.frame_blocks.0.mlp.fc1.weight", 2)[0]);
-  Shape qn;
-  aggregator.qk_norm = source.Find("aggregator.frame_blocks.0.attn.q_norm.weight", &qn);
-  Shape pe = RequireShape(source, "aggregator.patch_embed.pos_embed", 3);
-  int grid = 0;
-  while ((grid + 1) * (grid + 1) <= pe[1] - 1) ++grid;
-  GTH_USER_CHECK(grid * grid == pe[1] - 1) << w << ": pos_embed length " << pe[1] << " is not 1 + a square grid";
-  img_size = grid * patch_size;
-  Shape dummy;
-  enable_camera = enable_camera && source.Find("camera_head.token_norm.weight", &dummy);
-  enable_depth = enable_depth && source.Find("depth_head.norm.weight", &dummy);
-  enable_point = enable_point && source.Find("point_head.norm.weight", &dummy);
+  const VggtConfig d = *this;  // the values the file declared
+  const WeightShapes w(source, d.declared);
+  dino.embed_dim = w.Dim("aggregator.patch_embed.cls_token", 3, 2);
+  patch_size = w.Dim("aggregator.patch_embed.patch_embed.proj.weight", 4, 2);
+  dino.depth = w.CountBlocks("aggregator.patch_embed.blocks.");
+  dino.mlp_hidden = w.Dim("aggregator.patch_embed.blocks.0.mlp.fc1.weight", 2, 0);
+  dino.num_register_tokens = w.Dim("aggregator.patch_embed.register_tokens", 3, 1);
+  aggregator.embed_dim = w.Dim("aggregator.camera_token", 4, 3);
+  aggregator.num_register_tokens = w.Dim("aggregator.register_token", 4, 2);
+  aggregator.depth = w.CountBlocks("aggregator.frame_blocks.");
+  aggregator.mlp_hidden = w.Dim("aggregator.frame_blocks.0.mlp.fc1.weight", 2, 0);
+  aggregator.qk_norm = w.Has("aggregator.frame_blocks.0.attn.q_norm.weight");
+  img_size = w.PosEmbedGrid("aggregator.patch_embed.pos_embed") * patch_size;
+  enable_camera = enable_camera && w.Has("camera_head.token_norm.weight");
+  enable_depth = enable_depth && w.Has("depth_head.norm.weight");
+  enable_point = enable_point && w.Has("point_head.norm.weight");
   if (enable_camera) {
-    camera_head.dim_in = static_cast<int>(RequireShape(source, "camera_head.token_norm.weight", 1)[0]);
-    camera_head.trunk_depth = count_blocks("camera_head.trunk.");
-    camera_head.mlp_hidden = static_cast<int>(RequireShape(source, "camera_head.trunk.0.mlp.fc1.weight", 2)[0]);
-    camera_head.branch_hidden = static_cast<int>(RequireShape(source, "camera_head.pose_branch.fc1.weight", 2)[0]);
+    camera_head.dim_in = w.Dim("camera_head.token_norm.weight", 1, 0);
+    camera_head.trunk_depth = w.CountBlocks("camera_head.trunk.");
+    camera_head.mlp_hidden = w.Dim("camera_head.trunk.0.mlp.fc1.weight", 2, 0);
+    camera_head.branch_hidden = w.Dim("camera_head.pose_branch.fc1.weight", 2, 0);
   }
   const char* dpt_prefix = enable_depth ? "depth_head." : enable_point ? "point_head." : nullptr;
   if (dpt_prefix) {
     const std::string p = dpt_prefix;
-    dpt.features = static_cast<int>(RequireShape(source, p + "scratch.layer1_rn.weight", 4)[0]);
-    for (int i = 0; i < 4; ++i)
-      dpt.out_channels[i] = static_cast<int>(RequireShape(source, p + "projects." + std::to_string(i) + ".weight", 4)[0]);
+    dpt.features = w.Dim(p + "scratch.layer1_rn.weight", 4, 0);
+    for (int i = 0; i < 4; ++i) dpt.out_channels[i] = w.Dim(p + "projects." + std::to_string(i) + ".weight", 4, 0);
   }
-  if (enable_depth) depth_head.output_dim = static_cast<int>(RequireShape(source, "depth_head.scratch.output_conv2.2.weight", 4)[0]);
-  if (enable_point) point_head.output_dim = static_cast<int>(RequireShape(source, "point_head.scratch.output_conv2.2.weight", 4)[0]);
-  // A width the config file states must agree with the weights.
-  auto agree = [&](const char* key, int from_config, int from_weights) {
-    GTH_USER_CHECK(!declared.count(key) || from_config == from_weights)
-        << w << ": the config says " << key << " = " << from_config << " but the weights have "
-        << from_weights << " (config and weights belong to different models)";
-  };
-  const VggtConfig& d = declared_values;
-  agree("patch_size", d.patch_size, patch_size);
-  agree("embed_dim", d.aggregator.embed_dim, aggregator.embed_dim);
-  agree("dino.embed_dim", d.dino.embed_dim, dino.embed_dim);
-  agree("dino.depth", d.dino.depth, dino.depth);
-  agree("dino.mlp_ratio", d.dino.mlp_hidden, dino.mlp_hidden);
-  agree("dino.num_register_tokens", d.dino.num_register_tokens, dino.num_register_tokens);
-  agree("aggregator.embed_dim", d.aggregator.embed_dim, aggregator.embed_dim);
-  agree("aggregator.depth", d.aggregator.depth, aggregator.depth);
-  agree("aggregator.mlp_ratio", d.aggregator.mlp_hidden, aggregator.mlp_hidden);
-  agree("aggregator.num_register_tokens", d.aggregator.num_register_tokens, aggregator.num_register_tokens);
-  agree("aggregator.qk_norm", d.aggregator.qk_norm, aggregator.qk_norm);
+  if (enable_depth) depth_head.output_dim = w.Dim("depth_head.scratch.output_conv2.2.weight", 4, 0);
+  if (enable_point) point_head.output_dim = w.Dim("point_head.scratch.output_conv2.2.weight", 4, 0);
+  w.Agree("patch_size", d.patch_size, patch_size);
+  w.Agree("embed_dim", d.aggregator.embed_dim, aggregator.embed_dim);
+  w.Agree("dino.embed_dim", d.dino.embed_dim, dino.embed_dim);
+  w.Agree("dino.depth", d.dino.depth, dino.depth);
+  w.Agree("dino.mlp_ratio", d.dino.mlp_hidden, dino.mlp_hidden);
+  w.Agree("dino.num_register_tokens", d.dino.num_register_tokens, dino.num_register_tokens);
+  w.Agree("aggregator.embed_dim", d.aggregator.embed_dim, aggregator.embed_dim);
+  w.Agree("aggregator.depth", d.aggregator.depth, aggregator.depth);
+  w.Agree("aggregator.mlp_ratio", d.aggregator.mlp_hidden, aggregator.mlp_hidden);
+  w.Agree("aggregator.num_register_tokens", d.aggregator.num_register_tokens, aggregator.num_register_tokens);
+  w.Agree("aggregator.qk_norm", d.aggregator.qk_norm, aggregator.qk_norm);
   if (enable_camera) {
-    agree("camera_head.dim_in", d.camera_head.dim_in, camera_head.dim_in);
-    agree("camera_head.trunk_depth", d.camera_head.trunk_depth, camera_head.trunk_depth);
-    agree("camera_head.mlp_ratio", d.camera_head.mlp_hidden, camera_head.mlp_hidden);
+    w.Agree("camera_head.dim_in", d.camera_head.dim_in, camera_head.dim_in);
+    w.Agree("camera_head.trunk_depth", d.camera_head.trunk_depth, camera_head.trunk_depth);
+    w.Agree("camera_head.mlp_ratio", d.camera_head.mlp_hidden, camera_head.mlp_hidden);
   }
   if (dpt_prefix) {
-    agree("dpt_head.features", d.dpt.features, dpt.features);
-    for (int i = 0; i < 4; ++i) agree("dpt_head.out_channels", d.dpt.out_channels[i], dpt.out_channels[i]);
+    w.Agree("dpt_head.features", d.dpt.features, dpt.features);
+    for (int i = 0; i < 4; ++i) w.Agree("dpt_head.out_channels", d.dpt.out_channels[i], dpt.out_channels[i]);
   }
-  if (enable_depth) agree("depth_head.output_dim", d.depth_head.output_dim, depth_head.output_dim);
-  if (enable_point) agree("point_head.output_dim", d.point_head.output_dim, point_head.output_dim);
-  Check();
+  if (enable_depth) w.Agree("depth_head.output_dim", d.depth_head.output_dim, depth_head.output_dim);
+  if (enable_point) w.Agree("point_head.output_dim", d.point_head.output_dim, point_head.output_dim);
+  CheckConfig(*this, source.label());
 }
 
 void VggtConfig::Check() const {

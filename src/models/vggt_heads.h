@@ -1,19 +1,49 @@
 // VGGT's camera head and DPT heads (ref: vggt/heads/camera_head.py, dpt_head.py, head_act.py).
 #pragma once
 
+#include <functional>
 #include <string>
 #include <vector>
 
 #include "core/tensor.h"
-#include "models/vggt.h"
+#include "models/blocks.h"
+#include "models/vggt_config.h"
 #include "models/weights.h"
+#include "nn/transformer.h"
+#include "nn/workspace.h"
 
 namespace gth::models {
 
-// One pre-norm block (nn/transformer.h) under `prefix`; layer_scale = false for blocks without
-// ls1/ls2 (Pi3's head decoders).
-nn::BlockWeights BindBlock(WeightBinder* b, const std::string& prefix, int64_t dim, int64_t hidden,
-                           int64_t head_dim, bool qk_norm, bool layer_scale = true);
+struct CameraHeadWeights {
+  Tensor empty_pose_tokens;  // [1, 1, 9]
+  Tensor embed_pose_w, embed_pose_b;
+  Tensor modulation_w, modulation_b;  // poseLN_modulation.1: [3D, D]
+  std::vector<nn::BlockWeights> trunk;
+  Tensor token_norm_w, token_norm_b;
+  Tensor trunk_norm_w, trunk_norm_b;
+  Tensor branch_fc1_w, branch_fc1_b, branch_fc2_w, branch_fc2_b;
+};
+
+struct Conv {
+  Tensor w, b;  // b may be undefined
+};
+
+struct DptHeadWeights {
+  Tensor norm_w, norm_b;
+  Conv projects[4];
+  Conv resize0, resize1, resize3;  // ConvTranspose x4, ConvTranspose x2, Conv stride 2
+  Conv layer_rn[4];                // no bias
+  struct Rcu {
+    Conv conv1, conv2;
+  };
+  struct Fusion {
+    bool has_rcu1 = true;
+    Rcu rcu1, rcu2;
+    Conv out_conv;
+  } refinenet[4];  // refinenet1..4 at index 0..3
+  Conv output_conv1, output_conv2a, output_conv2b;
+};
+
 CameraHeadWeights BindCameraHead(WeightBinder* b, const VggtConfig& c);
 DptHeadWeights BindDptHead(WeightBinder* b, const VggtConfig& c, const std::string& prefix,
                            int output_dim);
@@ -29,5 +59,14 @@ void ActivateDpt(const Tensor& raw, const VggtConfig::HeadOutput& head, Tensor* 
 // DPT sin-cos position embedding added in place to the channels-last map x [h, w, C] (ratio 0.1) for an image of
 // aspect width / height (ref: vggt/heads/utils.py).
 void AddDptPositionEmbedding(Tensor* x, double aspect);
+
+// The aggregated tokens [P, 2C] of one frame at DPT level `level` (0..3).
+using DptFrameInput = std::function<Tensor(int level, int64_t frame)>;
+// DPT head -> [S, out_dim, H, W] before activation; frames are processed one at a time. Its maps
+// live in `workspace` (a local one when null): pass the run's to reuse them across calls.
+Tensor RunDptHead(const DptHeadWeights& w, const VggtConfig& config, const DptFrameInput& input,
+                  const TokenGrid& grid, int64_t image_h, int64_t image_w, nn::Workspace* workspace = nullptr);
+// Bytes of the DPT head's workspace for images of image_h x image_w (both heads share one).
+int64_t DptWorkspaceBytes(const VggtConfig& config, int64_t image_h, int64_t image_w);
 
 }  // namespace gth::models
