@@ -10,7 +10,6 @@
 
 namespace gth::models {
 
-
 Pi3Streamer::Pi3Streamer(const Pi3Model& model, const hunt::StreamPlan& plan, int64_t height, int64_t width,
                          Pi3StreamOptions options)
     : m_(model), plan_(plan), o_(std::move(options)), h_(height), w_(width) {
@@ -20,11 +19,11 @@ Pi3Streamer::Pi3Streamer(const Pi3Model& model, const hunt::StreamPlan& plan, in
   cache_.resize(plan_.kinds.size());
 }
 
-std::vector<Pi3StreamedFrame> Pi3Streamer::RunAnchors(const Tensor& images) {
+std::vector<FrameRecord> Pi3Streamer::RunAnchors(const Tensor& images) {
   return Run(plan_.anchors, images, /*capture=*/true);
 }
 
-std::vector<Pi3StreamedFrame> Pi3Streamer::RunFrames(const std::vector<int>& frames, const Tensor& images) {
+std::vector<FrameRecord> Pi3Streamer::RunFrames(const std::vector<int>& frames, const Tensor& images) {
   for (int f : frames)
     GTH_CHECK(!std::binary_search(plan_.anchors.begin(), plan_.anchors.end(), f)) << "frame " << f << " is an anchor";
   return Run(frames, images, /*capture=*/false);
@@ -34,9 +33,7 @@ void Pi3Streamer::AllocateAnchorCache() {
   cache_ = hunt::AllocateAnchorCache(plan_, Pi3Grid(m_.config(), 1, h_, w_).tokens_per_frame(), m_.config().decoder.embed_dim);
 }
 
-int64_t Pi3Streamer::anchor_cache_bytes() const { return TotalBytes(cache_); }
-
-std::vector<Pi3StreamedFrame> Pi3Streamer::Run(const std::vector<int>& frames, const Tensor& images, bool capture) {
+std::vector<FrameRecord> Pi3Streamer::Run(const std::vector<int>& frames, const Tensor& images, bool capture) {
   const int64_t b = static_cast<int64_t>(frames.size());
   GTH_CHECK(images.ndim() == 4 && images.dim(0) == b && images.dim(2) == h_ && images.dim(3) == w_)
       << "streamed batch: " << ShapeToString(images.shape()) << " for " << b << " frames of " << w_ << "x" << h_;
@@ -61,15 +58,15 @@ std::vector<Pi3StreamedFrame> Pi3Streamer::Run(const std::vector<int>& frames, c
   RunPi3Heads(m_, g, features, o_.run_points, o_.run_conf, o_.run_camera, &batch);
   for (const auto& [stage, sec] : batch.seconds) out_.seconds[stage] += sec;
   for (const auto& [stage, n] : batch.flops) out_.flops[stage] += n;
-  std::vector<Pi3StreamedFrame> out(b);
+  std::vector<FrameRecord> out(b);
   for (int64_t i = 0; i < b; ++i) {
-    Pi3StreamedFrame& r = out[i];
+    FrameRecord& r = out[i];
     r.frame = frames[i];
-    r.local_points = FrameOf(batch.local_points, i);
-    r.points = FrameOf(batch.points, i);
-    r.conf = FrameOf(batch.conf, i);
-    r.camera_pose = FrameOf(batch.camera_poses, i);
-    for (const auto& [layer, t] : kept) r.kept[layer] = FrameOf(t, i);
+    r.arrays = {{"local_points", FrameOf(batch.local_points, i)},
+                {"points", FrameOf(batch.points, i)},
+                {"conf", FrameOf(batch.conf, i)},
+                {"camera_pose", FrameOf(batch.camera_poses, i)}};
+    for (const auto& [layer, t] : kept) r.arrays[KeptLayerName(layer)] = FrameOf(t, i);
   }
   return out;
 }
@@ -79,25 +76,21 @@ int64_t Pi3AnchorCacheBytes(const Pi3Config& c, const hunt::StreamPlan& plan, in
 }
 
 Pi3Outputs RunPi3Streamed(const Pi3Model& model, const Tensor& images, const hunt::StreamPlan& plan,
-                          const Pi3StreamOptions& o) {
+                          const Pi3StreamOptions& o, const FramePassOptions& pass) {
   GTH_CHECK_EQ(images.ndim(), 4);
   const int64_t s = images.dim(0);
-  GTH_CHECK(plan.anchors.back() < s);
   Pi3Streamer streamer(model, plan, images.dim(2), images.dim(3), o);
+  FramesInMemory frames;
+  RunFramePass(
+      static_cast<int>(s), [&](const std::vector<int>& f) { return GatherFrames(images, f); }, plan, &streamer,
+      &frames, pass);
   Pi3Outputs out;
   out.grid = Pi3Grid(model.config(), s, images.dim(2), images.dim(3));
-  auto collect = [&](const std::vector<Pi3StreamedFrame>& frames) {
-    for (const Pi3StreamedFrame& r : frames) {
-      ScatterFrame(r.local_points, &out.local_points, r.frame, s);
-      ScatterFrame(r.points, &out.points, r.frame, s);
-      ScatterFrame(r.conf, &out.conf, r.frame, s);
-      ScatterFrame(r.camera_pose, &out.camera_poses, r.frame, s);
-      for (const auto& [layer, t] : r.kept) ScatterFrame(t, &out.decoder_layers[layer], r.frame, s);
-    }
-  };
-  collect(streamer.RunAnchors(GatherFrames(images, plan.anchors)));
-  for (const std::vector<int>& frames : hunt::FrameBatches(plan, static_cast<int>(s), o.batch))
-    collect(streamer.RunFrames(frames, GatherFrames(images, frames)));
+  out.local_points = frames.Stacked("local_points", s);
+  out.points = frames.Stacked("points", s);
+  out.conf = frames.Stacked("conf", s);
+  out.camera_poses = frames.Stacked("camera_pose", s);
+  for (int layer : o.keep_layers) out.decoder_layers[layer] = frames.Stacked(KeptLayerName(layer), s);
   out.seconds = streamer.seconds();
   out.flops = streamer.flops();
   return out;

@@ -11,45 +11,34 @@
 #include <vector>
 
 #include "hunt/plan.h"
+#include "models/frame_pass.h"
 #include "models/pi3.h"
 
 namespace gth::models {
 
 struct Pi3StreamOptions {
-  int batch = 1;  // frames per batch (RunPi3Streamed); <= 0: all at once
   bool run_points = true;
   bool run_conf = true;
   bool run_camera = true;
   std::set<int> keep_layers;  // decoder block outputs to return (tests)
 };
 
-// One frame's outputs.
-struct Pi3StreamedFrame {
-  int frame = -1;
-  Tensor local_points, points;  // [H, W, 3]
-  Tensor conf;                  // [H, W] logits
-  Tensor camera_pose;           // [4, 4] camera-to-world
-  std::map<int, Tensor> kept;   // [P, C]
-};
-
-class Pi3Streamer {
+// A frame's arrays (FrameRecord::arrays): "local_points", "points" [H, W, 3], "conf" [H, W]
+// (logits), "camera_pose" [4, 4] camera-to-world, and KeptLayerName(l) [P, C] for keep_layers.
+class Pi3Streamer : public FrameStreamer {
  public:
   Pi3Streamer(const Pi3Model& model, const hunt::StreamPlan& plan, int64_t height, int64_t width,
               Pi3StreamOptions options);
-  // Anchor pass: images [K, 3, H, W] of plan.anchors, in order; fills the anchor cache.
-  std::vector<Pi3StreamedFrame> RunAnchors(const Tensor& images);
-  // Frame pass: images [B, 3, H, W] of `frames` (no anchor), against the cache.
-  std::vector<Pi3StreamedFrame> RunFrames(const std::vector<int>& frames, const Tensor& images);
-  // Per global layer: [K * kept, 2C] keys | values, or empty (local layers); AllocateAnchorCache
-  // gives every tensor its final shape, to receive another process's cache.
-  std::vector<Tensor>& anchor_cache() { return cache_; }
-  void AllocateAnchorCache();
-  int64_t anchor_cache_bytes() const;
+  std::vector<FrameRecord> RunAnchors(const Tensor& images) override;
+  std::vector<FrameRecord> RunFrames(const std::vector<int>& frames, const Tensor& images) override;
+  // Per global layer: [K * kept, 2C] keys | values, or empty (local layers).
+  std::vector<Tensor>& anchor_cache() override { return cache_; }
+  void AllocateAnchorCache() override;
   const std::map<std::string, double>& seconds() const { return out_.seconds; }
   const std::map<std::string, int64_t>& flops() const { return out_.flops; }
 
  private:
-  std::vector<Pi3StreamedFrame> Run(const std::vector<int>& frames, const Tensor& images, bool capture);
+  std::vector<FrameRecord> Run(const std::vector<int>& frames, const Tensor& images, bool capture);
   const Pi3Model& m_;
   hunt::StreamPlan plan_;
   Pi3StreamOptions o_;
@@ -61,8 +50,8 @@ class Pi3Streamer {
 // Bytes of the anchor cache of a plan.
 int64_t Pi3AnchorCacheBytes(const Pi3Config& config, const hunt::StreamPlan& plan, int64_t height, int64_t width);
 
-// All frames in one process: outputs as RunPi3's.
+// The whole streamed run in memory (tests): outputs as RunPi3's.
 Pi3Outputs RunPi3Streamed(const Pi3Model& model, const Tensor& images, const hunt::StreamPlan& plan,
-                          const Pi3StreamOptions& options);
+                          const Pi3StreamOptions& options, const FramePassOptions& pass = {});
 
 }  // namespace gth::models

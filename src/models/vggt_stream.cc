@@ -12,7 +12,6 @@
 
 namespace gth::models {
 
-
 VggtStreamer::VggtStreamer(const VggtModel& model, const hunt::StreamPlan& plan, int64_t height, int64_t width,
                            VggtStreamOptions options)
     : m_(model), c_(model.config()), plan_(plan), o_(std::move(options)), h_(height), w_(width) {
@@ -28,11 +27,11 @@ VggtStreamer::VggtStreamer(const VggtModel& model, const hunt::StreamPlan& plan,
   cache_.resize(c_.aggregator.depth);
 }
 
-std::vector<StreamedFrame> VggtStreamer::RunAnchors(const Tensor& images) {
+std::vector<FrameRecord> VggtStreamer::RunAnchors(const Tensor& images) {
   return Run(plan_.anchors, images, /*capture=*/true);
 }
 
-std::vector<StreamedFrame> VggtStreamer::RunFrames(const std::vector<int>& frames, const Tensor& images) {
+std::vector<FrameRecord> VggtStreamer::RunFrames(const std::vector<int>& frames, const Tensor& images) {
   for (int f : frames)
     GTH_CHECK(!std::binary_search(plan_.anchors.begin(), plan_.anchors.end(), f)) << "frame " << f << " is an anchor";
   return Run(frames, images, /*capture=*/false);
@@ -49,9 +48,7 @@ std::vector<Tensor> VggtStreamer::RunCameraHead(const Tensor& camera_tokens) {
 
 void VggtStreamer::AllocateAnchorCache() { cache_ = hunt::AllocateAnchorCache(plan_, p_, dim_); }
 
-int64_t VggtStreamer::anchor_cache_bytes() const { return TotalBytes(cache_); }
-
-std::vector<StreamedFrame> VggtStreamer::Run(const std::vector<int>& frames, const Tensor& images, bool capture) {
+std::vector<FrameRecord> VggtStreamer::Run(const std::vector<int>& frames, const Tensor& images, bool capture) {
   const int64_t b = static_cast<int64_t>(frames.size());
   GTH_CHECK(images.ndim() == 4 && images.dim(0) == b && images.dim(2) == h_ && images.dim(3) == w_)
       << "streamed batch: " << ShapeToString(images.shape()) << " for " << b << " frames of " << w_ << "x" << h_;
@@ -97,16 +94,16 @@ std::vector<StreamedFrame> VggtStreamer::Run(const std::vector<int>& frames, con
   }
   std::map<int, Tensor> kept;
   for (int layer : o_.keep_layers) kept[layer] = store.Whole(layer);
-  std::vector<StreamedFrame> out(b);
+  std::vector<FrameRecord> out(b);
   for (int64_t i = 0; i < b; ++i) {
-    StreamedFrame& r = out[i];
+    FrameRecord& r = out[i];
     r.frame = frames[i];
-    r.camera_token = FrameOf(camera_tokens, i);
-    r.depth = FrameOf(depth, i);
-    r.depth_conf = FrameOf(depth_conf, i);
-    r.world_points = FrameOf(world_points, i);
-    r.world_points_conf = FrameOf(world_points_conf, i);
-    for (const auto& [layer, t] : kept) r.kept[layer] = FrameOf(t, i);
+    r.arrays = {{"camera_token", FrameOf(camera_tokens, i)},
+                {"depth", FrameOf(depth, i)},
+                {"depth_conf", FrameOf(depth_conf, i)},
+                {"world_points", FrameOf(world_points, i)},
+                {"world_points_conf", FrameOf(world_points_conf, i)}};
+    for (const auto& [layer, t] : kept) r.arrays[KeptLayerName(layer)] = FrameOf(t, i);
   }
   return out;
 }
@@ -121,49 +118,33 @@ int64_t AnchorCacheBytes(const VggtConfig& c, const hunt::StreamPlan& plan, int6
 }
 
 VggtOutputs RunVggtStreamed(const VggtModel& model, const Tensor& images, const hunt::StreamPlan& plan,
-                            const VggtStreamOptions& o) {
+                            const VggtStreamOptions& o, const FramePassOptions& pass) {
   const VggtConfig& c = model.config();
   GTH_CHECK_EQ(images.ndim(), 4);
   const int64_t s = images.dim(0), h = images.dim(2), w = images.dim(3);
-  GTH_CHECK(plan.anchors.back() < s);
   VggtOutputs out;
   out.grid.frames = s;
   out.grid.patch_h = h / c.patch_size;
   out.grid.patch_w = w / c.patch_size;
   out.grid.patch_start = c.patch_start();
   VggtStreamer streamer(model, plan, h, w, o);
-  Tensor camera_tokens;
-  auto collect = [&](const std::vector<StreamedFrame>& frames) {
-    for (const StreamedFrame& r : frames) {
-      ScatterFrame(r.camera_token, &camera_tokens, r.frame, s);
-      ScatterFrame(r.depth, &out.depth, r.frame, s);
-      ScatterFrame(r.depth_conf, &out.depth_conf, r.frame, s);
-      ScatterFrame(r.world_points, &out.world_points, r.frame, s);
-      ScatterFrame(r.world_points_conf, &out.world_points_conf, r.frame, s);
-      for (const auto& [layer, t] : r.kept) ScatterFrame(t, &out.aggregated[layer], r.frame, s);
-    }
-  };
-  // 1. Anchors.
-  const int anchors = static_cast<int>(plan.anchors.size());
-  if (o.progress) o.progress("anchors", 0, anchors);
-  collect(streamer.RunAnchors(GatherFrames(images, plan.anchors)));
-  if (o.progress) o.progress("anchors", anchors, anchors);
-  // 2. Every other frame, batch by batch.
-  const int rest = static_cast<int>(s) - anchors;
-  int done = 0;
-  for (const std::vector<int>& frames : hunt::FrameBatches(plan, static_cast<int>(s), o.batch)) {
-    collect(streamer.RunFrames(frames, GatherFrames(images, frames)));
-    done += static_cast<int>(frames.size());
-    if (o.progress) o.progress("frames", done, rest);
-  }
+  FramesInMemory frames;
+  const FramePassStats stats = RunFramePass(
+      static_cast<int>(s), [&](const std::vector<int>& f) { return GatherFrames(images, f); }, plan, &streamer,
+      &frames, pass);
+  out.depth = frames.Stacked("depth", s);
+  out.depth_conf = frames.Stacked("depth_conf", s);
+  out.world_points = frames.Stacked("world_points", s);
+  out.world_points_conf = frames.Stacked("world_points_conf", s);
+  for (int layer : o.keep_layers) out.aggregated[layer] = frames.Stacked(KeptLayerName(layer), s);
   // 3. Camera head over all frames.
   if (o.run_camera && c.enable_camera) {
-    out.pose_enc_iterations = streamer.RunCameraHead(camera_tokens);
+    out.pose_enc_iterations = streamer.RunCameraHead(frames.Stacked("camera_token", s));
     out.pose_enc = out.pose_enc_iterations.back();
   }
   out.seconds = streamer.seconds();
   out.flops = streamer.flops();
-  out.anchor_cache_bytes = streamer.anchor_cache_bytes();
+  out.anchor_cache_bytes = stats.anchor_cache_bytes;
   return out;
 }
 

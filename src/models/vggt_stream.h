@@ -18,58 +18,44 @@
 #include <vector>
 
 #include "hunt/plan.h"
+#include "models/frame_pass.h"
 #include "models/vggt.h"
 
 namespace gth::models {
 
 struct VggtStreamOptions {
-  int batch = 1;  // frames per batch in the frame pass (RunVggtStreamed); <= 0: all at once
   bool run_camera = true;
   bool run_depth = true;
   bool run_point = true;
   std::set<int> keep_layers;  // aggregator outputs to return for every frame (tests)
-  // (phase "anchors" | "frames", frames done, frames in the phase): RunVggtStreamed only.
-  std::function<void(const std::string&, int, int)> progress;
 };
 
-// One frame's outputs, as the frame pass leaves them.
-struct StreamedFrame {
-  int frame = -1;
-  Tensor camera_token;                     // [2C] at the last layer (without the camera head: empty)
-  Tensor depth, depth_conf;                // [H, W]
-  Tensor world_points, world_points_conf;  // [H, W, 3], [H, W]
-  std::map<int, Tensor> kept;              // keep_layers: [P, 2C]
-};
-
-// The three phases, for callers that place them (a resumed run skips finished frames; ranks of
-// an MPI job share the frame pass after receiving the anchor cache).
-class VggtStreamer {
+// A frame's arrays (FrameRecord::arrays) as the frame pass leaves them: "camera_token" [2C] at the
+// last layer (without the camera head: none), "depth", "depth_conf" [H, W], "world_points"
+// [H, W, 3], "world_points_conf" [H, W], and KeptLayerName(l) [P, 2C] for the keep_layers.
+//
+// The phases, driven by RunFramePass (models/frame_pass.h), then the camera head.
+class VggtStreamer : public FrameStreamer {
  public:
   // plan.anchors must be ascending and hold frame 0 (its special tokens differ).
   VggtStreamer(const VggtModel& model, const hunt::StreamPlan& plan, int64_t height, int64_t width,
                VggtStreamOptions options);
 
-  // Anchor pass: images [K, 3, H, W] of plan.anchors, in order; fills the anchor cache.
-  std::vector<StreamedFrame> RunAnchors(const Tensor& images);
-  // Frame pass: images [B, 3, H, W] of `frames` (ascending, no anchor), against the cache.
-  std::vector<StreamedFrame> RunFrames(const std::vector<int>& frames, const Tensor& images);
+  std::vector<FrameRecord> RunAnchors(const Tensor& images) override;
+  std::vector<FrameRecord> RunFrames(const std::vector<int>& frames, const Tensor& images) override;
+  // Per global layer: the anchors' kept keys | values [K * kept, 2C] (empty for local layers).
+  std::vector<Tensor>& anchor_cache() override { return cache_; }
+  void AllocateAnchorCache() override;
   // Camera head over every frame's camera token, in frame order: [S, 2C] -> pose_enc per
   // iteration, [S, 9] each.
   std::vector<Tensor> RunCameraHead(const Tensor& camera_tokens);
-
-  // Per global layer: the anchors' kept keys | values [K * kept, 2C] (empty for local layers).
-  // Allocated with its final shapes, so another process can receive into it
-  // (AllocateAnchorCache) instead of running the anchor pass.
-  std::vector<Tensor>& anchor_cache() { return cache_; }
-  void AllocateAnchorCache();
-  int64_t anchor_cache_bytes() const;
 
   // Seconds and FLOPs per stage, summed over the calls.
   const std::map<std::string, double>& seconds() const { return seconds_; }
   const std::map<std::string, int64_t>& flops() const { return flops_; }
 
  private:
-  std::vector<StreamedFrame> Run(const std::vector<int>& frames, const Tensor& images, bool capture);
+  std::vector<FrameRecord> Run(const std::vector<int>& frames, const Tensor& images, bool capture);
   nn::AttentionLayout GlobalLayout(int layer, const hunt::TokenGrid& g, bool capture);
 
   const VggtModel& m_;
@@ -88,9 +74,9 @@ class VggtStreamer {
 // tokens' keys and values, 2C floats each.
 int64_t AnchorCacheBytes(const VggtConfig& config, const hunt::StreamPlan& plan, int64_t height, int64_t width);
 
-// All three phases in one process: images [S, 3, H, W] in [0, 1]. Outputs as RunVggt's
-// (aggregated only for keep_layers); seconds per stage summed over batches.
+// The whole streamed run in memory (tests, gth-run, the benchmark): images [S, 3, H, W] in [0, 1].
+// Outputs as RunVggt's (aggregated only for keep_layers); seconds per stage summed over batches.
 VggtOutputs RunVggtStreamed(const VggtModel& model, const Tensor& images, const hunt::StreamPlan& plan,
-                            const VggtStreamOptions& options);
+                            const VggtStreamOptions& options, const FramePassOptions& pass = {});
 
 }  // namespace gth::models

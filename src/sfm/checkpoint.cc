@@ -179,7 +179,7 @@ void FrameCheckpoint::RemovePartialWrites() const {
 // File: magic, frame (int32), array count (int32), per array its name (uint16 length, bytes),
 // rank (int32) and dimensions (int64 each); then the arrays' floats in that order; then the
 // FNV-1a of everything before.
-void FrameCheckpoint::Save(const FrameRecord& frame) const {
+void FrameCheckpoint::Save(const FrameRecord& frame) {
   std::string bytes(kMagic, sizeof(kMagic));
   Put(&bytes, static_cast<int32_t>(frame.frame));
   int32_t count = 0;

@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "core/tensor.h"
+#include "models/frame_pass.h"
 
 namespace gth::sfm {
 
@@ -30,19 +31,17 @@ std::string FileDigest(const std::string& path);
 std::filesystem::path CheckpointDirFor(const std::string& output_dir);
 
 // One frame's results: named float arrays (empty ones are not stored).
-struct FrameRecord {
-  int frame = -1;
-  std::map<std::string, Tensor> arrays;
-};
+using models::FrameRecord;
 
-class FrameCheckpoint {
+// The sink of a streamed frame pass (models/frame_pass.h) that production runs write to.
+class FrameCheckpoint : public models::FrameSink {
  public:
   // Opens `dir` for a run described by `manifest` (creating it). A folder written for another
   // manifest, or any folder when `resume` is false, is emptied first, with a log line naming
   // what differs. `owner`: this process holds the folder's lock (one run per output at a time)
   // and writes the manifest; the other ranks of an MPI job open it after the owner did.
   FrameCheckpoint(std::filesystem::path dir, const nlohmann::json& manifest, bool resume, bool owner);
-  ~FrameCheckpoint();
+  ~FrameCheckpoint() override;
   FrameCheckpoint(const FrameCheckpoint&) = delete;
   FrameCheckpoint& operator=(const FrameCheckpoint&) = delete;
 
@@ -51,10 +50,10 @@ class FrameCheckpoint {
   // the frames. Returns whether frames of the same anchors are kept.
   bool MatchAnchors(const std::vector<int>& anchors);
   // Whether frame f's results are on disk (any rank's), as seen now.
-  bool Has(int frame) const;
-  int CountFrames() const;
+  bool Has(int frame) const override;
+  int CountFrames() const override;
   // Atomic write; a full disk is one line naming the folder.
-  void Save(const FrameRecord& frame) const;
+  void Save(const FrameRecord& frame) override;
   // Reads and checks (size, header, checksum) frame f's results; throws gth::Error naming the file.
   FrameRecord Load(int frame) const;
   // Removes the folder (after the output was committed).

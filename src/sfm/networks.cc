@@ -3,6 +3,7 @@
 #include "core/check.h"
 #include "core/timer.h"
 #include "sfm/checkpoint.h"
+#include "models/frame_pass.h"
 #include "models/frame_rows.h"
 #include "models/pi3.h"
 #include "models/pi3_stream.h"
@@ -49,14 +50,6 @@ Eigen::MatrixXf ChunkedDinoDescriptors(const std::function<Tensor(const Tensor& 
   return out;
 }
 
-// Root's ints to every rank.
-void BroadcastInts(const Processes& ps, std::vector<int>* v) {
-  int64_t n = static_cast<int64_t>(v->size());
-  ps.Broadcast(&n, sizeof(n));
-  v->resize(static_cast<size_t>(n));
-  ps.Broadcast(v->data(), n * static_cast<int64_t>(sizeof(int)));
-}
-
 // The stream plan when the planner's options allow one, or nullopt (layer-major). Rank 0 first
 // computes the DINO descriptors when they are the frames' descriptors (`encoder`: the network's
 // patch tokens of a chunk of frames), and sends the anchors to the other ranks.
@@ -73,88 +66,27 @@ std::optional<hunt::StreamPlan> StreamPlanFor(const FrameSource& src, const hunt
       o.on_dino_descriptors(ChunkedDinoDescriptors(encoder, src));
     plan = hunt::MakeStreamPlan(planner->options(), planner->similarity(), layers, grid);
   }
-  BroadcastInts(ps, &plan->anchors);
+  models::BroadcastInts(ps, &plan->anchors);
   if (o.checkpoint && ps.is_root()) o.checkpoint->MatchAnchors(plan->anchors);
   return plan;
 }
 
-// What a network's streamer offers the shared frame pass (RunFramePass).
-struct StreamPhases {
-  std::function<std::vector<FrameRecord>(const Tensor& images)> run_anchors;
-  std::function<std::vector<FrameRecord>(const std::vector<int>& frames, const Tensor& images)> run_frames;
-  std::function<std::vector<Tensor>&()> anchor_cache;
-  std::function<void()> allocate_anchor_cache;
-};
-
-// The phases of a streamer (models/vggt_stream.h, models/pi3_stream.h), its frames as records.
-template <typename Streamer, typename ToRecords>
-StreamPhases PhasesOf(Streamer& streamer, ToRecords records) {
-  StreamPhases phases;
-  phases.run_anchors = [&streamer, records](const Tensor& images) { return records(streamer.RunAnchors(images)); };
-  phases.run_frames = [&streamer, records](const std::vector<int>& frames, const Tensor& images) {
-    return records(streamer.RunFrames(frames, images));
-  };
-  phases.anchor_cache = [&streamer]() -> std::vector<Tensor>& { return streamer.anchor_cache(); };
-  phases.allocate_anchor_cache = [&streamer] { streamer.AllocateAnchorCache(); };
-  return phases;
-}
-
-// The anchor and frame passes placed over the ranks: rank 0 runs the anchor pass and sends the
-// anchor cache to every rank; the frames not yet checkpointed are dealt round-robin; each rank
-// saves its frames in the checkpoint folder (shared by the ranks), where rank 0 reads them back.
-void RunFramePass(const FrameSource& src, const hunt::StreamPlan& plan, const StreamPhases& phases,
+// The frame pass (models/frame_pass.h) into the checkpoint folder, over the ranks.
+void RunFramePass(const FrameSource& src, const hunt::StreamPlan& plan, models::FrameStreamer* streamer,
                   const NetworkRunOptions& o, const Processes& ps, NetworkRunStats* stats) {
   GTH_CHECK(o.checkpoint) << "a streamed pass keeps its frames in a checkpoint folder";
-  FrameCheckpoint& checkpoint = *o.checkpoint;
-  const int s = static_cast<int>(src.frames), anchors = static_cast<int>(plan.anchors.size());
-  auto keep = [&](const std::vector<FrameRecord>& frames) {
-    for (const FrameRecord& f : frames) checkpoint.Save(f);
-  };
-  // 1. Anchor pass (rank 0), and its cache to every rank.
-  Timer t;
-  if (ps.is_root()) {
-    if (o.progress) o.progress(0, s);
-    keep(phases.run_anchors(src.load(plan.anchors)));
-  } else {
-    phases.allocate_anchor_cache();
-  }
-  stats->phase_seconds["anchor_pass"] = t.Seconds();
-  t.Restart();
-  for (Tensor& kv : phases.anchor_cache()) ps.Broadcast(kv.data(), kv.numel() * static_cast<int64_t>(sizeof(float)));
-  stats->phase_seconds["broadcast"] = t.Seconds();
-  // 2. Frame pass over the frames still to do, dealt round-robin.
-  t.Restart();
-  std::vector<int> todo;
-  if (ps.is_root())
-    for (int f = 0; f < s; ++f)
-      if (!std::binary_search(plan.anchors.begin(), plan.anchors.end(), f) && !checkpoint.Has(f)) todo.push_back(f);
-  BroadcastInts(ps, &todo);
-  const int resumed = s - anchors - static_cast<int>(todo.size());
-  std::vector<int> mine;
-  for (size_t i = ps.rank(); i < todo.size(); i += ps.size()) mine.push_back(todo[i]);
-  const size_t batch = o.stream_batch > 0 ? static_cast<size_t>(o.stream_batch) : std::max<size_t>(1, mine.size());
-  Timer since_listing;
-  for (size_t b0 = 0; b0 < mine.size(); b0 += batch) {
-    const std::vector<int> frames(mine.begin() + b0, mine.begin() + std::min(mine.size(), b0 + batch));
-    keep(phases.run_frames(frames, src.load(frames)));
-    if (!o.progress || !ps.is_root()) continue;
-    const int total = static_cast<int>(todo.size());
-    if (ps.size() == 1) {
-      o.progress(static_cast<int>(b0 + frames.size()), total);
-    } else if (since_listing.Seconds() >= 5 || b0 + batch >= mine.size()) {
-      // Every rank's frames, as the shared checkpoint folder shows them: a listing is O(N), so
-      // at most one every 5 s.
-      o.progress(std::min(checkpoint.CountFrames() - anchors - resumed, total), total);
-      since_listing.Restart();
-    }
-  }
-  ps.Barrier();
-  stats->phase_seconds["frame_pass"] = t.Seconds();
+  models::FramePassOptions pass;
+  pass.batch = o.batch;
+  pass.processes = &ps;
+  pass.progress = o.progress;
+  const models::FramePassStats st =
+      models::RunFramePass(static_cast<int>(src.frames), src.load, plan, streamer, o.checkpoint, pass);
+  stats->phase_seconds = st.phase_seconds;
   stats->execution = "streamed";
-  stats->batch = static_cast<int>(o.stream_batch > 0 ? o.stream_batch : s - anchors);
-  stats->anchor_cache_bytes = models::TotalBytes(phases.anchor_cache());
-  stats->ranks = ps.size();
-  stats->frames_resumed = resumed;
+  stats->batch = st.batch;
+  stats->anchor_cache_bytes = st.anchor_cache_bytes;
+  stats->ranks = st.ranks;
+  stats->frames_resumed = st.frames_resumed;
 }
 
 // Frame f's record from the checkpoint, checked to hold `arrays` with these element counts.
@@ -250,18 +182,7 @@ class VggtNetwork : public Network {
     models::VggtStreamOptions so;
     so.run_point = o.point_map;
     models::VggtStreamer streamer(model_, plan, src.height, src.width, so);
-    auto records = [](std::vector<models::StreamedFrame> frames) {
-      std::vector<FrameRecord> out;
-      for (models::StreamedFrame& f : frames)
-        out.push_back({f.frame,
-                       {{"camera_token", std::move(f.camera_token)},
-                        {"depth", std::move(f.depth)},
-                        {"depth_conf", std::move(f.depth_conf)},
-                        {"world_points", std::move(f.world_points)},
-                        {"world_points_conf", std::move(f.world_points_conf)}}});
-      return out;
-    };
-    RunFramePass(src, plan, PhasesOf(streamer, records), o, ps, stats);
+    RunFramePass(src, plan, &streamer, o, ps, stats);
     stats->seconds = streamer.seconds();
     if (!ps.is_root()) return FramePredictions();
     Timer t;
@@ -371,17 +292,7 @@ class Pi3Network : public Network {
                                NetworkRunStats* stats, std::vector<std::string>* warnings) const {
     const int s = static_cast<int>(src.frames);
     models::Pi3Streamer streamer(model_, plan, src.height, src.width, {});
-    auto records = [](std::vector<models::Pi3StreamedFrame> frames) {
-      std::vector<FrameRecord> out;
-      for (models::Pi3StreamedFrame& f : frames)
-        out.push_back({f.frame,
-                       {{"local_points", std::move(f.local_points)},
-                        {"points", std::move(f.points)},
-                        {"conf", std::move(f.conf)},
-                        {"camera_pose", std::move(f.camera_pose)}}});
-      return out;
-    };
-    RunFramePass(src, plan, PhasesOf(streamer, records), o, ps, stats);
+    RunFramePass(src, plan, &streamer, o, ps, stats);
     stats->seconds = streamer.seconds();
     if (!ps.is_root()) return FramePredictions();
     planner->RecordStream(plan, Grid(s, src.height, src.width));

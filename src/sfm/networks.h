@@ -42,10 +42,10 @@ struct NetworkRunOptions {
   // patch tokens [S, C] (descriptors.h) before the first global layer, so that it can set the
   // planner's similarity.
   std::function<void(const Eigen::MatrixXf& descriptors)> on_dino_descriptors;
-  // Frame streaming (models/vggt_stream.h), used whenever the plan has one shared anchor set:
+  // Frame streaming (models/frame_pass.h), used whenever the plan has one shared anchor set:
   // frames per batch of the frame pass (<= 0: all at once); false keeps the layer-major pass.
   bool stream = true;
-  int stream_batch = 1;
+  int batch = 1;
   // Streamed passes: every finished frame is saved here and frames already there are not run
   // again (resume); the ranks of an MPI job hand their frames to rank 0 through it. Null: in
   // memory.

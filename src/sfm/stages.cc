@@ -269,7 +269,7 @@ NetworkRunOptions ForwardOptions(const SfmOptions& o, const std::vector<image::I
   run.spill_dir = o.spill_dir;
   run.geometry = geometry;
   run.stream = o.stream;
-  run.stream_batch = o.batch;
+  run.batch = o.batch;
   run.processes = &Processes::World();
   return run;
 }

@@ -44,9 +44,10 @@ TEST(Pi3Stream, EqualsLayerMajorForEveryBatchSize) {
     const Pi3Outputs ref = RunPi3(model, images, ro);
     for (int batch : {1, 3, 0}) {
       Pi3StreamOptions so;
-      so.batch = batch;
       so.keep_layers = ro.keep_layers;
-      const Pi3Outputs got = RunPi3Streamed(model, images, *plan, so);
+      FramePassOptions pass;
+      pass.batch = batch;
+      const Pi3Outputs got = RunPi3Streamed(model, images, *plan, so, pass);
       const std::string what = run + " batch " + std::to_string(batch);
       EXPECT_TRUE(testing::TensorNear(got.local_points, ref.local_points, kStreamTolerance)) << what;
       EXPECT_TRUE(testing::TensorNear(got.points, ref.points, kStreamTolerance)) << what;
@@ -62,8 +63,8 @@ TEST(Pi3Stream, EqualsLayerMajorForEveryBatchSize) {
     }
     Pi3Streamer streamer(model, *plan, images.dim(2), images.dim(3), {});
     streamer.RunAnchors(GatherFrames(images, plan->anchors));
-    EXPECT_EQ(streamer.anchor_cache_bytes(), Pi3AnchorCacheBytes(model.config(), *plan, images.dim(2), images.dim(3)));
-    EXPECT_GT(streamer.anchor_cache_bytes(), 0);
+    EXPECT_EQ(TotalBytes(streamer.anchor_cache()), Pi3AnchorCacheBytes(model.config(), *plan, images.dim(2), images.dim(3)));
+    EXPECT_GT(TotalBytes(streamer.anchor_cache()), 0);
   }
 }
 

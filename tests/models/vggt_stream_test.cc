@@ -45,17 +45,18 @@ TEST_P(VggtStream, EqualsLayerMajorForEveryBatchSize) {
   const VggtOutputs ref = f.LayerMajor(options, ro);
   for (int batch : {1, 3, 0}) {
     VggtStreamOptions so;
-    so.batch = batch;
     so.keep_layers = {0, 9, 23};
-    const VggtOutputs got = RunVggtStreamed(*f.model, f.images, *plan, so);
+    FramePassOptions pass;
+    pass.batch = batch;
+    const VggtOutputs got = RunVggtStreamed(*f.model, f.images, *plan, so, pass);
     ExpectSame(got, ref, kStreamTolerance, GetParam() + " batch " + std::to_string(batch));
     EXPECT_EQ(got.anchor_cache_bytes, AnchorCacheBytes(f.model->config(), *plan, f.images.dim(2), f.images.dim(3)));
     EXPECT_GT(got.anchor_cache_bytes, 0);
   }
   // And the official outputs of that run, within the fixture tolerance.
-  VggtStreamOptions so;
-  so.batch = 2;
-  const VggtOutputs got = RunVggtStreamed(*f.model, f.images, *plan, so);
+  FramePassOptions pass;
+  pass.batch = 2;
+  const VggtOutputs got = RunVggtStreamed(*f.model, f.images, *plan, {}, pass);
   EXPECT_TRUE(testing::TensorNear(got.depth, f.expected->GetFloat("hunt_k3_s2/depth").Reshape(got.depth.shape()), 1e-4));
   EXPECT_TRUE(
       testing::TensorNear(got.pose_enc, f.expected->GetFloat("hunt_k3_s2/pose_enc").Reshape(got.pose_enc.shape()), 1e-4));
@@ -88,9 +89,9 @@ TEST(VggtStreamAnchors, AnyAnchorSetAndLayerKind) {
     };
     const VggtOutputs ref = RunVggt(*f.model, f.images, ro);
     for (int batch : {1, 4}) {
-      VggtStreamOptions so;
-      so.batch = batch;
-      ExpectSame(RunVggtStreamed(*f.model, f.images, plan, so), ref, kStreamTolerance,
+      FramePassOptions pass;
+      pass.batch = batch;
+      ExpectSame(RunVggtStreamed(*f.model, f.images, plan, {}, pass), ref, kStreamTolerance,
                  "anchors " + std::to_string(anchors.size()) + " batch " + std::to_string(batch));
     }
   }

@@ -17,6 +17,8 @@
 #include "models/vggt.h"
 #include "models/vggt_heads.h"
 #include "models/vggt_memory.h"
+#include "models/frame_pass.h"
+#include "models/frame_rows.h"
 #include "models/vggt_stream.h"
 #include "models/weights.h"
 #include "nn/attention.h"
@@ -60,27 +62,41 @@ Tensor SyntheticImages(int64_t n, int64_t h, int64_t w) {
   return images;
 }
 
-// The streamed executor as gth-sfm runs it, inputs made batch by batch and every frame's outputs
-// dropped once made (gth-sfm writes them to its checkpoint folder): only the camera tokens stay.
+// Keeps only each frame's camera token (gth-sfm writes the frames to its checkpoint folder), so
+// that the memory measured is the frame pass's own.
+class CameraTokensOnly : public gth::models::FrameSink {
+ public:
+  explicit CameraTokensOnly(int frames) : frames_(frames) {}
+  void Save(const gth::models::FrameRecord& frame) override {
+    ++saved_;
+    auto it = frame.arrays.find("camera_token");
+    if (it != frame.arrays.end()) gth::models::ScatterFrame(it->second, &tokens_, frame.frame, frames_);
+  }
+  int CountFrames() const override { return saved_; }
+  const Tensor& tokens() const { return tokens_; }
+
+ private:
+  int frames_, saved_ = 0;
+  Tensor tokens_;
+};
+
+// The streamed frame pass as gth-sfm runs it (models/frame_pass.h), inputs made batch by batch.
 gth::models::VggtOutputs RunStreamedBench(const gth::models::VggtModel& model, const gth::hunt::StreamPlan& plan, int s,
                                           const VggtBenchOptions& o) {
   gth::models::VggtStreamOptions so;
   so.run_camera = so.run_depth = so.run_point = o.heads;
   gth::models::VggtStreamer streamer(model, plan, o.height, o.width, so);
-  const int64_t token = 2 * model.config().aggregator.embed_dim;
-  Tensor camera_tokens = o.heads ? Tensor::Empty({s, token}) : Tensor();
-  auto keep = [&](const std::vector<gth::models::StreamedFrame>& frames) {
-    for (const auto& f : frames)
-      if (o.heads) std::copy(f.camera_token.data(), f.camera_token.data() + token, camera_tokens.data() + f.frame * token);
-  };
-  keep(streamer.RunAnchors(SyntheticImages(static_cast<int64_t>(plan.anchors.size()), o.height, o.width)));
-  for (const std::vector<int>& frames : gth::hunt::FrameBatches(plan, s, o.batch))
-    keep(streamer.RunFrames(frames, SyntheticImages(static_cast<int64_t>(frames.size()), o.height, o.width)));
+  CameraTokensOnly sink(s);
+  gth::models::FramePassOptions pass;
+  pass.batch = o.batch;
+  const gth::models::FramePassStats stats = gth::models::RunFramePass(
+      s, [&](const std::vector<int>& f) { return SyntheticImages(static_cast<int64_t>(f.size()), o.height, o.width); },
+      plan, &streamer, &sink, pass);
   gth::models::VggtOutputs out;
-  if (o.heads) out.pose_enc = streamer.RunCameraHead(camera_tokens).back();
+  if (o.heads) out.pose_enc = streamer.RunCameraHead(sink.tokens()).back();
   out.seconds = streamer.seconds();
   out.flops = streamer.flops();
-  out.anchor_cache_bytes = streamer.anchor_cache_bytes();
+  out.anchor_cache_bytes = stats.anchor_cache_bytes;
   return out;
 }
 
