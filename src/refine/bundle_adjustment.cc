@@ -241,9 +241,12 @@ void Restore(const Backup& b, colmap::Reconstruction* rec) {
 
 // The prior residuals of the images and cameras in the problem (trivial loss: a prior is not an
 // outlier).
-void AddPriors(const AdjustmentPriors& priors, const std::set<image_t>& images,
-               const std::set<camera_t>& cameras, bool refine_focal_length,
-               ceres::Problem* problem, colmap::Reconstruction* rec) {
+void AddPriors(const AdjustmentPriors& priors,
+               const std::set<image_t>& images,
+               const std::set<camera_t>& cameras,
+               bool refine_focal_length,
+               ceres::Problem* problem,
+               colmap::Reconstruction* rec) {
   for (image_t id : images) {
     auto prior = priors.cam_from_world.find(id);
     if (prior == priors.cam_from_world.end()) continue;
@@ -335,6 +338,214 @@ ReprojectionStats ComputeReprojectionStats(const colmap::Reconstruction& rec) {
   return stats;
 }
 
+namespace {
+
+// What takes part in a solve: the points seen at least twice, their images and cameras.
+struct Participants {
+  std::map<image_t, int> observations;  // per image
+  std::set<image_t> images;
+  std::set<camera_t> cameras;
+};
+
+Participants FindParticipants(const colmap::Reconstruction& rec) {
+  Participants p;
+  for (const auto& [id, point] : rec.points3D) {
+    if (point.track.size() < 2) continue;
+    for (const auto& el : point.track) ++p.observations[el.image_id];
+  }
+  for (const auto& [id, n] : p.observations) {
+    p.images.insert(id);
+    p.cameras.insert(rec.images.at(id).camera_id);
+  }
+  return p;
+}
+
+void AddReprojectionResiduals(ceres::LossFunction* loss,
+                              ceres::Problem* problem,
+                              colmap::Reconstruction* rec) {
+  for (auto& [id, point] : rec->points3D) {
+    if (point.track.size() < 2) continue;
+    for (const colmap::TrackElement& el : point.track) {
+      colmap::Image& image = rec->images.at(el.image_id);
+      colmap::Camera& camera = rec->cameras.at(image.camera_id);
+      problem->AddResidualBlock(
+          CreateReprojectionError(camera.model_id, image.points2D.at(el.point2D_idx).xy), loss,
+          image.cam_from_world.rotation.coeffs().data(), image.cam_from_world.translation.data(),
+          point.xyz.data(), camera.params.data());
+    }
+  }
+}
+
+void SetPoseConstant(colmap::Image* image, ceres::Problem* problem) {
+  problem->SetParameterBlockConstant(image->cam_from_world.rotation.coeffs().data());
+  problem->SetParameterBlockConstant(image->cam_from_world.translation.data());
+}
+
+// Poses: unit quaternions; `constant_poses` held. Without priors, the gauge of each connected
+// component is fixed (one pose, and one coordinate of another's translation for the scale).
+void SetPoses(const Participants& p,
+              const std::set<image_t>& constant_poses,
+              bool priors,
+              ceres::Problem* problem,
+              colmap::Reconstruction* rec,
+              BundleAdjustmentSummary* summary) {
+  for (image_t id : p.images) {
+    colmap::Image& image = rec->images.at(id);
+    problem->SetManifold(image.cam_from_world.rotation.coeffs().data(),
+                         new ceres::EigenQuaternionManifold);
+    if (constant_poses.count(id)) SetPoseConstant(&image, problem);
+  }
+  summary->gauge.clear();
+  if (priors) return;
+  for (const std::vector<image_t>& component : ImageComponents(*rec, p.images)) {
+    const GaugeChoice gauge = ChooseGauge(*rec, component, constant_poses, p.observations);
+    SetPoseConstant(&rec->images.at(gauge.anchor), problem);
+    if (gauge.scale_image != 0 && gauge.scale_coordinate >= 0) {
+      problem->SetManifold(rec->images.at(gauge.scale_image).cam_from_world.translation.data(),
+                           new ceres::SubsetManifold(3, {gauge.scale_coordinate}));
+    }
+    summary->gauge.emplace_back(gauge.anchor, gauge.scale_image);
+  }
+}
+
+// Intrinsics: the refined subset of each camera's parameters.
+void SetIntrinsics(const BundleAdjustmentOptions& options,
+                   const std::set<camera_t>& cameras,
+                   ceres::Problem* problem,
+                   colmap::Reconstruction* rec) {
+  for (camera_t id : cameras) {
+    colmap::Camera& camera = rec->cameras.at(id);
+    const CameraModelInfo info = GetCameraModelInfo(camera.model_id);
+    std::vector<char> variable(info.num_params, 0);
+    if (options.refine_focal_length) {
+      for (int i : info.focal_idx) variable[i] = 1;
+    }
+    if (options.refine_principal_point) {
+      for (int i : info.principal_point_idx) variable[i] = 1;
+    }
+    if (options.refine_radial_distortion) {
+      for (int i : info.radial_idx) variable[i] = 1;
+    }
+    std::vector<int> constant;
+    for (int i = 0; i < info.num_params; ++i) {
+      if (!variable[i]) constant.push_back(i);
+    }
+    if (static_cast<int>(constant.size()) == info.num_params) {
+      problem->SetParameterBlockConstant(camera.params.data());
+    } else if (!constant.empty()) {
+      problem->SetManifold(camera.params.data(),
+                           new ceres::SubsetManifold(info.num_params, constant));
+    }
+  }
+}
+
+// Schur elimination order: points first (group 0), then cameras and poses (group 1); a dense
+// Schur complement for up to 60 images, sparse (SuiteSparse) or iterative beyond.
+ceres::Solver::Options SolverOptions(const BundleAdjustmentOptions& options,
+                                     const Participants& p,
+                                     colmap::Reconstruction* rec) {
+  auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
+  for (auto& [id, point] : rec->points3D) {
+    if (point.track.size() >= 2) ordering->AddElementToGroup(point.xyz.data(), 0);
+  }
+  for (image_t id : p.images) {
+    colmap::Image& image = rec->images.at(id);
+    ordering->AddElementToGroup(image.cam_from_world.rotation.coeffs().data(), 1);
+    ordering->AddElementToGroup(image.cam_from_world.translation.data(), 1);
+  }
+  for (camera_t id : p.cameras) ordering->AddElementToGroup(rec->cameras.at(id).params.data(), 1);
+  ceres::Solver::Options solver_options;
+  solver_options.linear_solver_ordering = ordering;
+  if (p.images.size() <= 60) {
+    solver_options.linear_solver_type = ceres::DENSE_SCHUR;
+  } else if (ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::SUITE_SPARSE)) {
+    solver_options.linear_solver_type = ceres::SPARSE_SCHUR;
+    solver_options.sparse_linear_algebra_library_type = ceres::SUITE_SPARSE;
+  } else {
+    solver_options.linear_solver_type = ceres::ITERATIVE_SCHUR;
+    solver_options.preconditioner_type = ceres::SCHUR_JACOBI;
+  }
+  solver_options.max_num_iterations = options.max_num_iterations;
+  solver_options.function_tolerance = options.function_tolerance;
+  solver_options.gradient_tolerance = options.gradient_tolerance;
+  solver_options.parameter_tolerance = options.parameter_tolerance;
+  solver_options.num_threads = options.num_threads > 0 ? options.num_threads : NumThreads();
+  solver_options.minimizer_progress_to_stdout = false;
+  solver_options.logging_type = ceres::SILENT;
+  std::string error;
+  GTH_CHECK(solver_options.IsValid(&error)) << "ceres options: " << error;
+  return solver_options;
+}
+
+// One solve over the participants; an unusable solution is undone. Returns the problem's size in
+// residual blocks (the log's observations).
+int Solve(const BundleAdjustmentOptions& options,
+          const Participants& p,
+          const std::set<image_t>& constant_poses,
+          const AdjustmentPriors* priors,
+          bool first,
+          colmap::Reconstruction* rec,
+          BundleAdjustmentRound* round,
+          BundleAdjustmentSummary* summary) {
+  for (camera_t id : p.cameras) CheckCameraSupported(rec->cameras.at(id));
+  const std::vector<double> before = AllErrors(*rec);
+  round->initial_rms_px = Rms(before);
+  round->loss_scale_px = std::max(options.loss_scale_px, UpperMedian(before));
+
+  ceres::Problem::Options problem_options;
+  problem_options.loss_function_ownership = ceres::TAKE_OWNERSHIP;  // shared: deleted once
+  problem_options.manifold_ownership = ceres::TAKE_OWNERSHIP;
+  ceres::Problem problem(problem_options);
+  AddReprojectionResiduals(MakeLoss(options.loss, round->loss_scale_px), &problem, rec);
+  SetPoses(p, constant_poses, priors != nullptr, &problem, rec, summary);
+  if (priors) AddPriors(*priors, p.images, p.cameras, options.refine_focal_length, &problem, rec);
+  SetIntrinsics(options, p.cameras, &problem, rec);
+  const ceres::Solver::Options solver_options = SolverOptions(options, p, rec);
+  summary->linear_solver = ceres::LinearSolverTypeToString(solver_options.linear_solver_type);
+
+  const Backup backup = Save(*rec);
+  ceres::Solver::Summary ceres_summary;
+  ceres::Solve(solver_options, &problem, &ceres_summary);
+  round->num_iterations = static_cast<int>(ceres_summary.iterations.size()) - 1;
+  round->termination = ceres::TerminationTypeToString(ceres_summary.termination_type);
+  if (first) {
+    summary->num_residuals = ceres_summary.num_residuals_reduced;
+    summary->num_effective_parameters = ceres_summary.num_effective_parameters_reduced;
+  }
+  summary->num_images = static_cast<int>(p.images.size());
+  summary->num_cameras = static_cast<int>(p.cameras.size());
+  summary->num_iterations += std::max(0, round->num_iterations);
+  if (ceres_summary.IsSolutionUsable()) {
+    summary->usable = true;
+  } else {
+    Restore(backup, rec);
+  }
+  for (auto& [id, image] : rec->images) image.cam_from_world.rotation.normalize();
+  round->final_rms_px = Rms(AllErrors(*rec));
+  return problem.NumResidualBlocks();
+}
+
+// Removes the outliers after a solve; returns whether another solve is needed: while the
+// threshold is still adaptive, or when the removal changed the problem noticeably (a handful of
+// observations out of thousands does not).
+bool RemoveOutliers(const BundleAdjustmentOptions& options,
+                    colmap::Reconstruction* rec,
+                    BundleAdjustmentRound* round) {
+  const std::vector<double> after = AllErrors(*rec);
+  round->outlier_threshold_px =
+      std::max(options.max_reproj_error_px, options.adaptive_factor * UpperMedian(after));
+  FilterObservations(round->outlier_threshold_px, options.min_angle_deg, rec,
+                     &round->num_observations_removed, &round->num_points_removed);
+  const bool at_final_threshold = round->outlier_threshold_px <= options.max_reproj_error_px;
+  int observations = 0;
+  for (const auto& [id, point] : rec->points3D) observations += point.track.size();
+  return !at_final_threshold ||
+         round->num_observations_removed > 0.002 * std::max(observations, 1) ||
+         (round->num_observations_removed > 0 && observations < 500);
+}
+
+}  // namespace
+
 BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
                                      colmap::Reconstruction* rec,
                                      const std::set<image_t>& constant_poses,
@@ -356,171 +567,18 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
   }
   summary.initial_rms_px = Rms(AllErrors(*rec));
 
+  // Rounds of a solve and an outlier removal, and a last solve that settles the last removal.
   const int max_solves = options.num_rounds + 1;
   bool pending_solve = true;
   for (int solve = 0; solve < max_solves && pending_solve; ++solve) {
-    // Which images, cameras and points take part.
-    std::map<image_t, int> observations;
-    for (const auto& [id, point] : rec->points3D) {
-      if (point.track.size() < 2) continue;
-      for (const auto& el : point.track) ++observations[el.image_id];
-    }
-    if (observations.empty()) break;
-    std::set<image_t> images;
-    std::set<camera_t> cameras;
-    for (const auto& [id, n] : observations) {
-      images.insert(id);
-      cameras.insert(rec->images.at(id).camera_id);
-    }
-    for (camera_t id : cameras) CheckCameraSupported(rec->cameras.at(id));
-
+    const Participants participants = FindParticipants(*rec);
+    if (participants.observations.empty()) break;
     BundleAdjustmentRound round;
-    const std::vector<double> before = AllErrors(*rec);
-    round.initial_rms_px = Rms(before);
-    round.loss_scale_px = std::max(options.loss_scale_px, UpperMedian(before));
-
-    ceres::Problem::Options problem_options;
-    problem_options.loss_function_ownership = ceres::TAKE_OWNERSHIP;  // shared: deleted once
-    problem_options.manifold_ownership = ceres::TAKE_OWNERSHIP;
-    ceres::Problem problem(problem_options);
-    ceres::LossFunction* loss = MakeLoss(options.loss, round.loss_scale_px);
-
-    for (auto& [id, point] : rec->points3D) {
-      if (point.track.size() < 2) continue;
-      for (const colmap::TrackElement& el : point.track) {
-        colmap::Image& image = rec->images.at(el.image_id);
-        colmap::Camera& camera = rec->cameras.at(image.camera_id);
-        problem.AddResidualBlock(
-            CreateReprojectionError(camera.model_id, image.points2D.at(el.point2D_idx).xy), loss,
-            image.cam_from_world.rotation.coeffs().data(), image.cam_from_world.translation.data(),
-            point.xyz.data(), camera.params.data());
-      }
-    }
-
-    // Poses: unit quaternions; the gauge per connected component.
-    for (image_t id : images) {
-      colmap::Image& image = rec->images.at(id);
-      problem.SetManifold(image.cam_from_world.rotation.coeffs().data(),
-                          new ceres::EigenQuaternionManifold);
-      if (constant_poses.count(id)) {
-        problem.SetParameterBlockConstant(image.cam_from_world.rotation.coeffs().data());
-        problem.SetParameterBlockConstant(image.cam_from_world.translation.data());
-      }
-    }
-    summary.gauge.clear();
-    if (priors) AddPriors(*priors, images, cameras, options.refine_focal_length, &problem, rec);
-    for (const std::vector<image_t>& component :
-         priors ? std::vector<std::vector<image_t>>() : ImageComponents(*rec, images)) {
-      const GaugeChoice gauge = ChooseGauge(*rec, component, constant_poses, observations);
-      colmap::Image& anchor = rec->images.at(gauge.anchor);
-      problem.SetParameterBlockConstant(anchor.cam_from_world.rotation.coeffs().data());
-      problem.SetParameterBlockConstant(anchor.cam_from_world.translation.data());
-      if (gauge.scale_image != 0 && gauge.scale_coordinate >= 0) {
-        problem.SetManifold(rec->images.at(gauge.scale_image).cam_from_world.translation.data(),
-                            new ceres::SubsetManifold(3, {gauge.scale_coordinate}));
-      }
-      summary.gauge.emplace_back(gauge.anchor, gauge.scale_image);
-    }
-
-    // Intrinsics: the refined subset of each camera's parameters.
-    for (camera_t id : cameras) {
-      colmap::Camera& camera = rec->cameras.at(id);
-      const CameraModelInfo info = GetCameraModelInfo(camera.model_id);
-      std::vector<char> variable(info.num_params, 0);
-      if (options.refine_focal_length) {
-        for (int i : info.focal_idx) variable[i] = 1;
-      }
-      if (options.refine_principal_point) {
-        for (int i : info.principal_point_idx) variable[i] = 1;
-      }
-      if (options.refine_radial_distortion) {
-        for (int i : info.radial_idx) variable[i] = 1;
-      }
-      std::vector<int> constant;
-      for (int i = 0; i < info.num_params; ++i) {
-        if (!variable[i]) constant.push_back(i);
-      }
-      if (static_cast<int>(constant.size()) == info.num_params) {
-        problem.SetParameterBlockConstant(camera.params.data());
-      } else if (!constant.empty()) {
-        problem.SetManifold(camera.params.data(),
-                            new ceres::SubsetManifold(info.num_params, constant));
-      }
-    }
-
-    // Schur elimination order: points first (group 0), then cameras and poses (group 1).
-    auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
-    for (auto& [id, point] : rec->points3D) {
-      if (point.track.size() >= 2) ordering->AddElementToGroup(point.xyz.data(), 0);
-    }
-    for (image_t id : images) {
-      colmap::Image& image = rec->images.at(id);
-      ordering->AddElementToGroup(image.cam_from_world.rotation.coeffs().data(), 1);
-      ordering->AddElementToGroup(image.cam_from_world.translation.data(), 1);
-    }
-    for (camera_t id : cameras) ordering->AddElementToGroup(rec->cameras.at(id).params.data(), 1);
-
-    ceres::Solver::Options solver_options;
-    solver_options.linear_solver_ordering = ordering;
-    if (images.size() <= 60) {
-      solver_options.linear_solver_type = ceres::DENSE_SCHUR;
-    } else if (ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::SUITE_SPARSE)) {
-      solver_options.linear_solver_type = ceres::SPARSE_SCHUR;
-      solver_options.sparse_linear_algebra_library_type = ceres::SUITE_SPARSE;
-    } else {
-      solver_options.linear_solver_type = ceres::ITERATIVE_SCHUR;
-      solver_options.preconditioner_type = ceres::SCHUR_JACOBI;
-    }
-    solver_options.max_num_iterations = options.max_num_iterations;
-    solver_options.function_tolerance = options.function_tolerance;
-    solver_options.gradient_tolerance = options.gradient_tolerance;
-    solver_options.parameter_tolerance = options.parameter_tolerance;
-    solver_options.num_threads = options.num_threads > 0 ? options.num_threads : NumThreads();
-    solver_options.minimizer_progress_to_stdout = false;
-    solver_options.logging_type = ceres::SILENT;
-    summary.linear_solver = ceres::LinearSolverTypeToString(solver_options.linear_solver_type);
-
-    std::string error;
-    GTH_CHECK(solver_options.IsValid(&error)) << "ceres options: " << error;
-    const Backup backup = Save(*rec);
-    ceres::Solver::Summary ceres_summary;
-    ceres::Solve(solver_options, &problem, &ceres_summary);
-    round.num_iterations = static_cast<int>(ceres_summary.iterations.size()) - 1;
-    round.termination = ceres::TerminationTypeToString(ceres_summary.termination_type);
-    if (solve == 0) {
-      summary.num_residuals = ceres_summary.num_residuals_reduced;
-      summary.num_effective_parameters = ceres_summary.num_effective_parameters_reduced;
-    }
-    summary.num_images = static_cast<int>(images.size());
-    summary.num_cameras = static_cast<int>(cameras.size());
-    summary.num_iterations += std::max(0, round.num_iterations);
-    if (ceres_summary.IsSolutionUsable()) {
-      summary.usable = true;
-    } else {
-      Restore(backup, rec);
-    }
-    for (auto& [id, image] : rec->images) image.cam_from_world.rotation.normalize();
-    round.final_rms_px = Rms(AllErrors(*rec));
-
-    // Outliers, except after the extra solve that only settles the last removal.
-    pending_solve = false;
-    if (solve < options.num_rounds) {
-      const std::vector<double> after = AllErrors(*rec);
-      round.outlier_threshold_px =
-          std::max(options.max_reproj_error_px, options.adaptive_factor * UpperMedian(after));
-      FilterObservations(round.outlier_threshold_px, options.min_angle_deg, rec,
-                         &round.num_observations_removed, &round.num_points_removed);
-      const bool at_final_threshold = round.outlier_threshold_px <= options.max_reproj_error_px;
-      // Another solve is needed while the threshold is still adaptive or the removal changed
-      // the problem noticeably (a handful of observations out of thousands does not).
-      int observations = 0;
-      for (const auto& [id, point] : rec->points3D) observations += point.track.size();
-      pending_solve = !at_final_threshold ||
-                      round.num_observations_removed > 0.002 * std::max(observations, 1) ||
-                      (round.num_observations_removed > 0 && observations < 500);
-    }
+    const int observations =
+        Solve(options, participants, constant_poses, priors, solve == 0, rec, &round, &summary);
+    pending_solve = solve < options.num_rounds && RemoveOutliers(options, rec, &round);
     GTH_LOG(kInfo) << "refine: bundle adjustment solve " << summary.rounds.size() + 1 << ": "
-                   << images.size() << " images, " << problem.NumResidualBlocks()
+                   << participants.images.size() << " images, " << observations
                    << " observations, RMS " << std::fixed << std::setprecision(3)
                    << round.initial_rms_px << " -> " << round.final_rms_px << " px, "
                    << round.num_iterations << " iterations (" << round.termination << "), "

@@ -2,17 +2,16 @@
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
 #include <iomanip>
 #include <map>
-#include <nlohmann/json.hpp>
-#include <filesystem>
 #include <set>
 #include <sstream>
 
 #include "core/check.h"
-#include "core/log.h"
 #include "core/fs.h"
 #include "core/geometry.h"
+#include "core/log.h"
 #include "core/stats.h"
 #include "core/timer.h"
 #include "image/exif.h"
@@ -29,21 +28,6 @@ namespace gth::refine {
 namespace fs = std::filesystem;
 using colmap::camera_t;
 using colmap::image_t;
-
-const char* FrameStatusName(FrameStatus status) {
-  switch (status) {
-    case FrameStatus::kFewMatches:
-      return "few_matches";
-    case FrameStatus::kUnmatched:
-      return "unmatched";
-    case FrameStatus::kHighError:
-      return "high_error";
-    case FrameStatus::kUnsupportedChange:
-      return "unsupported_change";
-    default:
-      return "ok";
-  }
-}
 
 int ShareIntrinsics(const std::map<image_t, std::string>& group, colmap::Reconstruction* rec) {
   // Cameras of images with the same (model, width, height, group key).
@@ -119,16 +103,18 @@ std::map<image_t, std::string> ExifCameras(const std::string& image_dir,
   std::map<image_t, std::string> cameras;
   for (const auto& [id, image] : rec.images) {
     const std::string bytes = ReadTextFile((fs::path(image_dir) / image.name).string());
-    cameras[id] = image::ReadExifCamera(reinterpret_cast<const uint8_t*>(bytes.data()),
-                                        bytes.size());
+    cameras[id] =
+        image::ReadExifCamera(reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size());
   }
   return cameras;
 }
 
 // Images whose triangulated observations are below the minimum: their observations removed,
 // status set (their pose is set from the prior at the end).
-void ExcludeWeakFrames(int min_observations, std::map<image_t, FrameReport*>& frames,
-                       std::set<image_t>* excluded, colmap::Reconstruction* rec) {
+void ExcludeWeakFrames(int min_observations,
+                       std::map<image_t, FrameReport*>& frames,
+                       std::set<image_t>* excluded,
+                       colmap::Reconstruction* rec) {
   // Removing one frame can push another below the limit; repeat until stable.
   for (bool changed = true; changed;) {
     changed = false;
@@ -214,9 +200,13 @@ std::pair<double, double> PoseChange(const InitialInRefined& placement,
 
 // Guided matching in rec's geometry over the first selection's pairs and each image's nearest
 // adjusted cameras (frames in `excluded` left out); replaces *tracks when it found any.
-bool MatchGuided(const RefineOptions& options, int round, const std::vector<ImagePair>& first_pairs,
-                 const FeatureMap& features, const std::set<image_t>& excluded,
-                 const colmap::Reconstruction& rec, RefineReport* report,
+bool MatchGuided(const RefineOptions& options,
+                 int round,
+                 const std::vector<ImagePair>& first_pairs,
+                 const FeatureMap& features,
+                 const std::set<image_t>& excluded,
+                 const colmap::Reconstruction& rec,
+                 RefineReport* report,
                  std::vector<Track>* tracks) {
   PairSelectionOptions near = options.pairs;
   near.num_pose_neighbors = options.guided_matching.num_pose_neighbors;
@@ -257,24 +247,53 @@ bool MatchGuided(const RefineOptions& options, int round, const std::vector<Imag
   return true;
 }
 
-}  // namespace
-
-RefineReport RefineReconstruction(const RefineOptions& options,
-                                  const std::string& image_dir,
-                                  colmap::Reconstruction* rec) {
-  GTH_CHECK(rec != nullptr);
-  options.Check();
-  Timer total;
+// What one refinement carries from stage to stage.
+struct RefineRun {
+  explicit RefineRun(colmap::Reconstruction* model) : rec(model) {}
+  RefineRun(const RefineRun&) = delete;
+  colmap::Reconstruction* rec;
   RefineReport report;
-  report.num_images = static_cast<int>(rec->images.size());
-  report.num_input_cameras = static_cast<int>(rec->cameras.size());
-  report.camera_sharing = CameraSharingName(options.camera_sharing);
+  std::map<image_t, FrameReport*> frames;  // into report.frames, by image id
+  std::map<image_t, colmap::Rigid3d> initial_poses;
+  std::map<camera_t, double> initial_focal;
+  std::set<image_t> excluded;  // not adjusted: they take their prior pose at the end
+  double scale = 1;            // of the initial centres (the priors' and changes' unit)
+  AdjustmentPriors priors;
+  const AdjustmentPriors* use_priors = nullptr;  // null without priors
+  BundleAdjustmentOptions ba_options;
+  // Inside the adjustment stage, the seconds of its triangulations, guided matching and
+  // verifications (reported under their own stages).
+  double triangulation_seconds = 0, verification_seconds = 0;
 
-  // Validate the input before any work: image files, cameras.
-  CheckImagesExist(image_dir, *rec);
-  for (const auto& [id, image] : rec->images) {
-    auto camera = rec->cameras.find(image.camera_id);
-    GTH_USER_CHECK(camera != rec->cameras.end())
+  std::set<image_t> Accepted() const {
+    std::set<image_t> accepted;
+    for (const auto& [id, frame] : frames) {
+      if (!excluded.count(id)) accepted.insert(id);
+    }
+    return accepted;
+  }
+  void ExcludeWeak(int min_observations) {
+    ExcludeWeakFrames(min_observations, frames, &excluded, rec);
+  }
+  void Adjust(const BundleAdjustmentOptions& o) {
+    report.adjustments.push_back(BundleAdjust(o, rec, {}, use_priors));
+  }
+};
+
+// The first matches, verified, and their tracks.
+struct Correspondences {
+  FeatureMap features;
+  std::vector<ImagePair> pairs;
+  std::vector<PairMatches> matches;
+  std::vector<Track> tracks;
+};
+
+// Every image file present, every camera known and supported, every pose finite.
+void CheckModel(const std::string& image_dir, const colmap::Reconstruction& rec) {
+  CheckImagesExist(image_dir, rec);
+  for (const auto& [id, image] : rec.images) {
+    auto camera = rec.cameras.find(image.camera_id);
+    GTH_USER_CHECK(camera != rec.cameras.end())
         << "image " << id << " '" << image.name << "': camera " << image.camera_id
         << " is not in the model";
     CheckCameraSupported(camera->second);
@@ -283,27 +302,30 @@ RefineReport RefineReconstruction(const RefineOptions& options,
                    image.cam_from_world.translation.allFinite())
         << "image " << id << " '" << image.name << "': pose is not finite";
   }
-  std::map<image_t, FrameReport*> frames;
-  report.frames.resize(rec->images.size());
-  {
-    size_t i = 0;
-    for (auto& [id, image] : rec->images) {
-      image.cam_from_world.rotation.normalize();
-      report.frames[i].image_id = id;
-      report.frames[i].name = image.name;
-      frames[id] = &report.frames[i++];
-    }
-  }
-  std::map<image_t, colmap::Rigid3d> initial_poses;
-  for (const auto& [id, image] : rec->images) initial_poses[id] = image.cam_from_world;
-  if (rec->images.empty()) {
-    report.warnings.push_back("the model has no images; nothing to refine");
-    GTH_LOG(kWarning) << "refine: " << report.warnings.back();
-    report.seconds.total = total.Seconds();
-    return report;
-  }
+}
 
-  // Cameras as the adjustment wants them.
+// The report's frames, and the initial poses (rotations normalised).
+void StartReport(const RefineOptions& options, RefineRun* run) {
+  colmap::Reconstruction& rec = *run->rec;
+  RefineReport& report = run->report;
+  report.num_images = static_cast<int>(rec.images.size());
+  report.num_input_cameras = static_cast<int>(rec.cameras.size());
+  report.camera_sharing = CameraSharingName(options.camera_sharing);
+  report.frames.resize(rec.images.size());
+  size_t i = 0;
+  for (auto& [id, image] : rec.images) {
+    image.cam_from_world.rotation.normalize();
+    report.frames[i].image_id = id;
+    report.frames[i].name = image.name;
+    run->frames[id] = &report.frames[i++];
+  }
+  for (const auto& [id, image] : rec.images) run->initial_poses[id] = image.cam_from_world;
+}
+
+// Cameras as the adjustment wants them: shared, square pixels, a radial term when asked; the
+// initial focal lengths (the focal priors).
+void PrepareCameras(const RefineOptions& options, const std::string& image_dir, RefineRun* run) {
+  colmap::Reconstruction* rec = run->rec;
   if (options.camera_sharing != CameraSharing::kPerImage) {
     ShareIntrinsics(options.camera_sharing == CameraSharing::kAuto
                         ? ExifCameras(image_dir, *rec)
@@ -313,58 +335,65 @@ RefineReport RefineReconstruction(const RefineOptions& options,
   if (options.square_pixel_tolerance >= 0) UseSquarePixels(options.square_pixel_tolerance, rec);
   if (options.radial == RadialRule::kOn) AddRadialDistortion(rec);
   // Distortion terms a camera has are refined unless the rule is off (a camera without any has
-  // nothing to refine; the auto rule may add one below).
-  BundleAdjustmentOptions ba_options = options.bundle_adjustment;
-  ba_options.refine_radial_distortion = options.radial != RadialRule::kOff;
-  std::map<camera_t, double> initial_focal;
-  for (const auto& [id, camera] : rec->cameras) initial_focal[id] = MeanFocalLength(camera);
+  // nothing to refine; the auto rule may add one later).
+  run->ba_options = options.bundle_adjustment;
+  run->ba_options.refine_radial_distortion = options.radial != RadialRule::kOff;
+  for (const auto& [id, camera] : rec->cameras) run->initial_focal[id] = MeanFocalLength(camera);
+}
 
-  // Priors: the initial poses and focal lengths, the position sigma in scene-scale units.
+// Priors: the initial poses and focal lengths, the position sigma in scene-scale units.
+void SetPriors(const PriorOptions& options, RefineRun* run) {
   std::vector<Eigen::Vector3d> centers;
-  for (const auto& [id, pose] : initial_poses) centers.push_back(CameraCenter(pose));
-  {
-    Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-    for (const auto& c : centers) mean += c / centers.size();
-    double sum = 0;
-    for (const auto& c : centers) sum += (c - mean).squaredNorm();
-    report.scene_scale = std::sqrt(sum / centers.size());
-  }
+  for (const auto& [id, pose] : run->initial_poses) centers.push_back(CameraCenter(pose));
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (const auto& c : centers) mean += c / centers.size();
+  double sum = 0;
+  for (const auto& c : centers) sum += (c - mean).squaredNorm();
+  run->report.scene_scale = std::sqrt(sum / centers.size());
   // All cameras at one point (a rotation-only model): centres have no scale; one model unit.
-  const double scale = report.scene_scale > 0 ? report.scene_scale : 1.0;
-  AdjustmentPriors priors;
-  priors.cam_from_world = initial_poses;
-  priors.focal = initial_focal;
-  priors.rotation_sigma_deg = options.priors.rotation_sigma_deg;
-  priors.position_sigma = options.priors.position_sigma * scale;
-  priors.focal_sigma = options.priors.focal_sigma;
-  report.priors = options.priors.enabled;
-  const AdjustmentPriors* use_priors = options.priors.enabled ? &priors : nullptr;
+  run->scale = run->report.scene_scale > 0 ? run->report.scene_scale : 1.0;
+  AdjustmentPriors& priors = run->priors;
+  priors.cam_from_world = run->initial_poses;
+  priors.focal = run->initial_focal;
+  priors.rotation_sigma_deg = options.rotation_sigma_deg;
+  priors.position_sigma = options.position_sigma * run->scale;
+  priors.focal_sigma = options.focal_sigma;
+  run->report.priors = options.enabled;
+  run->use_priors = options.enabled ? &priors : nullptr;
+}
 
-  // 1-5: correspondences.
+// Stages 1-5: features, pairs, matches, verification, tracks.
+Correspondences FindCorrespondences(const RefineOptions& options,
+                                    const std::string& image_dir,
+                                    RefineRun* run) {
+  const colmap::Reconstruction& rec = *run->rec;
+  RefineReport& report = run->report;
+  Correspondences c;
   Timer timer;
-  const FeatureMap features = ExtractFeatures(options.sift, image_dir, *rec);
+  c.features = ExtractFeatures(options.sift, image_dir, rec);
   report.seconds.features = timer.Seconds();
-  for (auto& [id, f] : features) frames.at(id)->num_features = static_cast<int>(f.keypoints.size());
+  for (auto& [id, f] : c.features)
+    run->frames.at(id)->num_features = static_cast<int>(f.keypoints.size());
 
   timer.Restart();
-  const std::vector<ImagePair> pairs = SelectPairs(options.pairs, *rec, features);
+  c.pairs = SelectPairs(options.pairs, rec, c.features);
   report.seconds.pairs = timer.Seconds();
-  report.num_pairs_selected = static_cast<int>(pairs.size());
-  for (const ImagePair& p : pairs) {
-    ++frames.at(p.image_id1)->num_pairs;
-    ++frames.at(p.image_id2)->num_pairs;
+  report.num_pairs_selected = static_cast<int>(c.pairs.size());
+  for (const ImagePair& p : c.pairs) {
+    ++run->frames.at(p.image_id1)->num_pairs;
+    ++run->frames.at(p.image_id2)->num_pairs;
   }
-  GTH_LOG(kInfo) << "refine: " << pairs.size() << " pairs selected for " << rec->images.size()
+  GTH_LOG(kInfo) << "refine: " << c.pairs.size() << " pairs selected for " << rec.images.size()
                  << " images";
 
   timer.Restart();
-  const std::vector<PairMatches> matches = MatchPairs(options.matching, pairs, features);
+  c.matches = MatchPairs(options.matching, c.pairs, c.features);
   report.seconds.matching = timer.Seconds();
-  for (const PairMatches& m : matches) report.num_pairs_matched += !m.matches.empty();
+  for (const PairMatches& m : c.matches) report.num_pairs_matched += !m.matches.empty();
 
   timer.Restart();
   const std::vector<VerifiedPair> verified =
-      VerifyMatches(options.verification, *rec, features, matches);
+      VerifyMatches(options.verification, rec, c.features, c.matches);
   report.seconds.verification = timer.Seconds();
   for (const VerifiedPair& v : verified) {
     if (v.method == VerificationMethod::kRejected) continue;
@@ -373,245 +402,280 @@ RefineReport RefineReconstruction(const RefineOptions& options,
     report.num_pairs_refined_pose += v.method == VerificationMethod::kRefinedPose;
     report.num_pairs_ransac += v.method == VerificationMethod::kRansac;
     for (image_t id : {v.pair.image_id1, v.pair.image_id2}) {
-      ++frames.at(id)->num_verified_pairs;
-      frames.at(id)->num_verified_matches += static_cast<int>(v.inliers.size());
+      ++run->frames.at(id)->num_verified_pairs;
+      run->frames.at(id)->num_verified_matches += static_cast<int>(v.inliers.size());
     }
   }
-  GTH_LOG(kInfo) << "refine: " << report.num_pairs_verified << " of " << pairs.size()
+  GTH_LOG(kInfo) << "refine: " << report.num_pairs_verified << " of " << c.pairs.size()
                  << " pairs verified (" << report.num_pairs_initial_pose << " by the initial pose, "
                  << report.num_pairs_refined_pose << " by the re-estimated pose, "
                  << report.num_pairs_ransac << " by RANSAC)";
 
   timer.Restart();
-  std::vector<Track> tracks = BuildTracks(verified, options.triangulation.min_track_length);
+  c.tracks = BuildTracks(verified, options.triangulation.min_track_length);
   report.seconds.tracks = timer.Seconds();
-  report.num_tracks = static_cast<int>(tracks.size());
+  report.num_tracks = static_cast<int>(c.tracks.size());
+  return c;
+}
 
-  // 6: keypoints as points2D, points from the initial poses.
-  SetKeypoints(features, rec);
-  std::set<image_t> excluded;
-  for (auto& [id, frame] : frames) {
+// Stage 6: the keypoints as points2D, the tracks' points from the initial poses.
+void TriangulateFromInitialPoses(const RefineOptions& options,
+                                 const Correspondences& c,
+                                 RefineRun* run) {
+  colmap::Reconstruction* rec = run->rec;
+  SetKeypoints(c.features, rec);
+  for (auto& [id, frame] : run->frames) {
     if (frame->num_verified_pairs == 0) {
       frame->status = FrameStatus::kUnmatched;
       frame->reason = "no verified image pair";
     }
   }
-  timer.Restart();
-  report.initial_triangulation = Triangulate(options.triangulation, tracks, rec, {}, &features);
-  report.seconds.triangulation = timer.Seconds();
-  const int min_observations = options.acceptance.min_observations;
-  ExcludeWeakFrames(min_observations, frames, &excluded, rec);
-  {
-    const ReprojectionStats initial = ComputeReprojectionStats(*rec);
-    report.initial_rms_px = initial.rms_px;
-    for (auto& [id, rms] : initial.image_rms_px) frames.at(id)->initial_rms_px = rms;
-  }
+  Timer timer;
+  run->report.initial_triangulation =
+      Triangulate(options.triangulation, c.tracks, rec, {}, &c.features);
+  run->report.seconds.triangulation = timer.Seconds();
+  run->ExcludeWeak(options.acceptance.min_observations);
+  const ReprojectionStats initial = ComputeReprojectionStats(*rec);
+  run->report.initial_rms_px = initial.rms_px;
+  for (auto& [id, rms] : initial.image_rms_px) run->frames.at(id)->initial_rms_px = rms;
+}
 
-  // 7-9: adjust; verify the matches again in the adjusted geometry, triangulate their tracks
-  // and adjust, a few times; match again in the adjusted geometry and adjust once more per
-  // round; then the radial rule.
-  timer.Restart();
-  double other_seconds = 0;     // triangulation and guided matching inside this stage
-  double reverify_seconds = 0;  // verification inside this stage
-  auto adjust = [&](const BundleAdjustmentOptions& o, colmap::Reconstruction* r) {
-    report.adjustments.push_back(BundleAdjust(o, r, {}, use_priors));
-  };
-  TriangulationOptions final_triangulation = options.triangulation;
-  final_triangulation.max_reproj_error_px = options.bundle_adjustment.max_reproj_error_px;
-  auto triangulate_and_adjust = [&](const std::string& what) {
-    Timer stage;
-    const TriangulationStats stats =
-        Triangulate(final_triangulation, tracks, rec, excluded, &features);
-    other_seconds += stage.Seconds();
-    GTH_LOG(kInfo) << "refine: " << what << ": " << stats.num_points << " points from "
-                   << stats.num_tracks << " tracks";
-    ExcludeWeakFrames(min_observations, frames, &excluded, rec);
-    if (!rec->points3D.empty()) {
-      adjust(ba_options, rec);
-      ExcludeWeakFrames(min_observations, frames, &excluded, rec);
+// The tracks triangulated in the current geometry (the adjustment's error bound) and adjusted.
+void TriangulateAndAdjust(const RefineOptions& options,
+                          const std::string& what,
+                          const Correspondences& c,
+                          RefineRun* run) {
+  TriangulationOptions triangulation = options.triangulation;
+  triangulation.max_reproj_error_px = options.bundle_adjustment.max_reproj_error_px;
+  Timer stage;
+  const TriangulationStats stats =
+      Triangulate(triangulation, c.tracks, run->rec, run->excluded, &c.features);
+  run->triangulation_seconds += stage.Seconds();
+  GTH_LOG(kInfo) << "refine: " << what << ": " << stats.num_points << " points from "
+                 << stats.num_tracks << " tracks";
+  run->ExcludeWeak(options.acceptance.min_observations);
+  if (!run->rec->points3D.empty()) {
+    run->Adjust(run->ba_options);
+    run->ExcludeWeak(options.acceptance.min_observations);
+  }
+}
+
+// The first matches verified again against the adjusted poses (without RANSAC, see
+// RefineOptions::num_retriangulation_rounds), their tracks triangulated and adjusted, until a
+// round turns no camera by more than retriangulation_min_change_deg. The first tracks hold the
+// inliers of relative poses degrees off; the adjusted ones tell the true matches from the
+// look-alikes that fitted those poses.
+void VerifyAgainInAdjustedGeometry(const RefineOptions& options,
+                                   Correspondences* c,
+                                   RefineRun* run) {
+  const colmap::Reconstruction& rec = *run->rec;
+  VerificationOptions reverification = options.verification;
+  reverification.ransac = false;
+  for (int round = 0; round < options.num_retriangulation_rounds && !rec.points3D.empty();
+       ++round) {
+    std::map<image_t, Eigen::Matrix3d> before;
+    for (const auto& [id, image] : rec.images) {
+      if (!run->excluded.count(id)) before[id] = image.cam_from_world.rotation.toRotationMatrix();
     }
-  };
-  if (!rec->points3D.empty()) {
-    adjust(ba_options, rec);
-    ExcludeWeakFrames(min_observations, frames, &excluded, rec);
-    // Against the adjusted poses, without RANSAC (see RefineOptions::num_retriangulation_rounds).
-    VerificationOptions reverification = options.verification;
-    reverification.ransac = false;
-    for (int round = 0; round < options.num_retriangulation_rounds && !rec->points3D.empty();
-         ++round) {
-      std::map<image_t, Eigen::Matrix3d> before;
-      for (const auto& [id, image] : rec->images) {
-        if (!excluded.count(id)) before[id] = image.cam_from_world.rotation.toRotationMatrix();
-      }
-      // The first tracks hold the inliers of relative poses degrees off; the adjusted ones tell
-      // the true matches from the look-alikes that fitted those poses.
-      Timer stage;
-      const std::vector<VerifiedPair> again =
-          VerifyMatches(reverification, *rec, features, matches);
-      tracks = BuildTracks(again, options.triangulation.min_track_length);
-      reverify_seconds += stage.Seconds();
-      const auto num_verified = std::count_if(
-          again.begin(), again.end(),
-          [](const VerifiedPair& v) { return v.method != VerificationMethod::kRejected; });
-      triangulate_and_adjust("round " + std::to_string(round + 1) + "/" +
+    Timer stage;
+    const std::vector<VerifiedPair> again =
+        VerifyMatches(reverification, rec, c->features, c->matches);
+    c->tracks = BuildTracks(again, options.triangulation.min_track_length);
+    run->verification_seconds += stage.Seconds();
+    const auto num_verified = std::count_if(again.begin(), again.end(), [](const VerifiedPair& v) {
+      return v.method != VerificationMethod::kRejected;
+    });
+    TriangulateAndAdjust(options,
+                         "round " + std::to_string(round + 1) + "/" +
                              std::to_string(options.num_retriangulation_rounds) +
                              " in the adjusted geometry, " + std::to_string(num_verified) +
-                             " pairs verified");
-      double largest_change = 0;
-      for (const auto& [id, rotation] : before) {
-        if (excluded.count(id)) continue;
-        largest_change = std::max(
-            largest_change,
-            RotationAngleDeg(rec->images.at(id).cam_from_world.rotation.toRotationMatrix() *
-                             rotation.transpose()));
-      }
-      GTH_LOG(kInfo) << "refine: the round turned the cameras by at most " << largest_change
-                     << " deg";
-      if (largest_change <= options.retriangulation_min_change_deg) break;
+                             " pairs verified",
+                         *c, run);
+    double largest_change = 0;
+    for (const auto& [id, rotation] : before) {
+      if (run->excluded.count(id)) continue;
+      largest_change =
+          std::max(largest_change,
+                   RotationAngleDeg(rec.images.at(id).cam_from_world.rotation.toRotationMatrix() *
+                                    rotation.transpose()));
     }
-    const int rounds = options.guided_matching.enabled ? options.guided_matching.num_rounds : 0;
-    for (int round = 0; round < rounds && !rec->points3D.empty(); ++round) {
-      Timer stage;
-      const bool matched =
-          MatchGuided(options, round, pairs, features, excluded, *rec, &report, &tracks);
-      other_seconds += stage.Seconds();
-      if (!matched) break;
-      triangulate_and_adjust("triangulation of the guided tracks");
-    }
+    GTH_LOG(kInfo) << "refine: the round turned the cameras by at most " << largest_change
+                   << " deg";
+    if (largest_change <= options.retriangulation_min_change_deg) break;
   }
+}
+
+// Stages 7-8: adjust; verify, triangulate and adjust again in the adjusted geometry; guided
+// matching in it, each round triangulated and adjusted once more.
+void AdjustInRounds(const RefineOptions& options, Correspondences* c, RefineRun* run) {
+  if (run->rec->points3D.empty()) return;
+  run->Adjust(run->ba_options);
+  run->ExcludeWeak(options.acceptance.min_observations);
+  VerifyAgainInAdjustedGeometry(options, c, run);
+  const int rounds = options.guided_matching.enabled ? options.guided_matching.num_rounds : 0;
+  for (int round = 0; round < rounds && !run->rec->points3D.empty(); ++round) {
+    Timer stage;
+    const bool matched = MatchGuided(options, round, c->pairs, c->features, run->excluded,
+                                     *run->rec, &run->report, &c->tracks);
+    run->triangulation_seconds += stage.Seconds();
+    if (!matched) break;
+    TriangulateAndAdjust(options, "triangulation of the guided tracks", *c, run);
+  }
+}
+
+// The radial rule (RadialRule::kAuto): a radial term is kept when it lowers the median error by
+// radial_min_gain without moving a focal by more than radial_max_focal_change.
+void ApplyRadialRule(const RefineOptions& options, RefineRun* run) {
+  colmap::Reconstruction* rec = run->rec;
   bool any_undistorted = false;
   for (const auto& [id, camera] : rec->cameras) any_undistorted |= !HasDistortion(camera);
-  if (options.radial == RadialRule::kAuto && any_undistorted && !rec->points3D.empty()) {
-    colmap::Reconstruction with_radial = *rec;
-    AddRadialDistortion(&with_radial);
-    BundleAdjustmentOptions radial_options = ba_options;
-    radial_options.refine_radial_distortion = true;
-    const BundleAdjustmentSummary summary =
-        BundleAdjust(radial_options, &with_radial, {}, use_priors);
-    const double before = ComputeReprojectionStats(*rec).median_px;
-    const double after = ComputeReprojectionStats(with_radial).median_px;
-    double focal_change = 0;
-    for (const auto& [id, camera] : with_radial.cameras) {
-      focal_change = std::max(
-          focal_change, std::abs(MeanFocalLength(camera) / MeanFocalLength(rec->cameras.at(id)) - 1));
-    }
-    std::ostringstream decision;
-    decision << std::setprecision(3) << "median error " << before << " px without, " << after
-             << " px with a radial term, focal changed by " << 100 * focal_change << "%";
-    const bool keep = summary.usable && after <= (1 - options.radial_min_gain) * before &&
-                      focal_change <= options.radial_max_focal_change;
-    report.radial_decision = (keep ? "added: " : "not added: ") + decision.str();
-    if (keep) {
-      *rec = std::move(with_radial);
-      report.adjustments.push_back(summary);
-      ExcludeWeakFrames(min_observations, frames, &excluded, rec);
-    }
-  } else {
-    report.radial_decision = std::string("rule ") + RadialRuleName(options.radial) +
-                             (any_undistorted ? "" : " (the cameras have distortion terms)");
+  if (options.radial != RadialRule::kAuto || !any_undistorted || rec->points3D.empty()) {
+    run->report.radial_decision = std::string("rule ") + RadialRuleName(options.radial) +
+                                  (any_undistorted ? "" : " (the cameras have distortion terms)");
+    return;
   }
+  colmap::Reconstruction with_radial = *rec;
+  AddRadialDistortion(&with_radial);
+  BundleAdjustmentOptions radial_options = run->ba_options;
+  radial_options.refine_radial_distortion = true;
+  const BundleAdjustmentSummary summary =
+      BundleAdjust(radial_options, &with_radial, {}, run->use_priors);
+  const double before = ComputeReprojectionStats(*rec).median_px;
+  const double after = ComputeReprojectionStats(with_radial).median_px;
+  double focal_change = 0;
+  for (const auto& [id, camera] : with_radial.cameras) {
+    focal_change = std::max(
+        focal_change, std::abs(MeanFocalLength(camera) / MeanFocalLength(rec->cameras.at(id)) - 1));
+  }
+  std::ostringstream decision;
+  decision << std::setprecision(3) << "median error " << before << " px without, " << after
+           << " px with a radial term, focal changed by " << 100 * focal_change << "%";
+  const bool keep = summary.usable && after <= (1 - options.radial_min_gain) * before &&
+                    focal_change <= options.radial_max_focal_change;
+  run->report.radial_decision = (keep ? "added: " : "not added: ") + decision.str();
+  if (keep) {
+    *rec = std::move(with_radial);
+    run->report.adjustments.push_back(summary);
+    run->ExcludeWeak(options.acceptance.min_observations);
+  }
+}
 
-  // 10: acceptance. A rejected frame's observations go, the rest is adjusted again without it.
+// Why an adjusted frame is not supported by its tracks (the status it then gets, and the
+// reason), or kOk.
+FrameStatus CheckFrame(const AcceptanceOptions& options,
+                       int anchored,
+                       double rms,
+                       double max_rms,
+                       double rotation,
+                       double center,
+                       double model_scale,
+                       std::string* reason) {
+  std::ostringstream why;
+  why << std::setprecision(3);
+  FrameStatus status = FrameStatus::kOk;
+  if (anchored < options.min_anchored_observations) {
+    status = FrameStatus::kFewMatches;
+    why << anchored << " observations of points two other frames see (at least "
+        << options.min_anchored_observations << " needed)";
+  } else if (rms > max_rms) {
+    status = FrameStatus::kHighError;
+    why << "RMS reprojection error " << rms << " px (at most " << max_rms << " px)";
+  } else if (rotation > options.max_rotation_change_deg ||
+             center > options.max_position_change * model_scale) {
+    status = FrameStatus::kUnsupportedChange;
+    why << "moved " << rotation << " deg and " << center / model_scale
+        << " scene scales from its initial pose (at most " << options.max_rotation_change_deg
+        << " deg, " << options.max_position_change << ")";
+  }
+  *reason = why.str();
+  return status;
+}
+
+// Stage 9: acceptance. A rejected frame's observations go and the rest is adjusted again without
+// it, up to three times.
+void AcceptFrames(const AcceptanceOptions& options, RefineRun* run) {
+  colmap::Reconstruction* rec = run->rec;
   for (int pass = 0; pass < 3 && !rec->points3D.empty(); ++pass) {
-    std::set<image_t> accepted;
-    for (const auto& [id, frame] : frames) {
-      if (!excluded.count(id)) accepted.insert(id);
-    }
+    const std::set<image_t> accepted = run->Accepted();
     const ReprojectionStats stats = ComputeReprojectionStats(*rec);
     std::vector<double> frame_rms;
     for (const auto& [id, rms] : stats.image_rms_px) frame_rms.push_back(rms);
     const double max_rms =
-        std::max(options.acceptance.max_rms_px, options.acceptance.rms_factor * UpperMedian(frame_rms));
-    const InitialInRefined placement = InitialToRefined(initial_poses, *rec, accepted);
-    const double model_scale = scale * placement.centers.scale;
+        std::max(options.max_rms_px, options.rms_factor * UpperMedian(frame_rms));
+    const InitialInRefined placement = InitialToRefined(run->initial_poses, *rec, accepted);
+    const double model_scale = run->scale * placement.centers.scale;
     const std::map<image_t, int> anchored_counts = AnchoredObservations(*rec);
     bool rejected = false;
     for (image_t id : accepted) {
-      FrameReport* frame = frames.at(id);
+      FrameReport* frame = run->frames.at(id);
       const double rms = stats.image_rms_px.count(id) ? stats.image_rms_px.at(id) : 0;
       const auto [rotation, center] =
-          PoseChange(placement, initial_poses.at(id), rec->images.at(id).cam_from_world);
-      std::ostringstream reason;
-      reason << std::setprecision(3);
+          PoseChange(placement, run->initial_poses.at(id), rec->images.at(id).cam_from_world);
       const int anchored = anchored_counts.count(id) ? anchored_counts.at(id) : 0;
-      if (anchored < options.acceptance.min_anchored_observations) {
-        frame->status = FrameStatus::kFewMatches;
-        reason << anchored << " observations of points two other frames see (at least "
-               << options.acceptance.min_anchored_observations << " needed)";
-      } else if (rms > max_rms) {
-        frame->status = FrameStatus::kHighError;
-        reason << "RMS reprojection error " << rms << " px (at most " << max_rms << " px)";
-      } else if (rotation > options.acceptance.max_rotation_change_deg ||
-                 center > options.acceptance.max_position_change * model_scale) {
-        frame->status = FrameStatus::kUnsupportedChange;
-        reason << "moved " << rotation << " deg and " << center / model_scale
-               << " scene scales from its initial pose (at most "
-               << options.acceptance.max_rotation_change_deg << " deg, "
-               << options.acceptance.max_position_change << ")";
-      } else {
-        continue;
-      }
-      frame->reason = reason.str();
-      excluded.insert(id);
+      std::string reason;
+      const FrameStatus status =
+          CheckFrame(options, anchored, rms, max_rms, rotation, center, model_scale, &reason);
+      if (status == FrameStatus::kOk) continue;
+      frame->status = status;
+      frame->reason = reason;
+      run->excluded.insert(id);
       RemoveImageObservations(id, rec);
       rejected = true;
     }
     if (!rejected) break;
-    ExcludeWeakFrames(min_observations, frames, &excluded, rec);
-    if (!rec->points3D.empty()) adjust(ba_options, rec);
-    ExcludeWeakFrames(min_observations, frames, &excluded, rec);
+    run->ExcludeWeak(options.min_observations);
+    if (!rec->points3D.empty()) run->Adjust(run->ba_options);
+    run->ExcludeWeak(options.min_observations);
   }
-  report.seconds.bundle_adjustment = timer.Seconds() - other_seconds - reverify_seconds;
-  report.seconds.triangulation += other_seconds;
-  report.seconds.verification += reverify_seconds;
-  for (const BundleAdjustmentSummary& s : report.adjustments) {
-    report.num_iterations += s.num_iterations;
-    report.num_solves += static_cast<int>(s.rounds.size());
-  }
-  if (rec->points3D.empty()) {
-    report.warnings.push_back(
-        "no point could be triangulated (too few matches, or cameras without baseline); every "
-        "frame keeps its initial pose");
-    GTH_LOG(kWarning) << "refine: " << report.warnings.back();
-  }
+}
 
-  // Prior-held poses: where the initial model put the frame relative to the accepted ones, in the
-  // refined model (with priors that map stays near the identity); the initial pose itself when
-  // fewer than three accepted frames determine the map.
-  std::set<image_t> accepted;
-  for (const auto& [id, frame] : frames) {
-    if (!excluded.count(id)) accepted.insert(id);
-  }
+// Prior-held poses: where the initial model put the frame relative to the accepted ones, in the
+// refined model (with priors that map stays near the identity); the initial pose itself when
+// fewer than three accepted frames determine the map. Returns the map.
+InitialInRefined HoldRejectedFrames(RefineRun* run) {
+  const std::set<image_t> accepted = run->Accepted();
   const bool carried = accepted.size() >= 3;
   const InitialInRefined placement =
-      carried ? InitialToRefined(initial_poses, *rec, accepted) : InitialInRefined();
-  for (image_t id : excluded) {
-    const colmap::Rigid3d& initial = initial_poses.at(id);
-    rec->images.at(id).cam_from_world = carried ? placement.Carry(initial) : initial;
-    frames.at(id)->prior_held_pose = true;
+      carried ? InitialToRefined(run->initial_poses, *run->rec, accepted) : InitialInRefined();
+  for (image_t id : run->excluded) {
+    const colmap::Rigid3d& initial = run->initial_poses.at(id);
+    run->rec->images.at(id).cam_from_world = carried ? placement.Carry(initial) : initial;
+    run->frames.at(id)->prior_held_pose = true;
   }
+  RefineReport& report = run->report;
   report.alignment_scale = placement.centers.scale;
   report.alignment_rotation_deg = RotationAngleDeg(placement.centers.rotation);
   report.alignment_orientation_rotation_deg = RotationAngleDeg(placement.orientation);
   report.alignment_disagreement_deg =
       RotationAngleDeg(placement.orientation * placement.centers.rotation.transpose());
+  return placement;
+}
 
-  // Final numbers.
-  const ReprojectionStats final_stats = ComputeReprojectionStats(*rec);
+// The final numbers: per frame, per camera, and the warnings on the whole model.
+void Summarize(const AcceptanceOptions& options,
+               const InitialInRefined& placement,
+               RefineRun* run) {
+  const colmap::Reconstruction& rec = *run->rec;
+  RefineReport& report = run->report;
+  for (const BundleAdjustmentSummary& s : report.adjustments) {
+    report.num_iterations += s.num_iterations;
+    report.num_solves += static_cast<int>(s.rounds.size());
+  }
+  const ReprojectionStats final_stats = ComputeReprojectionStats(rec);
   report.final_rms_px = final_stats.rms_px;
   report.num_observations = final_stats.num_observations;
-  report.num_points = static_cast<int>(rec->points3D.size());
+  report.num_points = static_cast<int>(rec.points3D.size());
   std::vector<double> changes;
-  const std::map<image_t, int> anchored_counts = AnchoredObservations(*rec);
-  for (auto& [id, frame] : frames) {
+  const std::map<image_t, int> anchored_counts = AnchoredObservations(rec);
+  for (auto& [id, frame] : run->frames) {
     frame->num_anchored_observations = anchored_counts.count(id) ? anchored_counts.at(id) : 0;
     frame->num_observations =
         final_stats.image_observations.count(id) ? final_stats.image_observations.at(id) : 0;
     frame->final_rms_px = final_stats.image_rms_px.count(id) ? final_stats.image_rms_px.at(id) : 0;
     const auto [rotation, center] =
-        PoseChange(placement, initial_poses.at(id), rec->images.at(id).cam_from_world);
+        PoseChange(placement, run->initial_poses.at(id), rec.images.at(id).cam_from_world);
     frame->rotation_change_deg = rotation;
-    frame->center_change = center / (scale * placement.centers.scale);
+    frame->center_change = center / (run->scale * placement.centers.scale);
     if (frame->status == FrameStatus::kOk) changes.push_back(rotation);
     report.num_frames_ok += frame->status == FrameStatus::kOk;
     if (frame->status != FrameStatus::kOk) {
@@ -621,173 +685,63 @@ RefineReport RefineReconstruction(const RefineOptions& options,
     }
   }
   report.median_rotation_change_deg = UpperMedian(changes);
-  if (report.median_rotation_change_deg > options.acceptance.warn_rotation_change_deg) {
+  if (report.median_rotation_change_deg > options.warn_rotation_change_deg) {
     std::ostringstream w;
     w << std::setprecision(3) << "the refined cameras differ from the initial ones by "
       << report.median_rotation_change_deg << " deg (median over the adjusted frames, more than "
-      << options.acceptance.warn_rotation_change_deg
-      << "): the initial model or the matches are wrong";
+      << options.warn_rotation_change_deg << "): the initial model or the matches are wrong";
     report.warnings.push_back(w.str());
     GTH_LOG(kWarning) << "refine: " << report.warnings.back();
   }
   std::map<camera_t, int> users;
-  for (const auto& [id, image] : rec->images) ++users[image.camera_id];
-  for (const auto& [id, camera] : rec->cameras) {
+  for (const auto& [id, image] : rec.images) ++users[image.camera_id];
+  for (const auto& [id, camera] : rec.cameras) {
     report.cameras.push_back({id, colmap::CameraModelName(camera.model_id), users[id],
-                              initial_focal.count(id) ? initial_focal.at(id) : 0,
+                              run->initial_focal.count(id) ? run->initial_focal.at(id) : 0,
                               MeanFocalLength(camera), camera.params});
   }
+}
+
+}  // namespace
+
+RefineReport RefineReconstruction(const RefineOptions& options,
+                                  const std::string& image_dir,
+                                  colmap::Reconstruction* rec) {
+  GTH_CHECK(rec != nullptr);
+  options.Check();
+  Timer total;
+  CheckModel(image_dir, *rec);  // before any work
+  RefineRun run(rec);
+  StartReport(options, &run);
+  if (rec->images.empty()) {
+    run.report.warnings.push_back("the model has no images; nothing to refine");
+    GTH_LOG(kWarning) << "refine: " << run.report.warnings.back();
+    run.report.seconds.total = total.Seconds();
+    return std::move(run.report);
+  }
+  PrepareCameras(options, image_dir, &run);
+  SetPriors(options.priors, &run);
+  Correspondences correspondences = FindCorrespondences(options, image_dir, &run);  // 1-5
+  TriangulateFromInitialPoses(options, correspondences, &run);                      // 6
+  Timer adjustment;
+  AdjustInRounds(options, &correspondences, &run);  // 7-8
+  ApplyRadialRule(options, &run);
+  AcceptFrames(options.acceptance, &run);  // 9
+  RefineReport& report = run.report;
+  report.seconds.bundle_adjustment =
+      adjustment.Seconds() - run.triangulation_seconds - run.verification_seconds;
+  report.seconds.triangulation += run.triangulation_seconds;
+  report.seconds.verification += run.verification_seconds;
+  if (rec->points3D.empty()) {
+    report.warnings.push_back(
+        "no point could be triangulated (too few matches, or cameras without baseline); every "
+        "frame keeps its initial pose");
+    GTH_LOG(kWarning) << "refine: " << report.warnings.back();
+  }
+  const InitialInRefined placement = HoldRejectedFrames(&run);
+  Summarize(options.acceptance, placement, &run);
   report.seconds.total = total.Seconds();
-  return report;
-}
-
-std::string RefineReport::ToJson() const {
-  using nlohmann::json;
-  json j;
-  j["num_images"] = num_images;
-  j["num_frames_ok"] = num_frames_ok;
-  j["num_pairs_selected"] = num_pairs_selected;
-  j["num_pairs_matched"] = num_pairs_matched;
-  j["num_pairs_verified"] = num_pairs_verified;
-  j["num_pairs_initial_pose"] = num_pairs_initial_pose;
-  j["num_pairs_refined_pose"] = num_pairs_refined_pose;
-  j["num_pairs_ransac"] = num_pairs_ransac;
-  j["num_pairs_guided"] = num_pairs_guided;
-  j["num_guided_matches"] = num_guided_matches;
-  j["num_guided_matches_contradicted"] = num_guided_matches_contradicted;
-  j["num_pairs_guided_contradicted"] = num_pairs_guided_contradicted;
-  j["num_tracks"] = num_tracks;
-  j["num_points"] = num_points;
-  j["num_observations"] = num_observations;
-  j["initial_rms_px"] = initial_rms_px;
-  j["final_rms_px"] = final_rms_px;
-  j["num_iterations"] = num_iterations;
-  j["num_solves"] = num_solves;
-  j["initial_triangulation"] = {{"num_tracks", initial_triangulation.num_tracks},
-                                {"num_points", initial_triangulation.num_points},
-                                {"num_observations", initial_triangulation.num_observations},
-                                {"num_rejected_angle", initial_triangulation.num_rejected_angle},
-                                {"num_rejected_error", initial_triangulation.num_rejected_error},
-                                {"median_error_px", initial_triangulation.median_error_px},
-                                {"threshold_px", initial_triangulation.threshold_px}};
-  json passes = json::array();
-  for (const BundleAdjustmentSummary& s : adjustments) {
-    json rounds = json::array();
-    for (const BundleAdjustmentRound& r : s.rounds) {
-      rounds.push_back({{"loss_scale_px", r.loss_scale_px},
-                        {"initial_rms_px", r.initial_rms_px},
-                        {"final_rms_px", r.final_rms_px},
-                        {"num_iterations", r.num_iterations},
-                        {"termination", r.termination},
-                        {"outlier_threshold_px", r.outlier_threshold_px},
-                        {"num_observations_removed", r.num_observations_removed},
-                        {"num_points_removed", r.num_points_removed}});
-    }
-    json gauge = json::array();
-    for (const auto& [anchor, scale] : s.gauge) {
-      gauge.push_back({{"fixed_pose_image_id", anchor}, {"scale_image_id", scale}});
-    }
-    passes.push_back({{"usable", s.usable},
-                      {"num_images", s.num_images},
-                      {"num_cameras", s.num_cameras},
-                      {"num_points", s.num_points},
-                      {"num_observations", s.num_observations},
-                      {"num_residuals", s.num_residuals},
-                      {"num_effective_parameters", s.num_effective_parameters},
-                      {"num_iterations", s.num_iterations},
-                      {"initial_rms_px", s.initial_rms_px},
-                      {"final_rms_px", s.final_rms_px},
-                      {"linear_solver", s.linear_solver},
-                      {"seconds", s.seconds},
-                      {"gauge", gauge},
-                      {"rounds", rounds}});
-  }
-  j["bundle_adjustment"] = passes;
-  json camera_list = json::array();
-  for (const CameraReport& c : cameras) {
-    camera_list.push_back({{"camera_id", c.camera_id},
-                           {"model", c.model},
-                           {"num_images", c.num_images},
-                           {"initial_focal", c.initial_focal},
-                           {"final_focal", c.final_focal},
-                           {"params", c.params}});
-  }
-  j["cameras"] = {{"sharing", camera_sharing},
-                  {"num_input_cameras", num_input_cameras},
-                  {"radial", radial_decision},
-                  {"cameras", camera_list}};
-  j["priors"] = priors;
-  j["scene_scale"] = scene_scale;
-  j["alignment"] = {{"scale", alignment_scale},
-                    {"rotation_deg", alignment_rotation_deg},
-                    {"orientation_rotation_deg", alignment_orientation_rotation_deg},
-                    {"disagreement_deg", alignment_disagreement_deg},
-                    {"median_rotation_change_deg", median_rotation_change_deg}};
-  j["seconds"] = {{"features", seconds.features},
-                  {"pairs", seconds.pairs},
-                  {"matching", seconds.matching},
-                  {"verification", seconds.verification},
-                  {"tracks", seconds.tracks},
-                  {"triangulation", seconds.triangulation},
-                  {"bundle_adjustment", seconds.bundle_adjustment},
-                  {"total", seconds.total}};
-  json frame_list = json::array();
-  for (const FrameReport& f : frames) {
-    frame_list.push_back({{"image_id", f.image_id},
-                          {"name", f.name},
-                          {"status", FrameStatusName(f.status)},
-                          {"prior_held_pose", f.prior_held_pose},
-                          {"reason", f.reason},
-                          {"num_features", f.num_features},
-                          {"num_pairs", f.num_pairs},
-                          {"num_verified_pairs", f.num_verified_pairs},
-                          {"num_verified_matches", f.num_verified_matches},
-                          {"num_observations", f.num_observations},
-                          {"num_anchored_observations", f.num_anchored_observations},
-                          {"initial_rms_px", f.initial_rms_px},
-                          {"final_rms_px", f.final_rms_px},
-                          {"rotation_change_deg", f.rotation_change_deg},
-                          {"center_change", f.center_change}});
-  }
-  j["frames"] = frame_list;
-  j["warnings"] = warnings;
-  // Image names are file names: bytes that are not UTF-8 become U+FFFD here (the model keeps them).
-  return j.dump(1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
-}
-
-std::string RefineReport::Summary() const {
-  std::ostringstream out;
-  out << std::fixed << std::setprecision(3);
-  out << "refine: " << num_frames_ok << "/" << num_images << " frames refined, " << num_points
-      << " points, " << num_observations << " observations\n";
-  out << "refine: pairs " << num_pairs_selected << " selected, " << num_pairs_verified
-      << " verified (" << num_pairs_initial_pose << " initial pose, " << num_pairs_refined_pose
-      << " re-estimated pose, " << num_pairs_ransac << " RANSAC), " << num_pairs_guided
-      << " with guided matches\n";
-  for (const CameraReport& c : cameras) {
-    out << "refine: camera " << c.camera_id << " " << c.model << " (" << c.num_images
-        << " images): focal " << std::setprecision(1) << c.initial_focal << " -> " << c.final_focal
-        << " px\n";
-  }
-  out << std::setprecision(3);
-  if (!radial_decision.empty()) out << "refine: radial distortion " << radial_decision << "\n";
-  out << "refine: RMS reprojection error " << initial_rms_px << " px -> " << final_rms_px << " px, "
-      << num_iterations << " iterations in " << num_solves << " solves\n";
-  out << "refine: the initial model in the refined one: its centres turned "
-      << alignment_rotation_deg << " deg (scale " << alignment_scale << "), its orientations "
-      << alignment_orientation_rotation_deg << " deg, " << alignment_disagreement_deg
-      << " deg apart\n";
-  out << std::setprecision(2) << "refine: time " << seconds.total << " s (features "
-      << seconds.features << ", matching " << seconds.matching << ", verification "
-      << seconds.verification << ", triangulation " << seconds.triangulation
-      << ", bundle adjustment " << seconds.bundle_adjustment << ")\n";
-  for (const FrameReport& f : frames) {
-    if (f.status == FrameStatus::kOk) continue;
-    out << "refine: image " << f.image_id << " '" << f.name << "': " << FrameStatusName(f.status)
-        << " (" << f.reason << "), holds its prior pose\n";
-  }
-  for (const std::string& w : warnings) out << "refine: warning: " << w << "\n";
-  return out.str();
+  return std::move(run.report);
 }
 
 }  // namespace gth::refine

@@ -65,6 +65,184 @@ double MaxRayAngleDeg(const std::vector<Observation>& obs,
   return std::acos(std::clamp(best_cos, -1.0, 1.0)) * 180.0 / M_PI;
 }
 
+// A track's observations, those in `ignore_images` left out.
+std::vector<Observation> TrackObservations(const Track& track,
+                                           const colmap::Reconstruction& rec,
+                                           const std::set<image_t>& ignore_images) {
+  std::vector<Observation> obs;
+  for (const colmap::TrackElement& el : track.elements) {
+    if (ignore_images.count(el.image_id)) continue;
+    auto image = rec.images.find(el.image_id);
+    GTH_CHECK(image != rec.images.end()) << "track refers to unknown image " << el.image_id;
+    GTH_CHECK_LT(el.point2D_idx, image->second.points2D.size());
+    const colmap::Camera& camera = rec.cameras.at(image->second.camera_id);
+    Observation o;
+    o.image_id = el.image_id;
+    o.point2D_idx = el.point2D_idx;
+    o.camera = &camera;
+    o.pose = &image->second.cam_from_world;
+    o.pixel = image->second.points2D[el.point2D_idx].xy;
+    o.normalized = PixelToNormalized(camera, o.pixel);
+    o.center = CameraCenter(image->second.cam_from_world);
+    obs.push_back(o);
+  }
+  return obs;
+}
+
+// Some observation disagrees with the all-view solution: the outlier has pulled it, so look for
+// the two-view solution that most observations agree with (at most ~45 pairs). When one has the
+// support of two, *point and *errors become its.
+void BestTwoViewPoint(const std::vector<Observation>& obs,
+                      double threshold,
+                      Eigen::Vector3d* point,
+                      std::vector<double>* errors) {
+  const size_t n = obs.size();
+  const size_t stride = std::max<size_t>(1, n / 10);
+  int best_support = -1;
+  double best_sum = 0;
+  for (size_t i = 0; i < n; i += stride) {
+    for (size_t j = i + 1; j < n; j += stride) {
+      std::vector<char> two(n, 0);
+      two[i] = two[j] = 1;
+      Eigen::Vector3d candidate;
+      if (!Solve(obs, two, &candidate)) continue;
+      int support = 0;
+      double sum = 0;
+      for (size_t k = 0; k < n; ++k) {
+        const double e = ReprojectionError(obs[k], candidate);
+        if (e <= threshold) {
+          ++support;
+          sum += e;
+        }
+      }
+      if (support > best_support || (support == best_support && sum < best_sum)) {
+        best_support = support;
+        best_sum = sum;
+        *point = candidate;
+      }
+    }
+  }
+  if (best_support >= 2) {
+    for (size_t k = 0; k < n; ++k) (*errors)[k] = ReprojectionError(obs[k], *point);
+  }
+}
+
+// The observations within `threshold`, solved again on them until the set is stable (three
+// times at most); false when too few remain or the set does not settle.
+bool SolveOnInliers(const std::vector<Observation>& obs,
+                    double threshold,
+                    int min_track_length,
+                    Eigen::Vector3d* point,
+                    std::vector<double>* errors,
+                    std::vector<char>* use) {
+  for (int iter = 0; iter < 3; ++iter) {
+    int count = 0;
+    for (size_t i = 0; i < obs.size(); ++i) {
+      (*use)[i] = (*errors)[i] <= threshold;
+      count += (*use)[i];
+    }
+    if (count < std::max(2, min_track_length)) return false;
+    if (!Solve(obs, *use, point)) return false;
+    bool changed = false;
+    for (size_t i = 0; i < obs.size(); ++i) {
+      (*errors)[i] = ReprojectionError(obs[i], *point);
+      if (((*errors)[i] <= threshold) != static_cast<bool>((*use)[i])) changed = true;
+    }
+    if (!changed) return true;
+  }
+  return false;
+}
+
+// One track's point from its first solution and errors.
+enum Outcome : char { kNone, kAngle, kError, kOk };
+struct TrackPoint {
+  Outcome outcome = kNone;
+  std::vector<char> kept;  // the observations it keeps
+  Eigen::Vector3d point;
+  double mean_error = 0;
+};
+
+TrackPoint RobustPoint(const TriangulationOptions& options,
+                       const std::vector<Observation>& obs,
+                       const Eigen::Vector3d& first,
+                       const std::vector<double>& first_errors,
+                       double threshold) {
+  TrackPoint r;
+  if (obs.empty() || first_errors.empty()) {
+    r.outcome = obs.size() >= 2 ? kError : kNone;
+    return r;
+  }
+  std::vector<char> use(obs.size());
+  Eigen::Vector3d point = first;
+  std::vector<double> errors = first_errors;
+  if (*std::max_element(errors.begin(), errors.end()) > threshold && obs.size() > 2)
+    BestTwoViewPoint(obs, threshold, &point, &errors);
+  if (!SolveOnInliers(obs, threshold, options.min_track_length, &point, &errors, &use)) {
+    r.outcome = kError;
+    return r;
+  }
+  if (MaxRayAngleDeg(obs, use, point) < options.min_angle_deg) {
+    r.outcome = kAngle;
+    return r;
+  }
+  double sum = 0;
+  int count = 0;
+  for (size_t i = 0; i < obs.size(); ++i) {
+    if (use[i]) {
+      sum += errors[i];
+      ++count;
+    }
+  }
+  r.outcome = kOk;
+  r.kept = use;
+  r.point = point;
+  r.mean_error = sum / count;
+  return r;
+}
+
+// The points into *rec (serially: ids follow the track order), coloured from `colors` when given.
+void WritePoints(const std::vector<std::vector<Observation>>& observations,
+                 const std::vector<TrackPoint>& points,
+                 const FeatureMap* colors,
+                 colmap::Reconstruction* rec,
+                 TriangulationStats* stats) {
+  rec->points3D.clear();
+  for (auto& [image_id, image] : rec->images) {
+    for (colmap::Point2D& p : image.points2D) p.point3D_id = colmap::kInvalidPoint3DId;
+  }
+  colmap::point3D_t next_id = 1;
+  for (size_t t = 0; t < points.size(); ++t) {
+    const TrackPoint& r = points[t];
+    if (r.outcome == kAngle) ++stats->num_rejected_angle;
+    if (r.outcome == kError) ++stats->num_rejected_error;
+    if (r.outcome != kOk) continue;
+    colmap::Point3D point;
+    point.xyz = r.point;
+    point.error = r.mean_error;
+    Eigen::Vector3d color_sum = Eigen::Vector3d::Zero();
+    int color_count = 0;
+    for (size_t i = 0; i < observations[t].size(); ++i) {
+      if (!r.kept[i]) continue;
+      const Observation& o = observations[t][i];
+      point.track.push_back({o.image_id, o.point2D_idx});
+      rec->images.at(o.image_id).points2D[o.point2D_idx].point3D_id = next_id;
+      if (colors) {
+        auto f = colors->find(o.image_id);
+        if (f != colors->end() && o.point2D_idx < f->second.colors.size()) {
+          color_sum += f->second.colors[o.point2D_idx].cast<double>();
+          ++color_count;
+        }
+      }
+    }
+    if (color_count > 0) {
+      point.color = (color_sum / color_count).array().round().cast<uint8_t>();
+    }
+    stats->num_observations += static_cast<int>(point.track.size());
+    rec->points3D.emplace(next_id++, std::move(point));
+  }
+  stats->num_points = static_cast<int>(rec->points3D.size());
+}
+
 }  // namespace
 
 bool TriangulateDlt(const std::vector<Eigen::Matrix<double, 3, 4>>& cams_from_world,
@@ -119,23 +297,8 @@ TriangulationStats Triangulate(const TriangulationOptions& options,
   std::vector<std::vector<double>> first_errors(tracks.size());
   ParallelFor(num_tracks, 256, [&](int64_t begin, int64_t end) {
     for (int64_t t = begin; t < end; ++t) {
-      std::vector<Observation>& obs = observations[t];
-      for (const colmap::TrackElement& el : tracks[t].elements) {
-        if (ignore_images.count(el.image_id)) continue;
-        auto image = rec->images.find(el.image_id);
-        GTH_CHECK(image != rec->images.end()) << "track refers to unknown image " << el.image_id;
-        GTH_CHECK_LT(el.point2D_idx, image->second.points2D.size());
-        const colmap::Camera& camera = rec->cameras.at(image->second.camera_id);
-        Observation o;
-        o.image_id = el.image_id;
-        o.point2D_idx = el.point2D_idx;
-        o.camera = &camera;
-        o.pose = &image->second.cam_from_world;
-        o.pixel = image->second.points2D[el.point2D_idx].xy;
-        o.normalized = PixelToNormalized(camera, o.pixel);
-        o.center = CameraCenter(image->second.cam_from_world);
-        obs.push_back(o);
-      }
+      const std::vector<Observation>& obs = observations[t] =
+          TrackObservations(tracks[t], *rec, ignore_images);
       if (static_cast<int>(obs.size()) < std::max(2, options.min_track_length)) continue;
       std::vector<char> use(obs.size(), 1);
       if (!Solve(obs, use, &first[t])) continue;
@@ -154,131 +317,12 @@ TriangulationStats Triangulate(const TriangulationOptions& options,
   stats.threshold_px = threshold;
 
   // Pass 2: keep the consistent observations, re-solve on them, check depth and angle.
-  enum Outcome : char { kNone, kAngle, kError, kOk };
-  std::vector<Outcome> outcome(tracks.size(), kNone);
-  std::vector<std::vector<char>> kept(tracks.size());
-  std::vector<Eigen::Vector3d> points(tracks.size());
-  std::vector<double> mean_error(tracks.size(), 0);
+  std::vector<TrackPoint> points(tracks.size());
   ParallelFor(num_tracks, 256, [&](int64_t begin, int64_t end) {
-    for (int64_t t = begin; t < end; ++t) {
-      const std::vector<Observation>& obs = observations[t];
-      if (obs.empty() || first_errors[t].empty()) {
-        outcome[t] = obs.size() >= 2 ? kError : kNone;
-        continue;
-      }
-      std::vector<char> use(obs.size());
-      Eigen::Vector3d point = first[t];
-      std::vector<double> errors = first_errors[t];
-      // Some observation disagrees with the all-view solution: the outlier has pulled it, so
-      // look for the two-view solution that most observations agree with (at most ~45 pairs).
-      if (*std::max_element(errors.begin(), errors.end()) > threshold && obs.size() > 2) {
-        const size_t n = obs.size();
-        const size_t stride = std::max<size_t>(1, n / 10);
-        int best_support = -1;
-        double best_sum = 0;
-        for (size_t i = 0; i < n; i += stride) {
-          for (size_t j = i + 1; j < n; j += stride) {
-            std::vector<char> two(n, 0);
-            two[i] = two[j] = 1;
-            Eigen::Vector3d candidate;
-            if (!Solve(obs, two, &candidate)) continue;
-            int support = 0;
-            double sum = 0;
-            for (size_t k = 0; k < n; ++k) {
-              const double e = ReprojectionError(obs[k], candidate);
-              if (e <= threshold) {
-                ++support;
-                sum += e;
-              }
-            }
-            if (support > best_support || (support == best_support && sum < best_sum)) {
-              best_support = support;
-              best_sum = sum;
-              point = candidate;
-            }
-          }
-        }
-        if (best_support >= 2) {
-          for (size_t k = 0; k < n; ++k) errors[k] = ReprojectionError(obs[k], point);
-        }
-      }
-      bool ok = false;
-      for (int iter = 0; iter < 3; ++iter) {
-        int count = 0;
-        for (size_t i = 0; i < obs.size(); ++i) {
-          use[i] = errors[i] <= threshold;
-          count += use[i];
-        }
-        if (count < std::max(2, options.min_track_length)) break;
-        if (!Solve(obs, use, &point)) break;
-        bool changed = false;
-        for (size_t i = 0; i < obs.size(); ++i) {
-          errors[i] = ReprojectionError(obs[i], point);
-          if ((errors[i] <= threshold) != static_cast<bool>(use[i])) changed = true;
-        }
-        if (!changed) {
-          ok = true;
-          break;
-        }
-      }
-      if (!ok) {
-        outcome[t] = kError;
-        continue;
-      }
-      if (MaxRayAngleDeg(obs, use, point) < options.min_angle_deg) {
-        outcome[t] = kAngle;
-        continue;
-      }
-      double sum = 0;
-      int count = 0;
-      for (size_t i = 0; i < obs.size(); ++i) {
-        if (use[i]) {
-          sum += errors[i];
-          ++count;
-        }
-      }
-      outcome[t] = kOk;
-      kept[t] = use;
-      points[t] = point;
-      mean_error[t] = sum / count;
-    }
+    for (int64_t t = begin; t < end; ++t)
+      points[t] = RobustPoint(options, observations[t], first[t], first_errors[t], threshold);
   });
-
-  // Write the points (serially: ids follow the track order).
-  rec->points3D.clear();
-  for (auto& [image_id, image] : rec->images) {
-    for (colmap::Point2D& p : image.points2D) p.point3D_id = colmap::kInvalidPoint3DId;
-  }
-  colmap::point3D_t next_id = 1;
-  for (int64_t t = 0; t < num_tracks; ++t) {
-    if (outcome[t] == kAngle) ++stats.num_rejected_angle;
-    if (outcome[t] == kError) ++stats.num_rejected_error;
-    if (outcome[t] != kOk) continue;
-    colmap::Point3D point;
-    point.xyz = points[t];
-    point.error = mean_error[t];
-    Eigen::Vector3d color_sum = Eigen::Vector3d::Zero();
-    int color_count = 0;
-    for (size_t i = 0; i < observations[t].size(); ++i) {
-      if (!kept[t][i]) continue;
-      const Observation& o = observations[t][i];
-      point.track.push_back({o.image_id, o.point2D_idx});
-      rec->images.at(o.image_id).points2D[o.point2D_idx].point3D_id = next_id;
-      if (colors) {
-        auto f = colors->find(o.image_id);
-        if (f != colors->end() && o.point2D_idx < f->second.colors.size()) {
-          color_sum += f->second.colors[o.point2D_idx].cast<double>();
-          ++color_count;
-        }
-      }
-    }
-    if (color_count > 0) {
-      point.color = (color_sum / color_count).array().round().cast<uint8_t>();
-    }
-    stats.num_observations += static_cast<int>(point.track.size());
-    rec->points3D.emplace(next_id++, std::move(point));
-  }
-  stats.num_points = static_cast<int>(rec->points3D.size());
+  WritePoints(observations, points, colors, rec, &stats);
   return stats;
 }
 

@@ -302,7 +302,9 @@ std::vector<char> RansacEssential(const std::vector<Eigen::Vector2d>& x1,
         // log1p: for a tiny p_good, log(1 - p_good) rounds to 0 and k to -inf, whose conversion
         // to int is undefined (found by UBSan: it used to end the search at min_iterations).
         const double k = std::log(1 - confidence) / std::log1p(-p_good);
-        needed = std::isfinite(k) && k < max_iterations ? std::max(min_iterations, static_cast<int>(k)) : max_iterations;
+        needed = std::isfinite(k) && k < max_iterations
+                     ? std::max(min_iterations, static_cast<int>(k))
+                     : max_iterations;
       }
     }
   }
@@ -332,6 +334,196 @@ std::vector<char> RansacEssential(const std::vector<Eigen::Vector2d>& x1,
   return best_mask;
 }
 
+namespace {
+
+// One pair's matches in normalised coordinates, and the initial relative pose cam2_from_cam1.
+struct PairGeometry {
+  int n = 0;
+  double focal = 0;  // pixels: the mean of the two cameras'
+  std::vector<Eigen::Vector2d> x1, x2;
+  Eigen::Matrix3d rotation;
+  Eigen::Vector3d translation;
+  bool has_baseline = false;  // a zero baseline (co-located cameras) defines no epipolar geometry
+};
+
+PairGeometry GeometryOf(const colmap::Image& image1,
+                        const colmap::Image& image2,
+                        const colmap::Camera& camera1,
+                        const colmap::Camera& camera2,
+                        const ImageFeatures& f1,
+                        const ImageFeatures& f2,
+                        const PairMatches& in) {
+  PairGeometry g;
+  g.n = static_cast<int>(in.matches.size());
+  g.focal = 0.5 * (MeanFocalLength(camera1) + MeanFocalLength(camera2));
+  g.x1.resize(g.n);
+  g.x2.resize(g.n);
+  for (int i = 0; i < g.n; ++i) {
+    g.x1[i] = PixelToNormalized(camera1, f1.keypoints.at(in.matches[i].idx1));
+    g.x2[i] = PixelToNormalized(camera2, f2.keypoints.at(in.matches[i].idx2));
+  }
+  const colmap::Rigid3d& pose1 = image1.cam_from_world;
+  const colmap::Rigid3d& pose2 = image2.cam_from_world;
+  const Eigen::Matrix3d r1 = pose1.rotation.normalized().toRotationMatrix();
+  const Eigen::Matrix3d r2 = pose2.rotation.normalized().toRotationMatrix();
+  g.rotation = r2 * r1.transpose();
+  g.translation = pose2.translation - g.rotation * pose1.translation;
+  const double baseline = (CameraCenter(pose1) - CameraCenter(pose2)).norm();
+  const double scale = std::max(CameraCenter(pose1).norm(), CameraCenter(pose2).norm());
+  g.has_baseline = baseline > 1e-9 * std::max(1.0, scale);
+  return g;
+}
+
+// The matches within `max_error` (normalised) of the pose's epipolar geometry; returns the count.
+int EpipolarInliers(const PairGeometry& g,
+                    const Eigen::Matrix3d& e,
+                    double max_error,
+                    std::vector<char>* mask) {
+  int count = 0;
+  for (int i = 0; i < g.n; ++i) {
+    (*mask)[i] = SampsonDistance(e, g.x1[i], g.x2[i]) <= max_error;
+    count += (*mask)[i];
+  }
+  return count;
+}
+
+// The correspondences `mask` selects.
+void MaskedPoints(const PairGeometry& g,
+                  const std::vector<char>& mask,
+                  std::vector<Eigen::Vector2d>* p1,
+                  std::vector<Eigen::Vector2d>* p2) {
+  for (int i = 0; i < g.n; ++i) {
+    if (!mask[i]) continue;
+    p1->push_back(g.x1[i]);
+    p2->push_back(g.x2[i]);
+  }
+}
+
+bool Accept(const VerificationOptions& options, int inliers, int n) {
+  return inliers >= options.min_num_inliers &&
+         static_cast<double>(inliers) / n >= options.min_inlier_ratio;
+}
+
+void SetRelativePose(VerificationMethod method,
+                     const Eigen::Matrix3d& rotation,
+                     const Eigen::Vector3d& translation,
+                     VerifiedPair* out) {
+  out->method = method;
+  out->has_relative_pose = true;
+  out->relative_rotation = rotation;
+  out->relative_translation = translation;
+}
+
+// Step 2: the initial pose as a starting point, re-estimated robustly.
+void VerifyByRefinedPose(const VerificationOptions& options,
+                         const PairGeometry& g,
+                         std::vector<char>* mask,
+                         VerifiedPair* out) {
+  const int n = g.n;
+  Eigen::Matrix3d refined_rotation = g.rotation;
+  Eigen::Vector3d refined_translation = g.translation;
+  // Start the loss scale near the inliers' error under the initial pose: the quarter of the
+  // matches that the initial pose explains best (a wide start lets outliers steer).
+  std::vector<double> initial_errors(n);
+  {
+    const Eigen::Matrix3d e = EssentialFromPose(g.rotation, g.translation.normalized());
+    for (int i = 0; i < n; ++i) initial_errors[i] = g.focal * SampsonDistance(e, g.x1[i], g.x2[i]);
+  }
+  std::nth_element(initial_errors.begin(), initial_errors.begin() + n / 4, initial_errors.end());
+  const double start_px = std::clamp(2 * initial_errors[n / 4], options.ransac_max_error_px,
+                                     options.refine_start_error_px);
+  if (!RefineRelativePose(g.x1, g.x2, g.focal, start_px, options.ransac_max_error_px,
+                          options.refine_prior_sigma_deg, &refined_rotation, &refined_translation))
+    return;
+  const int count = EpipolarInliers(g, EssentialFromPose(refined_rotation, refined_translation),
+                                    options.ransac_max_error_px / g.focal, mask);
+  // A minimum that the prior could not hold explains wrong matches: on an accurate model, the
+  // pairs that reach this step are those whose matches the initial pose already rejects (repeated
+  // structure), and their best epipolar fit lies tens of degrees away with about min_num_inliers
+  // "inliers", 15-45% of them behind a camera. Genuine inliers triangulate in front of both
+  // cameras.
+  std::vector<Eigen::Vector2d> inliers1, inliers2;
+  MaskedPoints(g, *mask, &inliers1, &inliers2);
+  const bool cheiral = FractionInFront(inliers1, inliers2, refined_rotation, refined_translation,
+                                       kCheiralityMinAngleDeg) >= options.min_front_ratio;
+  if (Accept(options, count, n) && cheiral)
+    SetRelativePose(VerificationMethod::kRefinedPose, refined_rotation, refined_translation, out);
+}
+
+// Step 3, the fallback: the pose is off (or the matches are); the geometry from the data.
+void VerifyByRansac(const VerificationOptions& options,
+                    const PairGeometry& g,
+                    uint64_t seed,
+                    std::vector<char>* mask,
+                    VerifiedPair* out) {
+  Eigen::Matrix3d essential;
+  *mask = RansacEssential(g.x1, g.x2, options.ransac_max_error_px / g.focal,
+                          options.ransac_confidence, options.ransac_min_iterations,
+                          options.ransac_max_iterations, seed, &essential);
+  const int count = static_cast<int>(std::count(mask->begin(), mask->end(), 1));
+  if (!Accept(options, count, g.n)) return;
+  // RANSAC knows nothing of the initial model: on repeated structure its best fit can be a
+  // geometry that turns the pair by tens of degrees or puts the views back to back. A
+  // feed-forward model is degrees off, so its relative rotation bounds the fit's, and genuine
+  // inliers triangulate in front of both cameras.
+  std::vector<Eigen::Vector2d> inliers1, inliers2;
+  MaskedPoints(g, *mask, &inliers1, &inliers2);
+  Eigen::Matrix3d ransac_rotation;
+  Eigen::Vector3d ransac_translation;
+  if (!RelativePoseFromEssential(essential, inliers1, inliers2, &ransac_rotation,
+                                 &ransac_translation))
+    return;
+  const double change_deg = RotationAngleDeg(ransac_rotation * g.rotation.transpose());
+  if (change_deg <= options.ransac_max_rotation_change_deg &&
+      FractionInFront(inliers1, inliers2, ransac_rotation, ransac_translation,
+                      kCheiralityMinAngleDeg) >= options.min_front_ratio)
+    SetRelativePose(VerificationMethod::kRansac, ransac_rotation, ransac_translation, out);
+}
+
+// One pair through the three steps (verification.h).
+VerifiedPair VerifyPair(const VerificationOptions& options,
+                        const colmap::Reconstruction& rec,
+                        const FeatureMap& features,
+                        const PairMatches& in,
+                        int64_t index) {
+  VerifiedPair out;
+  out.pair = in.pair;
+  out.num_matches = static_cast<int>(in.matches.size());
+  auto image1 = rec.images.find(in.pair.image_id1);
+  auto image2 = rec.images.find(in.pair.image_id2);
+  auto f1 = features.find(in.pair.image_id1);
+  auto f2 = features.find(in.pair.image_id2);
+  if (out.num_matches < std::max(8, options.min_num_inliers) || image1 == rec.images.end() ||
+      image2 == rec.images.end() || f1 == features.end() || f2 == features.end())
+    return out;
+  const PairGeometry g =
+      GeometryOf(image1->second, image2->second, rec.cameras.at(image1->second.camera_id),
+                 rec.cameras.at(image2->second.camera_id), f1->second, f2->second, in);
+  // 1. The initial relative pose.
+  std::vector<char> mask(g.n, 0);
+  int count = 0;
+  if (g.has_baseline)
+    count = EpipolarInliers(g, EssentialFromPose(g.rotation, g.translation.normalized()),
+                            options.initial_pose_max_error_px / g.focal, &mask);
+  out.initial_pose_inlier_ratio = static_cast<double>(count) / g.n;
+  if (count >= options.min_num_inliers &&
+      out.initial_pose_inlier_ratio >= options.initial_pose_min_inlier_ratio)
+    SetRelativePose(VerificationMethod::kInitialPose, g.rotation, g.translation.normalized(), &out);
+  // 2. and 3.
+  if (out.method == VerificationMethod::kRejected && options.refine_initial_pose && g.has_baseline)
+    VerifyByRefinedPose(options, g, &mask, &out);
+  if (out.method == VerificationMethod::kRejected && options.ransac)
+    VerifyByRansac(options, g, options.seed + index, &mask, &out);
+  if (out.method != VerificationMethod::kRejected) {
+    for (int i = 0; i < g.n; ++i) {
+      if (mask[i]) out.inliers.push_back(in.matches[i]);
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
 std::vector<VerifiedPair> VerifyMatches(const VerificationOptions& options,
                                         const colmap::Reconstruction& rec,
                                         const FeatureMap& features,
@@ -343,146 +535,7 @@ std::vector<VerifiedPair> VerifyMatches(const VerificationOptions& options,
   std::atomic<int64_t> done{0};
   ParallelFor(static_cast<int64_t>(matches.size()), 1, [&](int64_t begin, int64_t end) {
     for (int64_t p = begin; p < end; ++p) {
-      const PairMatches& in = matches[p];
-      VerifiedPair& out = result[p];
-      out.pair = in.pair;
-      out.num_matches = static_cast<int>(in.matches.size());
-      const int n = out.num_matches;
-      auto image1 = rec.images.find(in.pair.image_id1);
-      auto image2 = rec.images.find(in.pair.image_id2);
-      auto f1 = features.find(in.pair.image_id1);
-      auto f2 = features.find(in.pair.image_id2);
-      if (n < std::max(8, options.min_num_inliers) || image1 == rec.images.end() ||
-          image2 == rec.images.end() || f1 == features.end() || f2 == features.end()) {
-        ++done;
-        continue;
-      }
-      const colmap::Camera& camera1 = rec.cameras.at(image1->second.camera_id);
-      const colmap::Camera& camera2 = rec.cameras.at(image2->second.camera_id);
-      const double focal = 0.5 * (MeanFocalLength(camera1) + MeanFocalLength(camera2));
-      std::vector<Eigen::Vector2d> x1(n), x2(n);
-      for (int i = 0; i < n; ++i) {
-        x1[i] = PixelToNormalized(camera1, f1->second.keypoints.at(in.matches[i].idx1));
-        x2[i] = PixelToNormalized(camera2, f2->second.keypoints.at(in.matches[i].idx2));
-      }
-
-      // 1. The initial relative pose cam2_from_cam1.
-      const colmap::Rigid3d& pose1 = image1->second.cam_from_world;
-      const colmap::Rigid3d& pose2 = image2->second.cam_from_world;
-      const Eigen::Matrix3d r1 = pose1.rotation.normalized().toRotationMatrix();
-      const Eigen::Matrix3d r2 = pose2.rotation.normalized().toRotationMatrix();
-      const Eigen::Matrix3d rotation = r2 * r1.transpose();
-      const Eigen::Vector3d translation = pose2.translation - rotation * pose1.translation;
-      std::vector<char> mask(n, 0);
-      int count = 0;
-      // A zero baseline (co-located cameras) defines no epipolar geometry.
-      const double baseline = (CameraCenter(pose1) - CameraCenter(pose2)).norm();
-      const double scale = std::max(CameraCenter(pose1).norm(), CameraCenter(pose2).norm());
-      if (baseline > 1e-9 * std::max(1.0, scale)) {
-        const Eigen::Matrix3d e = EssentialFromPose(rotation, translation.normalized());
-        const double max_error = options.initial_pose_max_error_px / focal;
-        for (int i = 0; i < n; ++i) {
-          mask[i] = SampsonDistance(e, x1[i], x2[i]) <= max_error;
-          count += mask[i];
-        }
-      }
-      out.initial_pose_inlier_ratio = static_cast<double>(count) / n;
-      // The correspondences `mask` selects.
-      auto masked_points = [&](std::vector<Eigen::Vector2d>* p1, std::vector<Eigen::Vector2d>* p2) {
-        for (int i = 0; i < n; ++i) {
-          if (!mask[i]) continue;
-          p1->push_back(x1[i]);
-          p2->push_back(x2[i]);
-        }
-      };
-      auto accept = [&](int inliers) {
-        return inliers >= options.min_num_inliers &&
-               static_cast<double>(inliers) / n >= options.min_inlier_ratio;
-      };
-      if (count >= options.min_num_inliers &&
-          out.initial_pose_inlier_ratio >= options.initial_pose_min_inlier_ratio) {
-        out.method = VerificationMethod::kInitialPose;
-        out.has_relative_pose = true;
-        out.relative_rotation = rotation;
-        out.relative_translation = translation.normalized();
-      }
-      if (out.method == VerificationMethod::kRejected && options.refine_initial_pose &&
-          baseline > 1e-9 * std::max(1.0, scale)) {
-        // 2. The initial pose as a starting point, re-estimated robustly.
-        Eigen::Matrix3d refined_rotation = rotation;
-        Eigen::Vector3d refined_translation = translation;
-        // Start the loss scale near the inliers' error under the initial pose: the quarter of
-        // the matches that the initial pose explains best (a wide start lets outliers steer).
-        std::vector<double> initial_errors(n);
-        {
-          const Eigen::Matrix3d e = EssentialFromPose(rotation, translation.normalized());
-          for (int i = 0; i < n; ++i) initial_errors[i] = focal * SampsonDistance(e, x1[i], x2[i]);
-        }
-        std::nth_element(initial_errors.begin(), initial_errors.begin() + n / 4,
-                         initial_errors.end());
-        const double start_px = std::clamp(2 * initial_errors[n / 4], options.ransac_max_error_px,
-                                           options.refine_start_error_px);
-        if (RefineRelativePose(x1, x2, focal, start_px, options.ransac_max_error_px,
-                               options.refine_prior_sigma_deg, &refined_rotation,
-                               &refined_translation)) {
-          const Eigen::Matrix3d e = EssentialFromPose(refined_rotation, refined_translation);
-          const double max_error = options.ransac_max_error_px / focal;
-          count = 0;
-          for (int i = 0; i < n; ++i) {
-            mask[i] = SampsonDistance(e, x1[i], x2[i]) <= max_error;
-            count += mask[i];
-          }
-          // A minimum that the prior could not hold explains wrong matches: on an accurate
-          // model, the pairs that reach this step are those whose matches the initial pose
-          // already rejects (repeated structure), and their best epipolar fit lies tens of
-          // degrees away with about min_num_inliers "inliers", 15-45% of them behind a camera.
-          // Genuine inliers triangulate in front of both cameras.
-          std::vector<Eigen::Vector2d> inliers1, inliers2;
-          masked_points(&inliers1, &inliers2);
-          const bool cheiral = FractionInFront(inliers1, inliers2, refined_rotation,
-                                               refined_translation,
-                                               kCheiralityMinAngleDeg) >= options.min_front_ratio;
-          if (accept(count) && cheiral) {
-            out.method = VerificationMethod::kRefinedPose;
-            out.has_relative_pose = true;
-            out.relative_rotation = refined_rotation;
-            out.relative_translation = refined_translation;
-          }
-        }
-      }
-      if (out.method == VerificationMethod::kRejected && options.ransac) {
-        // 3. Fallback: the pose is off (or the matches are); estimate the geometry from the data.
-        Eigen::Matrix3d essential;
-        mask = RansacEssential(x1, x2, options.ransac_max_error_px / focal,
-                               options.ransac_confidence, options.ransac_min_iterations,
-                               options.ransac_max_iterations, options.seed + p, &essential);
-        count = static_cast<int>(std::count(mask.begin(), mask.end(), 1));
-        // RANSAC knows nothing of the initial model: on repeated structure its best fit can be a
-        // geometry that turns the pair by tens of degrees or puts the views back to back. A
-        // feed-forward model is degrees off, so its relative rotation bounds the fit's, and
-        // genuine inliers triangulate in front of both cameras.
-        std::vector<Eigen::Vector2d> inliers1, inliers2;
-        if (accept(count)) masked_points(&inliers1, &inliers2);
-        Eigen::Matrix3d ransac_rotation;
-        Eigen::Vector3d ransac_translation;
-        if (accept(count) && RelativePoseFromEssential(essential, inliers1, inliers2,
-                                                       &ransac_rotation, &ransac_translation)) {
-          const double change_deg = RotationAngleDeg(ransac_rotation * rotation.transpose());
-          if (change_deg <= options.ransac_max_rotation_change_deg &&
-              FractionInFront(inliers1, inliers2, ransac_rotation, ransac_translation,
-                              kCheiralityMinAngleDeg) >= options.min_front_ratio) {
-            out.method = VerificationMethod::kRansac;
-            out.has_relative_pose = true;
-            out.relative_rotation = ransac_rotation;
-            out.relative_translation = ransac_translation;
-          }
-        }
-      }
-      if (out.method != VerificationMethod::kRejected) {
-        for (int i = 0; i < n; ++i) {
-          if (mask[i]) out.inliers.push_back(in.matches[i]);
-        }
-      }
+      result[p] = VerifyPair(options, rec, features, matches[p], p);
       const int64_t now = ++done;
       if (ThreadIndex() == 0) progress.Update(now);
     }
