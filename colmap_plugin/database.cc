@@ -256,6 +256,11 @@ std::vector<FeatureMatch> DecodeMatches(const std::string& label, const char* ta
   return matches;
 }
 
+// "pair (1, 2)", as the messages about a pair's rows name it.
+std::string PairLabel(const std::pair<image_t, image_t>& ids) {
+  return "pair (" + std::to_string(ids.first) + ", " + std::to_string(ids.second) + ")";
+}
+
 std::pair<image_t, image_t> DecodePairId(const std::string& label, const char* table,
                                          int64_t pair_id) {
   if (pair_id < 0) FailRow(label, table, pair_id, "negative pair_id");
@@ -434,8 +439,7 @@ std::vector<std::string> ValidateDatabase(const Database& db, size_t max_problem
   }
   auto check_pair = [&](const std::pair<image_t, image_t>& ids,
                         const std::vector<FeatureMatch>& matches, const char* what) {
-    std::string prefix = std::string(what) + " of pair (" + std::to_string(ids.first) + ", " +
-                         std::to_string(ids.second) + "): ";
+    std::string prefix = std::string(what) + " of " + PairLabel(ids) + ": ";
     if (ids.first >= ids.second) {
       add(prefix + "the pair must be ordered (smaller id first)");
       return;
@@ -467,155 +471,154 @@ std::vector<std::string> ValidateDatabase(const Database& db, size_t max_problem
   return problems;
 }
 
-void WriteDatabase(const std::string& path, const Database& db) {
-  std::vector<std::string> problems = ValidateDatabase(db, 1);
-  GTH_USER_CHECK(problems.empty()) << path << ": refusing to write an invalid database: "
-                                   << problems.front();
-  const std::string tmp = path + ".tmp-" + std::to_string(::getpid());
-  auto remove_tmp = [&] {
-    std::error_code ec;
-    fs::remove(tmp, ec);
-    fs::remove(tmp + "-journal", ec);
-  };
-  remove_tmp();
-  try {
-    Sqlite sql(tmp, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE, path);
-    // The temporary file is thrown away on any failure, so a rollback journal on disk buys
-    // nothing; durability comes from the fsync before the rename.
-    sql.Exec("PRAGMA journal_mode=MEMORY");
-    sql.Exec("PRAGMA synchronous=OFF");
-    for (const char* stmt : kSchema) sql.Exec(stmt);
-    sql.Exec("PRAGMA user_version=" + std::to_string(kUserVersion));
-    sql.Exec("BEGIN TRANSACTION");
-    {
-      Statement st(sql,
-                   "INSERT INTO cameras(camera_id, model, width, height, params, "
-                   "prior_focal_length) VALUES(?, ?, ?, ?, ?, ?)");
-      for (const auto& [id, dbc] : db.cameras) {
-        const Camera& c = dbc.camera;
-        std::string params;
-        for (double p : c.params) PutF64(params, p);
-        st.BindInt(1, static_cast<int64_t>(id));
-        st.BindInt(2, static_cast<int64_t>(c.model_id));
-        st.BindInt(3, static_cast<int64_t>(c.width));
-        st.BindInt(4, static_cast<int64_t>(c.height));
-        st.BindBlob(5, params);
-        st.BindInt(6, dbc.prior_focal_length ? 1 : 0);
-        st.Insert("camera " + std::to_string(id));
-      }
-    }
-    {
-      Statement st(sql,
-                   "INSERT INTO images(image_id, name, camera_id, prior_qw, prior_qx, prior_qy, "
-                   "prior_qz, prior_tx, prior_ty, prior_tz) VALUES(?, ?, ?, ?, ?, ?, ?, ?, ?, ?)");
-      for (const auto& [id, image] : db.images) {
-        st.BindInt(1, id);
-        st.BindText(2, image.name);
-        st.BindInt(3, image.camera_id);
-        for (int k = 0; k < 4; ++k) {
-          if (image.prior_q) {
-            st.BindDouble(4 + k, (*image.prior_q)[k]);
-          } else {
-            st.BindNull(4 + k);
-          }
-        }
-        for (int k = 0; k < 3; ++k) {
-          if (image.prior_t) {
-            st.BindDouble(8 + k, (*image.prior_t)[k]);
-          } else {
-            st.BindNull(8 + k);
-          }
-        }
-        st.Insert("image " + std::to_string(id));
-      }
-    }
-    {
-      Statement st(sql, "INSERT INTO keypoints(image_id, rows, cols, data) VALUES(?, ?, ?, ?)");
-      for (const auto& [id, kp] : db.keypoints) {
-        std::string data;
-        data.reserve(static_cast<size_t>(kp.size()) * 4);
-        for (Eigen::Index r = 0; r < kp.rows(); ++r) {
-          for (Eigen::Index c = 0; c < kp.cols(); ++c) PutF32(data, kp(r, c));
-        }
-        st.BindInt(1, id);
-        st.BindInt(2, kp.rows());
-        st.BindInt(3, kp.cols());
-        st.BindBlob(4, data);
-        st.Insert("keypoints of image " + std::to_string(id));
-      }
-    }
-    {
-      Statement st(sql, "INSERT INTO descriptors(image_id, rows, cols, data) VALUES(?, ?, ?, ?)");
-      for (const auto& [id, d] : db.descriptors) {
-        std::string data(reinterpret_cast<const char*>(d.data()), static_cast<size_t>(d.size()));
-        st.BindInt(1, id);
-        st.BindInt(2, d.rows());
-        st.BindInt(3, d.cols());
-        st.BindBlob(4, data);
-        st.Insert("descriptors of image " + std::to_string(id));
-      }
-    }
-    {
-      Statement st(sql, "INSERT INTO matches(pair_id, rows, cols, data) VALUES(?, ?, ?, ?)");
-      for (const auto& [ids, m] : db.matches) {
-        st.BindInt(1, static_cast<int64_t>(ImagePairToPairId(ids.first, ids.second)));
-        st.BindInt(2, static_cast<int64_t>(m.size()));
-        st.BindInt(3, 2);
-        st.BindBlob(4, EncodeMatches(m));
-        st.Insert("matches of pair (" + std::to_string(ids.first) + ", " +
-                  std::to_string(ids.second) + ")");
-      }
-    }
-    {
-      Statement st(sql,
-                   "INSERT INTO two_view_geometries(pair_id, rows, cols, data, config, F, E, H, "
-                   "qvec, tvec) VALUES(?, ?, ?, ?, ?, ?, ?, ?, ?, ?)");
-      for (const auto& [ids, g] : db.two_view_geometries) {
-        st.BindInt(1, static_cast<int64_t>(ImagePairToPairId(ids.first, ids.second)));
-        st.BindInt(2, static_cast<int64_t>(g.inlier_matches.size()));
-        st.BindInt(3, 2);
-        st.BindBlob(4, EncodeMatches(g.inlier_matches));
-        st.BindInt(5, g.config);
-        st.BindBlob(6, g.F ? EncodeMatrix(*g.F) : std::string());
-        st.BindBlob(7, g.E ? EncodeMatrix(*g.E) : std::string());
-        st.BindBlob(8, g.H ? EncodeMatrix(*g.H) : std::string());
-        std::string qvec, tvec;
-        if (g.cam2_from_cam1) {
-          const Eigen::Quaterniond& q = g.cam2_from_cam1->rotation;
-          for (double v : {q.w(), q.x(), q.y(), q.z()}) PutF64(qvec, v);
-          for (int k = 0; k < 3; ++k) PutF64(tvec, g.cam2_from_cam1->translation[k]);
-        }
-        st.BindBlob(9, qvec);
-        st.BindBlob(10, tvec);
-        st.Insert("two-view geometry of pair (" + std::to_string(ids.first) + ", " +
-                  std::to_string(ids.second) + ")");
-      }
-    }
-    sql.Exec("COMMIT");
-    sql.Close();
+namespace {
 
-    int fd = ::open(tmp.c_str(), O_RDONLY | O_CLOEXEC);
-    GTH_USER_CHECK(fd >= 0) << path << ": cannot reopen the new database (" << std::strerror(errno)
-                            << ")";
-    int rc = ::fsync(fd);
-    ::close(fd);
-    GTH_USER_CHECK(rc == 0) << path << ": fsync failed (" << std::strerror(errno) << ")";
-    // A stale write-ahead log or journal next to `path` belongs to the old file; SQLite would
-    // apply it to the new one.
-    std::error_code ec;
-    for (const char* suffix : {"-wal", "-shm", "-journal"}) fs::remove(path + suffix, ec);
-    GTH_USER_CHECK(::rename(tmp.c_str(), path.c_str()) == 0)
-        << path << ": cannot rename into place (" << std::strerror(errno) << ")";
-  } catch (...) {
-    remove_tmp();
-    throw;
+// --- WriteDatabase's steps: the schema, then one table at a time, in kSchema's order.
+
+// COLMAP 3.8's tables and user_version on a new, empty file.
+void CreateSchema(Sqlite& sql) {
+  // The temporary file is thrown away on any failure, so a rollback journal on disk buys
+  // nothing; durability comes from the fsync before the rename.
+  sql.Exec("PRAGMA journal_mode=MEMORY");
+  sql.Exec("PRAGMA synchronous=OFF");
+  for (const char* stmt : kSchema) sql.Exec(stmt);
+  sql.Exec("PRAGMA user_version=" + std::to_string(kUserVersion));
+}
+
+void InsertCameras(Sqlite& sql, const Database& db) {
+  Statement st(sql,
+               "INSERT INTO cameras(camera_id, model, width, height, params, "
+               "prior_focal_length) VALUES(?, ?, ?, ?, ?, ?)");
+  for (const auto& [id, dbc] : db.cameras) {
+    const Camera& c = dbc.camera;
+    std::string params;
+    for (double p : c.params) PutF64(params, p);
+    st.BindInt(1, static_cast<int64_t>(id));
+    st.BindInt(2, static_cast<int64_t>(c.model_id));
+    st.BindInt(3, static_cast<int64_t>(c.width));
+    st.BindInt(4, static_cast<int64_t>(c.height));
+    st.BindBlob(5, params);
+    st.BindInt(6, dbc.prior_focal_length ? 1 : 0);
+    st.Insert("camera " + std::to_string(id));
   }
 }
 
-Database ReadDatabase(const std::string& path) {
+// A missing prior is stored as NULLs, as COLMAP does.
+void InsertImages(Sqlite& sql, const Database& db) {
+  Statement st(sql,
+               "INSERT INTO images(image_id, name, camera_id, prior_qw, prior_qx, prior_qy, "
+               "prior_qz, prior_tx, prior_ty, prior_tz) VALUES(?, ?, ?, ?, ?, ?, ?, ?, ?, ?)");
+  for (const auto& [id, image] : db.images) {
+    st.BindInt(1, id);
+    st.BindText(2, image.name);
+    st.BindInt(3, image.camera_id);
+    for (int k = 0; k < 4; ++k) {
+      if (image.prior_q) {
+        st.BindDouble(4 + k, (*image.prior_q)[k]);
+      } else {
+        st.BindNull(4 + k);
+      }
+    }
+    for (int k = 0; k < 3; ++k) {
+      if (image.prior_t) {
+        st.BindDouble(8 + k, (*image.prior_t)[k]);
+      } else {
+        st.BindNull(8 + k);
+      }
+    }
+    st.Insert("image " + std::to_string(id));
+  }
+}
+
+// Keypoints as row-major float32 values.
+void InsertKeypoints(Sqlite& sql, const Database& db) {
+  Statement st(sql, "INSERT INTO keypoints(image_id, rows, cols, data) VALUES(?, ?, ?, ?)");
+  for (const auto& [id, kp] : db.keypoints) {
+    std::string data;
+    data.reserve(static_cast<size_t>(kp.size()) * 4);
+    for (Eigen::Index r = 0; r < kp.rows(); ++r) {
+      for (Eigen::Index c = 0; c < kp.cols(); ++c) PutF32(data, kp(r, c));
+    }
+    st.BindInt(1, id);
+    st.BindInt(2, kp.rows());
+    st.BindInt(3, kp.cols());
+    st.BindBlob(4, data);
+    st.Insert("keypoints of image " + std::to_string(id));
+  }
+}
+
+// Descriptors as their bytes, row-major.
+void InsertDescriptors(Sqlite& sql, const Database& db) {
+  Statement st(sql, "INSERT INTO descriptors(image_id, rows, cols, data) VALUES(?, ?, ?, ?)");
+  for (const auto& [id, d] : db.descriptors) {
+    std::string data(reinterpret_cast<const char*>(d.data()), static_cast<size_t>(d.size()));
+    st.BindInt(1, id);
+    st.BindInt(2, d.rows());
+    st.BindInt(3, d.cols());
+    st.BindBlob(4, data);
+    st.Insert("descriptors of image " + std::to_string(id));
+  }
+}
+
+void InsertMatches(Sqlite& sql, const Database& db) {
+  Statement st(sql, "INSERT INTO matches(pair_id, rows, cols, data) VALUES(?, ?, ?, ?)");
+  for (const auto& [ids, m] : db.matches) {
+    st.BindInt(1, static_cast<int64_t>(ImagePairToPairId(ids.first, ids.second)));
+    st.BindInt(2, static_cast<int64_t>(m.size()));
+    st.BindInt(3, 2);
+    st.BindBlob(4, EncodeMatches(m));
+    st.Insert("matches of " + PairLabel(ids));
+  }
+}
+
+// Absent matrices and an absent relative pose are stored as NULL blobs.
+void InsertTwoViewGeometries(Sqlite& sql, const Database& db) {
+  Statement st(sql,
+               "INSERT INTO two_view_geometries(pair_id, rows, cols, data, config, F, E, H, "
+               "qvec, tvec) VALUES(?, ?, ?, ?, ?, ?, ?, ?, ?, ?)");
+  for (const auto& [ids, g] : db.two_view_geometries) {
+    st.BindInt(1, static_cast<int64_t>(ImagePairToPairId(ids.first, ids.second)));
+    st.BindInt(2, static_cast<int64_t>(g.inlier_matches.size()));
+    st.BindInt(3, 2);
+    st.BindBlob(4, EncodeMatches(g.inlier_matches));
+    st.BindInt(5, g.config);
+    st.BindBlob(6, g.F ? EncodeMatrix(*g.F) : std::string());
+    st.BindBlob(7, g.E ? EncodeMatrix(*g.E) : std::string());
+    st.BindBlob(8, g.H ? EncodeMatrix(*g.H) : std::string());
+    std::string qvec, tvec;
+    if (g.cam2_from_cam1) {
+      const Eigen::Quaterniond& q = g.cam2_from_cam1->rotation;
+      for (double v : {q.w(), q.x(), q.y(), q.z()}) PutF64(qvec, v);
+      for (int k = 0; k < 3; ++k) PutF64(tvec, g.cam2_from_cam1->translation[k]);
+    }
+    st.BindBlob(9, qvec);
+    st.BindBlob(10, tvec);
+    st.Insert("two-view geometry of " + PairLabel(ids));
+  }
+}
+
+// Makes the finished temporary file durable and moves it over `path`.
+void SyncAndRename(const std::string& tmp, const std::string& path) {
+  int fd = ::open(tmp.c_str(), O_RDONLY | O_CLOEXEC);
+  GTH_USER_CHECK(fd >= 0) << path << ": cannot reopen the new database (" << std::strerror(errno)
+                          << ")";
+  int rc = ::fsync(fd);
+  ::close(fd);
+  GTH_USER_CHECK(rc == 0) << path << ": fsync failed (" << std::strerror(errno) << ")";
+  // A stale write-ahead log or journal next to `path` belongs to the old file; SQLite would
+  // apply it to the new one.
   std::error_code ec;
-  GTH_USER_CHECK(fs::is_regular_file(path, ec)) << path << ": database file not found";
-  Sqlite sql(path, SQLITE_OPEN_READONLY, path);
+  for (const char* suffix : {"-wal", "-shm", "-journal"}) fs::remove(path + suffix, ec);
+  GTH_USER_CHECK(::rename(tmp.c_str(), path.c_str()) == 0)
+      << path << ": cannot rename into place (" << std::strerror(errno) << ")";
+}
+
+// --- ReadDatabase's steps: the file checked, then one table at a time. Each takes the path
+// from the handle's label for its messages.
+
+// A readable SQLite file with COLMAP's six tables.
+void CheckColmapDatabase(Sqlite& sql) {
+  const std::string& path = sql.label();
   {
     // The first read of the file is where SQLite notices that it is not a database at all.
     sqlite3_stmt* probe = nullptr;
@@ -627,142 +630,208 @@ Database ReadDatabase(const std::string& path) {
                  << ")";
     }
   }
-  {
-    Statement st(sql, "SELECT name FROM sqlite_master WHERE type='table'");
-    std::set<std::string> tables;
-    while (st.Step()) tables.insert(st.Text(0));
-    for (const char* t :
-         {"cameras", "images", "keypoints", "descriptors", "matches", "two_view_geometries"}) {
-      GTH_USER_CHECK(tables.count(t)) << path << ": not a COLMAP database (no table '" << t
-                                      << "')";
-    }
+  Statement st(sql, "SELECT name FROM sqlite_master WHERE type='table'");
+  std::set<std::string> tables;
+  while (st.Step()) tables.insert(st.Text(0));
+  for (const char* t :
+       {"cameras", "images", "keypoints", "descriptors", "matches", "two_view_geometries"}) {
+    GTH_USER_CHECK(tables.count(t)) << path << ": not a COLMAP database (no table '" << t << "')";
   }
+}
+
+// The range checks of the id columns; `row` names the row in the message.
+void CheckCameraId(const std::string& label, const char* table, int64_t row, int64_t camera_id) {
+  if (camera_id < 0 || camera_id > 0xffffffffll) {
+    FailRow(label, table, row, "camera_id out of range");
+  }
+}
+void CheckImageId(const std::string& label, const char* table, int64_t image_id) {
+  if (image_id < 0 || image_id >= static_cast<int64_t>(kMaxDatabaseImageId)) {
+    FailRow(label, table, image_id, "image_id out of range");
+  }
+}
+
+void ReadCameras(Sqlite& sql, Database* db) {
+  const std::string& path = sql.label();
+  Statement st(sql,
+               "SELECT camera_id, model, width, height, params, prior_focal_length FROM cameras");
+  while (st.Step()) {
+    int64_t id = st.Int(0);
+    CheckCameraId(path, "cameras", id, id);
+    std::optional<CameraModelId> model = CameraModelFromId(st.Int(1));
+    if (!model) {
+      FailRow(path, "cameras", id, "unknown camera model id " + std::to_string(st.Int(1)));
+    }
+    DatabaseCamera dbc;
+    Camera& c = dbc.camera;
+    c.camera_id = static_cast<camera_t>(id);
+    c.model_id = *model;
+    if (st.Int(2) < 0 || st.Int(3) < 0) FailRow(path, "cameras", id, "negative size");
+    c.width = static_cast<uint64_t>(st.Int(2));
+    c.height = static_cast<uint64_t>(st.Int(3));
+    auto blob = st.Blob(4);
+    size_t n = static_cast<size_t>(CameraModelNumParams(c.model_id));
+    if (blob.second != 8 * n) {
+      FailRow(path, "cameras", id,
+              std::string("model ") + CameraModelName(c.model_id) + " takes " + std::to_string(n) +
+                  " parameters, the blob has " + std::to_string(blob.second) + " bytes");
+    }
+    c.params.resize(n);
+    for (size_t k = 0; k < n; ++k) c.params[k] = GetF64(blob.first + 8 * k);
+    dbc.prior_focal_length = st.Int(5) != 0;
+    db->cameras[c.camera_id] = std::move(dbc);
+  }
+}
+
+// A prior is read only where all of its columns are set.
+void ReadImages(Sqlite& sql, Database* db) {
+  const std::string& path = sql.label();
+  Statement st(sql,
+               "SELECT image_id, name, camera_id, prior_qw, prior_qx, prior_qy, prior_qz, "
+               "prior_tx, prior_ty, prior_tz FROM images");
+  while (st.Step()) {
+    int64_t id = st.Int(0);
+    CheckImageId(path, "images", id);
+    int64_t cam = st.Int(2);
+    CheckCameraId(path, "images", id, cam);
+    DatabaseImage image;
+    image.image_id = static_cast<image_t>(id);
+    image.name = st.Text(1);
+    image.camera_id = static_cast<camera_t>(cam);
+    bool has_q = true, has_t = true;
+    for (int k = 0; k < 4; ++k) has_q = has_q && !st.IsNull(3 + k);
+    for (int k = 0; k < 3; ++k) has_t = has_t && !st.IsNull(7 + k);
+    if (has_q) {
+      image.prior_q = Eigen::Vector4d(st.Double(3), st.Double(4), st.Double(5), st.Double(6));
+    }
+    if (has_t) image.prior_t = Eigen::Vector3d(st.Double(7), st.Double(8), st.Double(9));
+    db->images[image.image_id] = std::move(image);
+  }
+}
+
+void ReadKeypoints(Sqlite& sql, Database* db) {
+  const std::string& path = sql.label();
+  Statement st(sql, "SELECT image_id, rows, cols, data FROM keypoints");
+  while (st.Step()) {
+    int64_t id = st.Int(0), rows = st.Int(1), cols = st.Int(2);
+    auto blob = st.Blob(3);
+    CheckImageId(path, "keypoints", id);
+    if (rows > 0 && cols != 2 && cols != 4 && cols != 6) {
+      FailRow(path, "keypoints", id, std::to_string(cols) + " cols (expected 2, 4 or 6)");
+    }
+    CheckBlob(path, "keypoints", id, rows, cols, 4, blob.second);
+    Keypoints kp(rows, cols);
+    for (Eigen::Index k = 0; k < kp.size(); ++k) kp.data()[k] = GetF32(blob.first + 4 * k);
+    db->keypoints[static_cast<image_t>(id)] = std::move(kp);
+  }
+}
+
+void ReadDescriptors(Sqlite& sql, Database* db) {
+  const std::string& path = sql.label();
+  Statement st(sql, "SELECT image_id, rows, cols, data FROM descriptors");
+  while (st.Step()) {
+    int64_t id = st.Int(0), rows = st.Int(1), cols = st.Int(2);
+    auto blob = st.Blob(3);
+    CheckImageId(path, "descriptors", id);
+    CheckBlob(path, "descriptors", id, rows, cols, 1, blob.second);
+    Descriptors d(rows, cols);
+    if (blob.second > 0) std::memcpy(d.data(), blob.first, blob.second);
+    db->descriptors[static_cast<image_t>(id)] = std::move(d);
+  }
+}
+
+void ReadMatches(Sqlite& sql, Database* db) {
+  const std::string& path = sql.label();
+  Statement st(sql, "SELECT pair_id, rows, cols, data FROM matches");
+  while (st.Step()) {
+    int64_t pair_id = st.Int(0);
+    auto ids = DecodePairId(path, "matches", pair_id);
+    db->matches[ids] = DecodeMatches(path, "matches", pair_id, st.Int(1), st.Int(2), st.Blob(3));
+  }
+}
+
+// cam2_from_cam1 from the qvec (w, x, y, z) and tvec blobs; none where both are NULL.
+std::optional<Rigid3d> ReadRelativePose(const std::string& label,
+                                        int64_t pair_id,
+                                        std::pair<const uint8_t*, size_t> q,
+                                        std::pair<const uint8_t*, size_t> t) {
+  if (q.second == 0 && t.second == 0) return std::nullopt;
+  if (q.second != 32 || t.second != 24) {
+    FailRow(label, "two_view_geometries", pair_id,
+            "qvec / tvec have " + std::to_string(q.second) + " / " + std::to_string(t.second) +
+                " bytes, not 4 / 3 doubles");
+  }
+  Rigid3d rel;
+  rel.rotation = Eigen::Quaterniond(GetF64(q.first), GetF64(q.first + 8), GetF64(q.first + 16),
+                                    GetF64(q.first + 24));
+  for (int k = 0; k < 3; ++k) rel.translation[k] = GetF64(t.first + 8 * k);
+  return rel;
+}
+
+void ReadTwoViewGeometries(Sqlite& sql, Database* db) {
+  const std::string& path = sql.label();
+  Statement st(sql,
+               "SELECT pair_id, rows, cols, data, config, F, E, H, qvec, tvec "
+               "FROM two_view_geometries");
+  while (st.Step()) {
+    int64_t pair_id = st.Int(0);
+    auto ids = DecodePairId(path, "two_view_geometries", pair_id);
+    TwoViewGeometry g;
+    g.inlier_matches =
+        DecodeMatches(path, "two_view_geometries", pair_id, st.Int(1), st.Int(2), st.Blob(3));
+    g.config = static_cast<int>(st.Int(4));
+    g.F = ReadMatrixBlob(path, pair_id, "F", st.Blob(5));
+    g.E = ReadMatrixBlob(path, pair_id, "E", st.Blob(6));
+    g.H = ReadMatrixBlob(path, pair_id, "H", st.Blob(7));
+    g.cam2_from_cam1 = ReadRelativePose(path, pair_id, st.Blob(8), st.Blob(9));
+    db->two_view_geometries[ids] = std::move(g);
+  }
+}
+
+}  // namespace
+
+void WriteDatabase(const std::string& path, const Database& db) {
+  std::vector<std::string> problems = ValidateDatabase(db, 1);
+  GTH_USER_CHECK(problems.empty())
+      << path << ": refusing to write an invalid database: " << problems.front();
+  const std::string tmp = path + ".tmp-" + std::to_string(::getpid());
+  auto remove_tmp = [&] {
+    std::error_code ec;
+    fs::remove(tmp, ec);
+    fs::remove(tmp + "-journal", ec);
+  };
+  remove_tmp();
+  try {
+    Sqlite sql(tmp, SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE, path);
+    CreateSchema(sql);
+    sql.Exec("BEGIN TRANSACTION");
+    InsertCameras(sql, db);
+    InsertImages(sql, db);
+    InsertKeypoints(sql, db);
+    InsertDescriptors(sql, db);
+    InsertMatches(sql, db);
+    InsertTwoViewGeometries(sql, db);
+    sql.Exec("COMMIT");
+    sql.Close();
+    SyncAndRename(tmp, path);
+  } catch (...) {
+    remove_tmp();
+    throw;
+  }
+}
+
+Database ReadDatabase(const std::string& path) {
+  std::error_code ec;
+  GTH_USER_CHECK(fs::is_regular_file(path, ec)) << path << ": database file not found";
+  Sqlite sql(path, SQLITE_OPEN_READONLY, path);
+  CheckColmapDatabase(sql);
   Database db;
-  {
-    Statement st(sql,
-                 "SELECT camera_id, model, width, height, params, prior_focal_length FROM cameras");
-    while (st.Step()) {
-      int64_t id = st.Int(0);
-      if (id < 0 || id > 0xffffffffll) FailRow(path, "cameras", id, "camera_id out of range");
-      std::optional<CameraModelId> model = CameraModelFromId(st.Int(1));
-      if (!model) {
-        FailRow(path, "cameras", id, "unknown camera model id " + std::to_string(st.Int(1)));
-      }
-      DatabaseCamera dbc;
-      Camera& c = dbc.camera;
-      c.camera_id = static_cast<camera_t>(id);
-      c.model_id = *model;
-      if (st.Int(2) < 0 || st.Int(3) < 0) FailRow(path, "cameras", id, "negative size");
-      c.width = static_cast<uint64_t>(st.Int(2));
-      c.height = static_cast<uint64_t>(st.Int(3));
-      auto blob = st.Blob(4);
-      size_t n = static_cast<size_t>(CameraModelNumParams(c.model_id));
-      if (blob.second != 8 * n) {
-        FailRow(path, "cameras", id,
-                std::string("model ") + CameraModelName(c.model_id) + " takes " +
-                    std::to_string(n) + " parameters, the blob has " +
-                    std::to_string(blob.second) + " bytes");
-      }
-      c.params.resize(n);
-      for (size_t k = 0; k < n; ++k) c.params[k] = GetF64(blob.first + 8 * k);
-      dbc.prior_focal_length = st.Int(5) != 0;
-      db.cameras[c.camera_id] = std::move(dbc);
-    }
-  }
-  {
-    Statement st(sql,
-                 "SELECT image_id, name, camera_id, prior_qw, prior_qx, prior_qy, prior_qz, "
-                 "prior_tx, prior_ty, prior_tz FROM images");
-    while (st.Step()) {
-      int64_t id = st.Int(0);
-      if (id < 0 || id >= static_cast<int64_t>(kMaxDatabaseImageId)) {
-        FailRow(path, "images", id, "image_id out of range");
-      }
-      int64_t cam = st.Int(2);
-      if (cam < 0 || cam > 0xffffffffll) FailRow(path, "images", id, "camera_id out of range");
-      DatabaseImage image;
-      image.image_id = static_cast<image_t>(id);
-      image.name = st.Text(1);
-      image.camera_id = static_cast<camera_t>(cam);
-      bool has_q = true, has_t = true;
-      for (int k = 0; k < 4; ++k) has_q = has_q && !st.IsNull(3 + k);
-      for (int k = 0; k < 3; ++k) has_t = has_t && !st.IsNull(7 + k);
-      if (has_q) image.prior_q = Eigen::Vector4d(st.Double(3), st.Double(4), st.Double(5),
-                                                 st.Double(6));
-      if (has_t) image.prior_t = Eigen::Vector3d(st.Double(7), st.Double(8), st.Double(9));
-      db.images[image.image_id] = std::move(image);
-    }
-  }
-  {
-    Statement st(sql, "SELECT image_id, rows, cols, data FROM keypoints");
-    while (st.Step()) {
-      int64_t id = st.Int(0), rows = st.Int(1), cols = st.Int(2);
-      auto blob = st.Blob(3);
-      if (id < 0 || id >= static_cast<int64_t>(kMaxDatabaseImageId)) {
-        FailRow(path, "keypoints", id, "image_id out of range");
-      }
-      if (rows > 0 && cols != 2 && cols != 4 && cols != 6) {
-        FailRow(path, "keypoints", id, std::to_string(cols) + " cols (expected 2, 4 or 6)");
-      }
-      CheckBlob(path, "keypoints", id, rows, cols, 4, blob.second);
-      Keypoints kp(rows, cols);
-      for (Eigen::Index k = 0; k < kp.size(); ++k) kp.data()[k] = GetF32(blob.first + 4 * k);
-      db.keypoints[static_cast<image_t>(id)] = std::move(kp);
-    }
-  }
-  {
-    Statement st(sql, "SELECT image_id, rows, cols, data FROM descriptors");
-    while (st.Step()) {
-      int64_t id = st.Int(0), rows = st.Int(1), cols = st.Int(2);
-      auto blob = st.Blob(3);
-      if (id < 0 || id >= static_cast<int64_t>(kMaxDatabaseImageId)) {
-        FailRow(path, "descriptors", id, "image_id out of range");
-      }
-      CheckBlob(path, "descriptors", id, rows, cols, 1, blob.second);
-      Descriptors d(rows, cols);
-      if (blob.second > 0) std::memcpy(d.data(), blob.first, blob.second);
-      db.descriptors[static_cast<image_t>(id)] = std::move(d);
-    }
-  }
-  {
-    Statement st(sql, "SELECT pair_id, rows, cols, data FROM matches");
-    while (st.Step()) {
-      int64_t pair_id = st.Int(0);
-      auto ids = DecodePairId(path, "matches", pair_id);
-      db.matches[ids] = DecodeMatches(path, "matches", pair_id, st.Int(1), st.Int(2), st.Blob(3));
-    }
-  }
-  {
-    Statement st(sql,
-                 "SELECT pair_id, rows, cols, data, config, F, E, H, qvec, tvec "
-                 "FROM two_view_geometries");
-    while (st.Step()) {
-      int64_t pair_id = st.Int(0);
-      auto ids = DecodePairId(path, "two_view_geometries", pair_id);
-      TwoViewGeometry g;
-      g.inlier_matches =
-          DecodeMatches(path, "two_view_geometries", pair_id, st.Int(1), st.Int(2), st.Blob(3));
-      g.config = static_cast<int>(st.Int(4));
-      g.F = ReadMatrixBlob(path, pair_id, "F", st.Blob(5));
-      g.E = ReadMatrixBlob(path, pair_id, "E", st.Blob(6));
-      g.H = ReadMatrixBlob(path, pair_id, "H", st.Blob(7));
-      auto q = st.Blob(8);
-      auto t = st.Blob(9);
-      if (q.second != 0 || t.second != 0) {
-        if (q.second != 32 || t.second != 24) {
-          FailRow(path, "two_view_geometries", pair_id,
-                  "qvec / tvec have " + std::to_string(q.second) + " / " +
-                      std::to_string(t.second) + " bytes, not 4 / 3 doubles");
-        }
-        Rigid3d rel;
-        rel.rotation = Eigen::Quaterniond(GetF64(q.first), GetF64(q.first + 8),
-                                          GetF64(q.first + 16), GetF64(q.first + 24));
-        for (int k = 0; k < 3; ++k) rel.translation[k] = GetF64(t.first + 8 * k);
-        g.cam2_from_cam1 = rel;
-      }
-      db.two_view_geometries[ids] = std::move(g);
-    }
-  }
+  ReadCameras(sql, &db);
+  ReadImages(sql, &db);
+  ReadKeypoints(sql, &db);
+  ReadDescriptors(sql, &db);
+  ReadMatches(sql, &db);
+  ReadTwoViewGeometries(sql, &db);
   return db;
 }
 
