@@ -122,132 +122,165 @@ uint64_t Reconstruction::NumObservations() const {
   return n;
 }
 
-std::vector<ModelProblem> ValidateReconstruction(const Reconstruction& rec, size_t max_problems) {
-  std::vector<ModelProblem> problems;
-  auto full = [&] { return problems.size() >= max_problems; };
-  auto add = [&](ModelProblem::Where where, const std::string& message) {
-    if (!full()) problems.push_back({where, message});
-  };
-  using W = ModelProblem::Where;
+namespace {
 
+using W = ModelProblem::Where;
+
+// The problems found so far, at most `max` of them.
+struct ProblemList {
+  std::vector<ModelProblem> problems;
+  size_t max;
+  bool full() const { return problems.size() >= max; }
+  void add(W where, const std::string& message) {
+    if (!full()) problems.push_back({where, message});
+  }
+};
+
+// Ids, model and parameters of every camera.
+void CheckCameras(const Reconstruction& rec, ProblemList* out) {
   for (const auto& [id, camera] : rec.cameras) {
-    if (full()) return problems;
+    if (out->full()) return;
     std::ostringstream m;
     m << "camera " << id << ": ";
     if (camera.camera_id != id) {
-      add(W::kCameras, m.str() + "stored under key " + std::to_string(id) + " but camera_id is " +
-                           std::to_string(camera.camera_id));
+      out->add(W::kCameras, m.str() + "stored under key " + std::to_string(id) +
+                                " but camera_id is " + std::to_string(camera.camera_id));
     }
     int expected = CameraModelNumParams(camera.model_id);
     if (expected < 0) {
-      add(W::kCameras, m.str() + "unknown camera model id " +
-                           std::to_string(static_cast<int>(camera.model_id)));
+      out->add(W::kCameras, m.str() + "unknown camera model id " +
+                                std::to_string(static_cast<int>(camera.model_id)));
     } else if (static_cast<int>(camera.params.size()) != expected) {
-      add(W::kCameras, m.str() + "model " + CameraModelName(camera.model_id) + " takes " +
-                           std::to_string(expected) + " parameters, got " +
-                           std::to_string(camera.params.size()));
+      out->add(W::kCameras, m.str() + "model " + CameraModelName(camera.model_id) + " takes " +
+                                std::to_string(expected) + " parameters, got " +
+                                std::to_string(camera.params.size()));
     }
     for (double p : camera.params) {
       if (!std::isfinite(p)) {
-        add(W::kCameras, m.str() + "non-finite parameter");
+        out->add(W::kCameras, m.str() + "non-finite parameter");
         break;
       }
     }
   }
+}
 
-  // (image_id, point2D_idx) -> the point3D whose track lists it. Built first so that the images
-  // can be checked against the tracks in one pass.
-  auto key = [](image_t image_id, uint64_t idx) {
-    return (static_cast<uint64_t>(image_id) << 32) | (idx & 0xffffffffu);
-  };
+// The key of an observation (image_id, point2D_idx) in ObservationOwners' map.
+uint64_t ObservationKey(image_t image_id, uint64_t idx) {
+  return (static_cast<uint64_t>(image_id) << 32) | (idx & 0xffffffffu);
+}
+
+// (image_id, point2D_idx) -> the point3D whose track lists it, checking each track element
+// against its image on the way. Built first so that the images can be checked against the
+// tracks in one pass.
+std::unordered_map<uint64_t, point3D_t> ObservationOwners(const Reconstruction& rec,
+                                                          ProblemList* out) {
   std::unordered_map<uint64_t, point3D_t> observation_owner;
   observation_owner.reserve(static_cast<size_t>(rec.NumObservations()));
   for (const auto& [point_id, point] : rec.points3D) {
-    if (full()) return problems;
+    if (out->full()) return observation_owner;
     std::string prefix = "point3D " + std::to_string(point_id);
     if (point_id == kInvalidPoint3DId) {
-      add(W::kPoints3D, prefix + ": id " + std::to_string(point_id) +
-                            " is reserved for 'no point3D'");
+      out->add(W::kPoints3D,
+               prefix + ": id " + std::to_string(point_id) + " is reserved for 'no point3D'");
     }
     for (size_t e = 0; e < point.track.size(); ++e) {
       const TrackElement& el = point.track[e];
       std::string where = prefix + ", track element " + std::to_string(e) + ": ";
       auto image_it = rec.images.find(el.image_id);
       if (image_it == rec.images.end()) {
-        add(W::kPoints3D, where + "image " + std::to_string(el.image_id) + " does not exist");
+        out->add(W::kPoints3D, where + "image " + std::to_string(el.image_id) + " does not exist");
         continue;
       }
       const Image& image = image_it->second;
       if (el.point2D_idx >= image.points2D.size()) {
-        add(W::kPoints3D, where + "point2D index " + std::to_string(el.point2D_idx) +
-                              " is out of range (image " + std::to_string(el.image_id) + " has " +
-                              std::to_string(image.points2D.size()) + " points2D)");
+        out->add(W::kPoints3D, where + "point2D index " + std::to_string(el.point2D_idx) +
+                                   " is out of range (image " + std::to_string(el.image_id) +
+                                   " has " + std::to_string(image.points2D.size()) + " points2D)");
         continue;
       }
-      auto [it, inserted] = observation_owner.emplace(key(el.image_id, el.point2D_idx), point_id);
+      auto [it, inserted] =
+          observation_owner.emplace(ObservationKey(el.image_id, el.point2D_idx), point_id);
       if (!inserted) {
-        add(W::kPoints3D, where + "observation (image " + std::to_string(el.image_id) +
-                              ", point2D " + std::to_string(el.point2D_idx) +
-                              ") is already in the track of point3D " +
-                              std::to_string(it->second));
+        out->add(W::kPoints3D, where + "observation (image " + std::to_string(el.image_id) +
+                                   ", point2D " + std::to_string(el.point2D_idx) +
+                                   ") is already in the track of point3D " +
+                                   std::to_string(it->second));
         continue;
       }
       point3D_t back = image.points2D[el.point2D_idx].point3D_id;
       if (back != point_id) {
-        add(W::kPoints3D,
-            where + "image " + std::to_string(el.image_id) + " point2D " +
-                std::to_string(el.point2D_idx) + " refers to point3D " +
-                (back == kInvalidPoint3DId ? std::string("-1 (none)") : std::to_string(back)) +
-                ", not to this one");
+        out->add(W::kPoints3D,
+                 where + "image " + std::to_string(el.image_id) + " point2D " +
+                     std::to_string(el.point2D_idx) + " refers to point3D " +
+                     (back == kInvalidPoint3DId ? std::string("-1 (none)") : std::to_string(back)) +
+                     ", not to this one");
       }
     }
   }
+  return observation_owner;
+}
 
+// Ids, camera, name and pose of every image, and its points2D against the tracks.
+void CheckImages(const Reconstruction& rec,
+                 const std::unordered_map<uint64_t, point3D_t>& observation_owner,
+                 ProblemList* out) {
   std::unordered_map<std::string, image_t> names;
   names.reserve(rec.images.size());
   for (const auto& [id, image] : rec.images) {
-    if (full()) return problems;
+    if (out->full()) return;
     std::string prefix = "image " + std::to_string(id) + ": ";
     if (image.image_id != id) {
-      add(W::kImages, prefix + "stored under key " + std::to_string(id) + " but image_id is " +
-                          std::to_string(image.image_id));
+      out->add(W::kImages, prefix + "stored under key " + std::to_string(id) + " but image_id is " +
+                               std::to_string(image.image_id));
     }
     if (rec.cameras.count(image.camera_id) == 0) {
-      add(W::kImages, prefix + "camera " + std::to_string(image.camera_id) + " does not exist");
+      out->add(W::kImages,
+               prefix + "camera " + std::to_string(image.camera_id) + " does not exist");
     }
     if (image.name.empty()) {
-      add(W::kImages, prefix + "empty name");
+      out->add(W::kImages, prefix + "empty name");
     } else if (image.name.find('\0') != std::string::npos) {
-      add(W::kImages, prefix + "name contains a NUL byte");
+      out->add(W::kImages, prefix + "name contains a NUL byte");
     } else {
       auto [it, inserted] = names.emplace(image.name, id);
       if (!inserted) {
-        add(W::kImages, prefix + "name '" + image.name + "' is also the name of image " +
-                            std::to_string(it->second));
+        out->add(W::kImages, prefix + "name '" + image.name + "' is also the name of image " +
+                                 std::to_string(it->second));
       }
     }
     const Rigid3d& pose = image.cam_from_world;
     if (!AllFinite(pose.rotation) || !pose.translation.allFinite()) {
-      add(W::kImages, prefix + "non-finite pose");
+      out->add(W::kImages, prefix + "non-finite pose");
     } else if (!(pose.rotation.norm() > 1e-12)) {
-      add(W::kImages, prefix + "zero quaternion");
+      out->add(W::kImages, prefix + "zero quaternion");
     }
     for (size_t k = 0; k < image.points2D.size(); ++k) {
       point3D_t pid = image.points2D[k].point3D_id;
       if (pid == kInvalidPoint3DId) continue;
       std::string where = prefix + "point2D " + std::to_string(k) + ": ";
       if (rec.points3D.count(pid) == 0) {
-        add(W::kImages, where + "point3D " + std::to_string(pid) + " does not exist");
+        out->add(W::kImages, where + "point3D " + std::to_string(pid) + " does not exist");
         continue;
       }
-      auto it = k > 0xffffffffu ? observation_owner.end() : observation_owner.find(key(id, k));
+      auto it =
+          k > 0xffffffffu ? observation_owner.end() : observation_owner.find(ObservationKey(id, k));
       if (it == observation_owner.end() || it->second != pid) {
-        add(W::kImages, where + "refers to point3D " + std::to_string(pid) +
-                            ", whose track does not list it");
+        out->add(W::kImages, where + "refers to point3D " + std::to_string(pid) +
+                                 ", whose track does not list it");
       }
     }
   }
-  return problems;
+}
+
+}  // namespace
+
+// Each step stops at its next element once the list is full.
+std::vector<ModelProblem> ValidateReconstruction(const Reconstruction& rec, size_t max_problems) {
+  ProblemList out{{}, max_problems};
+  CheckCameras(rec, &out);
+  const std::unordered_map<uint64_t, point3D_t> observation_owner = ObservationOwners(rec, &out);
+  CheckImages(rec, observation_owner, &out);
+  return out.problems;
 }
 
 }  // namespace gth::colmap
