@@ -183,70 +183,128 @@ FrameMaps FramePredictions::Maps(int frame) const {
           slice(world_points, 3 * hw, {height, width, 3}), slice(points_conf, hw, {height, width})};
 }
 
-colmap::Reconstruction BuildReconstruction(const BuildModelOptions& o, const FramePredictions& pred,
-                                           const std::vector<image::ImageGeometry>& geometry,
-                                           const std::vector<std::string>& names, BuildModelStats* stats) {
-  o.Check();
-  const int s = static_cast<int>(pred.cameras.size());
-  GTH_CHECK(static_cast<int>(geometry.size()) == s && static_cast<int>(names.size()) == s);
-  const int h = pred.height, w = pred.width;
-  BuildModelStats local;
-  BuildModelStats& st = stats ? *stats : local;
-  st = BuildModelStats();
+namespace {
 
+// A COLMAP camera of the chosen model for pinhole intrinsics p = (fx, fy, cx, cy); SIMPLE_PINHOLE
+// takes the mean focal length.
+colmap::Camera MakeCamera(CameraModel model,
+                          colmap::camera_t id,
+                          const Eigen::Vector4d& p,
+                          const image::ImageGeometry& g) {
+  colmap::Camera cam;
+  cam.camera_id = id;
+  cam.width = static_cast<uint64_t>(g.original_width);
+  cam.height = static_cast<uint64_t>(g.original_height);
+  if (model == CameraModel::kPinhole) {
+    cam.model_id = colmap::CameraModelId::kPinhole;
+    cam.params = {p[0], p[1], p[2], p[3]};
+  } else {
+    cam.model_id = colmap::CameraModelId::kSimplePinhole;
+    cam.params = {(p[0] + p[1]) / 2, p[2], p[3]};
+  }
+  return cam;
+}
+
+// Where the camera-frame point xc projects through a PINHOLE or SIMPLE_PINHOLE COLMAP camera.
+Eigen::Vector2d ProjectThroughCamera(const colmap::Camera& cam, const Eigen::Vector3d& xc) {
+  const double fx = cam.params[0];
+  const double fy = cam.model_id == colmap::CameraModelId::kPinhole ? cam.params[1] : cam.params[0];
+  const double cx = cam.params[cam.params.size() - 2], cy = cam.params.back();
+  return Eigen::Vector2d(fx * xc.x() / xc.z() + cx, fy * xc.y() / xc.z() + cy);
+}
+
+// At most o.max_points candidates: by voxel where asked, then a seeded random choice kept in
+// (frame, row, column) order.
+std::vector<Candidate> SubsampleCandidates(const BuildModelOptions& o,
+                                           std::vector<Candidate> cand) {
+  if (o.max_points > 0 && static_cast<int64_t>(cand.size()) > o.max_points) {
+    if (o.subsample == Subsample::kVoxel) cand = VoxelSubsample(std::move(cand), o.max_points);
+    if (static_cast<int64_t>(cand.size()) > o.max_points) {
+      std::mt19937_64 rng(o.seed);
+      std::shuffle(cand.begin(), cand.end(), rng);
+      cand.resize(o.max_points);
+      std::sort(cand.begin(), cand.end(), [](const Candidate& a, const Candidate& b) {
+        return std::tie(a.frame, a.v, a.u) < std::tie(b.frame, b.v, b.u);
+      });
+    }
+  }
+  return cand;
+}
+
+// BuildReconstruction's steps, in its order, and what they share: the inputs, the frames'
+// maps (read frame by frame through a cache), and the model and statistics being built.
+struct ModelBuilder {
+  ModelBuilder(const BuildModelOptions& options,
+               const FramePredictions& predictions,
+               const std::vector<image::ImageGeometry>& geometries,
+               BuildModelStats& stats)
+      : o(options),
+        pred(predictions),
+        geometry(geometries),
+        st(stats),
+        s(static_cast<int>(predictions.cameras.size())),
+        h(predictions.height),
+        w(predictions.width),
+        use_points(options.points == PointSource::kPointMap),
+        maps(predictions, 32) {}
+
+  // The confidence of the chosen point source.
+  const Tensor& Conf(const FrameMaps& m) const { return use_points ? m.points_conf : m.depth_conf; }
+
+  // fn(c) for every content confidence, frame by frame.
+  void ForAllConfidences(const std::function<void(float)>& fn) {
+    for (int f = 0; f < s; ++f)
+      ForEachContentConfidence(geometry[f], h, w, Conf(maps.Get(f)),
+                               [&](int, int, int64_t, float c) { fn(c); });
+  }
+
+  void AddCamerasAndImages(const std::vector<std::string>& names);
+  double ConfidenceCutoff(int64_t n);
+  std::vector<Candidate> CollectCandidates(int64_t n, double cutoff);
+  void AddPoints(const std::vector<Candidate>& cand);
+  void AddTrackObservations(double cutoff);
+
+  const BuildModelOptions& o;
+  const FramePredictions& pred;
+  const std::vector<image::ImageGeometry>& geometry;
+  BuildModelStats& st;
+  const int s, h, w;  // s frames of h x w network pixels
+  const bool use_points;
+  MapCache maps;
   colmap::Reconstruction rec;
-  // Cameras and images.
+};
+
+// Cameras and images: one camera per frame, or one shared camera with the mean intrinsics.
+void ModelBuilder::AddCamerasAndImages(const std::vector<std::string>& names) {
   std::vector<Eigen::Vector4d> pinhole(s);
   for (int f = 0; f < s; ++f) pinhole[f] = PinholeInOriginal(pred.cameras[f], geometry[f]);
   if (o.shared_camera) {
     for (int f = 1; f < s; ++f)
       GTH_USER_CHECK(geometry[f].original_width == geometry[0].original_width &&
                      geometry[f].original_height == geometry[0].original_height)
-          << "--shared-camera needs images of one size, but " << names[0] << " is " << geometry[0].original_width
-          << "x" << geometry[0].original_height << " and " << names[f] << " is " << geometry[f].original_width << "x"
-          << geometry[f].original_height;
-  }
-  auto make_camera = [&](colmap::camera_t id, const Eigen::Vector4d& p, const image::ImageGeometry& g) {
-    colmap::Camera cam;
-    cam.camera_id = id;
-    cam.width = static_cast<uint64_t>(g.original_width);
-    cam.height = static_cast<uint64_t>(g.original_height);
-    if (o.camera_model == CameraModel::kPinhole) {
-      cam.model_id = colmap::CameraModelId::kPinhole;
-      cam.params = {p[0], p[1], p[2], p[3]};
-    } else {
-      cam.model_id = colmap::CameraModelId::kSimplePinhole;
-      cam.params = {(p[0] + p[1]) / 2, p[2], p[3]};
-    }
-    return cam;
-  };
-  if (o.shared_camera) {
+          << "--shared-camera needs images of one size, but " << names[0] << " is "
+          << geometry[0].original_width << "x" << geometry[0].original_height << " and " << names[f]
+          << " is " << geometry[f].original_width << "x" << geometry[f].original_height;
     Eigen::Vector4d mean = Eigen::Vector4d::Zero();
     for (const auto& p : pinhole) mean += p / s;
-    rec.cameras[1] = make_camera(1, mean, geometry[0]);
+    rec.cameras[1] = MakeCamera(o.camera_model, 1, mean, geometry[0]);
   }
   for (int f = 0; f < s; ++f) {
     const colmap::camera_t cid = o.shared_camera ? 1 : static_cast<colmap::camera_t>(f + 1);
-    if (!o.shared_camera) rec.cameras[cid] = make_camera(cid, pinhole[f], geometry[f]);
+    if (!o.shared_camera)
+      rec.cameras[cid] = MakeCamera(o.camera_model, cid, pinhole[f], geometry[f]);
     colmap::Image& img = rec.images[f + 1];
     img.image_id = static_cast<colmap::image_t>(f + 1);
     img.camera_id = cid;
     img.name = names[f];
     img.cam_from_world = pred.cameras[f].cam_from_world;
   }
+}
 
-  // Candidate pixels: on image content, finite, confident enough. The maps are read frame by
-  // frame: the confidences' statistics, then the candidates.
-  MapCache maps(pred, 32);
-  const bool use_points = o.points == PointSource::kPointMap;
-  auto conf_of = [&](const FrameMaps& m) -> const Tensor& { return use_points ? m.points_conf : m.depth_conf; };
-  auto for_all = [&](const std::function<void(float)>& fn) {
-    for (int f = 0; f < s; ++f)
-      ForEachContentConfidence(geometry[f], h, w, conf_of(maps.Get(f)), [&](int, int, int64_t, float c) { fn(c); });
-  };
-  int64_t n = 0;
-  for_all([&](float) { ++n; });
-  st.candidate_pixels = n;
+// The confidence cut-off: the threshold, raised to the percentile of the n content confidences
+// where one is asked for.
+double ModelBuilder::ConfidenceCutoff(int64_t n) {
+  auto for_all = [&](const std::function<void(float)>& fn) { ForAllConfidences(fn); };
   double cutoff = o.conf_threshold;
   if (o.conf_percentile > 0 && n > 0) {
     // Linear interpolation between the order statistics around the percentile's rank.
@@ -258,8 +316,12 @@ colmap::Reconstruction BuildReconstruction(const BuildModelOptions& o, const Fra
     if (v.size() > 1) value += (rank - lo) * (v[1] - value);
     cutoff = std::max(cutoff, value);
   }
-  st.confidence_cutoff = cutoff;
+  return cutoff;
+}
 
+// The candidates among the n content pixels: confident enough, with a finite 3D point; above
+// the cap they are thinned evenly. A sample of all n confidences is kept for the report.
+std::vector<Candidate> ModelBuilder::CollectCandidates(int64_t n, double cutoff) {
   const int64_t sample_step = std::max<int64_t>(1, n / 10000);
   const int64_t cap = o.max_points > 0 ? kMaxCandidatesPerPoint * o.max_points : std::numeric_limits<int64_t>::max();
   std::vector<Candidate> cand;
@@ -267,7 +329,7 @@ colmap::Reconstruction BuildReconstruction(const BuildModelOptions& o, const Fra
   int64_t seen = 0, confident = 0, stride = 1;
   for (int f = 0; f < s; ++f) {
     const FrameMaps& m = maps.Get(f);
-    ForEachContentConfidence(geometry[f], h, w, conf_of(m), [&](int u, int v, int64_t i, float c) {
+    ForEachContentConfidence(geometry[f], h, w, Conf(m), [&](int u, int v, int64_t i, float c) {
       if (seen++ % sample_step == 0) st.confidence_sample.push_back(c);
       if (c < cutoff) return;
       Eigen::Vector3d xyz;
@@ -298,19 +360,11 @@ colmap::Reconstruction BuildReconstruction(const BuildModelOptions& o, const Fra
     });
   }
   st.after_confidence = confident;
-  if (o.max_points > 0 && static_cast<int64_t>(cand.size()) > o.max_points) {
-    if (o.subsample == Subsample::kVoxel) cand = VoxelSubsample(std::move(cand), o.max_points);
-    if (static_cast<int64_t>(cand.size()) > o.max_points) {
-      std::mt19937_64 rng(o.seed);
-      std::shuffle(cand.begin(), cand.end(), rng);
-      cand.resize(o.max_points);
-      std::sort(cand.begin(), cand.end(), [](const Candidate& a, const Candidate& b) {
-        return std::tie(a.frame, a.v, a.u) < std::tie(b.frame, b.v, b.u);
-      });
-    }
-  }
+  return cand;
+}
 
-  // Points with their single observation; error = reprojection error through the COLMAP camera.
+// Points with their single observation; error = reprojection error through the COLMAP camera.
+void ModelBuilder::AddPoints(const std::vector<Candidate>& cand) {
   colmap::point3D_t next_id = 1;
   for (const Candidate& p : cand) {
     colmap::Image& img = rec.images.at(p.frame + 1);
@@ -319,9 +373,7 @@ colmap::Reconstruction BuildReconstruction(const BuildModelOptions& o, const Fra
     colmap::Point3D pt;
     pt.xyz = p.xyz;
     const Eigen::Vector3d xc = img.cam_from_world * p.xyz;
-    const double fx = cam.params[0], fy = cam.model_id == colmap::CameraModelId::kPinhole ? cam.params[1] : cam.params[0];
-    const double cx = cam.params[cam.params.size() - 2], cy = cam.params.back();
-    pt.error = xc.z() > 0 ? (Eigen::Vector2d(fx * xc.x() / xc.z() + cx, fy * xc.y() / xc.z() + cy) - kp).norm() : -1;
+    pt.error = xc.z() > 0 ? (ProjectThroughCamera(cam, xc) - kp).norm() : -1;
     pt.color << 128, 128, 128;  // until ColourPoints
     colmap::Point2D obs;
     obs.xy = kp;
@@ -332,44 +384,73 @@ colmap::Reconstruction BuildReconstruction(const BuildModelOptions& o, const Fra
   }
   st.points = static_cast<int64_t>(rec.points3D.size());
   st.observations = st.points;
+}
 
-  // Extra observations where the point is visible in related frames (depth-consistent).
-  if (o.max_track_views > 0 && s > 0 && maps.Get(0).depth.numel() && !pred.track_candidates.empty()) {
-    GTH_CHECK_EQ(static_cast<int>(pred.track_candidates.size()), s);
-    for (auto& [id, pt] : rec.points3D) {
-      const int f = static_cast<int>(pt.track[0].image_id) - 1;
-      int added = 0;
-      for (int j : pred.track_candidates[f]) {
-        if (added >= o.max_track_views) break;
-        if (j == f) continue;
-        const NetworkCamera& cj = pred.cameras[j];
-        const Eigen::Vector3d xc = cj.cam_from_world * pt.xyz;
-        if (!(xc.z() > 0)) continue;
-        const double u = cj.fx * xc.x() / xc.z() + cj.cx, v = cj.fy * xc.y() / xc.z() + cj.cy;
-        const int ui = static_cast<int>(std::lround(u)), vi = static_cast<int>(std::lround(v));
-        if (ui < 0 || vi < 0 || ui >= w || vi >= h || !geometry[j].Contains(u + 0.5, v + 0.5)) continue;
-        const FrameMaps& mj = maps.Get(j);
-        const int64_t px = static_cast<int64_t>(vi) * w + ui;
-        const float d = mj.depth[px];
-        if (!(conf_of(mj)[px] >= cutoff) || !(std::fabs(d - xc.z()) <= o.track_depth_tolerance * d)) continue;
-        // The observation is where the point projects through image j's COLMAP camera.
-        colmap::Image& img = rec.images.at(j + 1);
-        const colmap::Camera& cam = rec.cameras.at(img.camera_id);
-        const Eigen::Vector3d xo = img.cam_from_world * pt.xyz;
-        const double fx = cam.params[0];
-        const double fy = cam.model_id == colmap::CameraModelId::kPinhole ? cam.params[1] : cam.params[0];
-        colmap::Point2D obs;
-        obs.xy = Eigen::Vector2d(fx * xo.x() / xo.z() + cam.params[cam.params.size() - 2],
-                                 fy * xo.y() / xo.z() + cam.params.back());
-        obs.point3D_id = id;
-        pt.track.push_back({img.image_id, static_cast<uint32_t>(img.points2D.size())});
-        img.points2D.push_back(obs);
-        ++added;
-      }
-      st.observations += added;
+// Extra observations where the point is visible in related frames (depth-consistent).
+void ModelBuilder::AddTrackObservations(double cutoff) {
+  if (!(o.max_track_views > 0 && s > 0 && maps.Get(0).depth.numel() &&
+        !pred.track_candidates.empty()))
+    return;
+  GTH_CHECK_EQ(static_cast<int>(pred.track_candidates.size()), s);
+  for (auto& [id, pt] : rec.points3D) {
+    const int f = static_cast<int>(pt.track[0].image_id) - 1;
+    int added = 0;
+    for (int j : pred.track_candidates[f]) {
+      if (added >= o.max_track_views) break;
+      if (j == f) continue;
+      const NetworkCamera& cj = pred.cameras[j];
+      const Eigen::Vector3d xc = cj.cam_from_world * pt.xyz;
+      if (!(xc.z() > 0)) continue;
+      const double u = cj.fx * xc.x() / xc.z() + cj.cx, v = cj.fy * xc.y() / xc.z() + cj.cy;
+      const int ui = static_cast<int>(std::lround(u)), vi = static_cast<int>(std::lround(v));
+      if (ui < 0 || vi < 0 || ui >= w || vi >= h || !geometry[j].Contains(u + 0.5, v + 0.5))
+        continue;
+      const FrameMaps& mj = maps.Get(j);
+      const int64_t px = static_cast<int64_t>(vi) * w + ui;
+      const float d = mj.depth[px];
+      if (!(Conf(mj)[px] >= cutoff) || !(std::fabs(d - xc.z()) <= o.track_depth_tolerance * d))
+        continue;
+      // The observation is where the point projects through image j's COLMAP camera.
+      colmap::Image& img = rec.images.at(j + 1);
+      const colmap::Camera& cam = rec.cameras.at(img.camera_id);
+      colmap::Point2D obs;
+      obs.xy = ProjectThroughCamera(cam, img.cam_from_world * pt.xyz);
+      obs.point3D_id = id;
+      pt.track.push_back({img.image_id, static_cast<uint32_t>(img.points2D.size())});
+      img.points2D.push_back(obs);
+      ++added;
     }
+    st.observations += added;
   }
-  return rec;
+}
+
+}  // namespace
+
+colmap::Reconstruction BuildReconstruction(const BuildModelOptions& o,
+                                           const FramePredictions& pred,
+                                           const std::vector<image::ImageGeometry>& geometry,
+                                           const std::vector<std::string>& names,
+                                           BuildModelStats* stats) {
+  o.Check();
+  const int s = static_cast<int>(pred.cameras.size());
+  GTH_CHECK(static_cast<int>(geometry.size()) == s && static_cast<int>(names.size()) == s);
+  BuildModelStats local;
+  BuildModelStats& st = stats ? *stats : local;
+  st = BuildModelStats();
+
+  ModelBuilder b(o, pred, geometry, st);
+  b.AddCamerasAndImages(names);
+  // Candidate pixels: on image content, finite, confident enough. The maps are read frame by
+  // frame: the confidences' statistics, then the candidates.
+  int64_t n = 0;
+  b.ForAllConfidences([&](float) { ++n; });
+  st.candidate_pixels = n;
+  const double cutoff = b.ConfidenceCutoff(n);
+  st.confidence_cutoff = cutoff;
+  std::vector<Candidate> cand = SubsampleCandidates(o, b.CollectCandidates(n, cutoff));
+  b.AddPoints(cand);
+  b.AddTrackObservations(cutoff);
+  return std::move(b.rec);
 }
 
 void ColourPoints(colmap::Reconstruction* rec, const std::function<image::RgbImage(int frame)>& load_original) {
