@@ -102,12 +102,16 @@ struct Series {
   const colmap::Reconstruction* model;
 };
 
-// Reference centres and each method's aligned centres, projected on the reference's plane of
-// largest spread (PCA): a view "from above" for rings and most walks.
-std::string TrajectorySvg(const std::vector<NamedPose>& reference,
-                          const std::vector<Series>& series,
-                          const std::string& reference_label) {
-  if (reference.size() < 2) return "";
+// The projection of points onto the reference centres' plane of largest spread (PCA), centred
+// on their mean.
+struct TopView {
+  Eigen::Vector3d mean, u, v;
+  Eigen::Vector2d operator()(const Eigen::Vector3d& c) const {
+    return Eigen::Vector2d((c - mean).dot(u), (c - mean).dot(v));
+  }
+};
+
+TopView TopViewOf(const std::vector<NamedPose>& reference) {
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();
   for (const auto& p : reference) mean += p.world_from_cam.translation();
   mean /= static_cast<double>(reference.size());
@@ -117,10 +121,57 @@ std::string TrajectorySvg(const std::vector<NamedPose>& reference,
     cov += d * d.transpose();
   }
   Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
-  const Eigen::Vector3d u = eig.eigenvectors().col(2), v = eig.eigenvectors().col(1);
-  auto project = [&](const Eigen::Vector3d& c) {
-    return Eigen::Vector2d((c - mean).dot(u), (c - mean).dot(v));
-  };
+  return {mean, eig.eigenvectors().col(2), eig.eigenvectors().col(1)};
+}
+
+// A 520 x 520 frame around all the points with equal aspect: one scale for both axes, the
+// smaller range centred, 10% margin.
+Frame EqualAspectFrame(const std::vector<Eigen::Vector2d>& all) {
+  double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
+  for (const auto& p : all) {
+    x0 = std::min(x0, p.x());
+    x1 = std::max(x1, p.x());
+    y0 = std::min(y0, p.y());
+    y1 = std::max(y1, p.y());
+  }
+  double span = std::max(x1 - x0, y1 - y0);
+  if (!(span > 0)) span = 1;
+  span *= 1.1;
+  const double cx = 0.5 * (x0 + x1), cy = 0.5 * (y0 + y1);
+  Frame f;
+  f.w = 520;
+  f.h = 520;
+  f.x0 = cx - span / 2;
+  f.x1 = cx + span / 2;
+  f.y0 = cy - span / 2;
+  f.y1 = cy + span / 2;
+  return f;
+}
+
+// The trajectory plot's legend: the reference, then each method.
+void TrajectoryLegendSvg(std::ostringstream& s,
+                         const Frame& f,
+                         const std::vector<Series>& series,
+                         const std::string& reference_label) {
+  double ly = f.top + 16;
+  s << "<circle cx='" << f.left + 14 << "' cy='" << ly - 4
+    << "' r='5' fill='none' stroke='#222'/><text x='" << f.left + 24 << "' y='" << ly
+    << "' font-size='12'>" << Esc(reference_label) << "</text>\n";
+  for (const Series& se : series) {
+    ly += 16;
+    s << "<circle cx='" << f.left + 14 << "' cy='" << ly - 4 << "' r='3' fill='"
+      << ColorOf(se.method) << "'/><text x='" << f.left + 24 << "' y='" << ly << "' font-size='12'>"
+      << Esc(se.method) << " (aligned)</text>\n";
+  }
+}
+
+// Reference centres and each method's aligned centres, projected on the reference's plane of
+// largest spread (PCA): a view "from above" for rings and most walks.
+std::string TrajectorySvg(const std::vector<NamedPose>& reference,
+                          const std::vector<Series>& series,
+                          const std::string& reference_label) {
+  if (reference.size() < 2) return "";
+  const TopView project = TopViewOf(reference);
   std::map<std::string, Eigen::Vector2d> ref2d;
   std::vector<Eigen::Vector2d> all;
   for (const auto& p : reference) {
@@ -142,25 +193,7 @@ std::string TrajectorySvg(const std::vector<NamedPose>& reference,
       all.push_back(xy);
     }
   }
-  double x0 = 1e300, x1 = -1e300, y0 = 1e300, y1 = -1e300;
-  for (const auto& p : all) {
-    x0 = std::min(x0, p.x());
-    x1 = std::max(x1, p.x());
-    y0 = std::min(y0, p.y());
-    y1 = std::max(y1, p.y());
-  }
-  // Equal aspect: one scale for both axes, the smaller range centred.
-  double span = std::max(x1 - x0, y1 - y0);
-  if (!(span > 0)) span = 1;
-  span *= 1.1;
-  const double cx = 0.5 * (x0 + x1), cy = 0.5 * (y0 + y1);
-  Frame f;
-  f.w = 520;
-  f.h = 520;
-  f.x0 = cx - span / 2;
-  f.x1 = cx + span / 2;
-  f.y0 = cy - span / 2;
-  f.y1 = cy + span / 2;
+  const Frame f = EqualAspectFrame(all);
   std::ostringstream s;
   s << "<svg xmlns='http://www.w3.org/2000/svg' width='" << f.w << "' height='" << f.h
     << "' font-family='sans-serif'>\n";
@@ -186,17 +219,7 @@ std::string TrajectorySvg(const std::vector<NamedPose>& reference,
       << ColorOf(e.method) << "'><title>" << Esc(e.name) << " (" << Esc(e.method)
       << ")</title></circle>\n";
   }
-  // Legend.
-  double ly = f.top + 16;
-  s << "<circle cx='" << f.left + 14 << "' cy='" << ly - 4
-    << "' r='5' fill='none' stroke='#222'/><text x='" << f.left + 24 << "' y='" << ly
-    << "' font-size='12'>" << Esc(reference_label) << "</text>\n";
-  for (const Series& se : series) {
-    ly += 16;
-    s << "<circle cx='" << f.left + 14 << "' cy='" << ly - 4 << "' r='3' fill='"
-      << ColorOf(se.method) << "'/><text x='" << f.left + 24 << "' y='" << ly << "' font-size='12'>"
-      << Esc(se.method) << " (aligned)</text>\n";
-  }
+  TrajectoryLegendSvg(s, f, series, reference_label);
   s << "</svg>\n";
   return s.str();
 }
@@ -331,10 +354,8 @@ void ComparisonTable(std::ostringstream& h,
   h << "</table>\n";
 }
 
-}  // namespace
-
-std::string FormatHtml(const CompareReport& r) {
-  std::ostringstream h;
+// The page's head and title, then each method's outcome in a list.
+void HeadAndMethodsHtml(std::ostringstream& h, const CompareReport& r) {
   h << "<!DOCTYPE html>\n<html><head><meta charset='utf-8'><title>gth-compare: " << Esc(r.title)
     << "</title>\n<style>body{font-family:sans-serif;margin:24px;max-width:1200px}"
        "table{border-collapse:collapse;margin:8px 0}td,th{border:1px solid #ccc;padding:4px 8px;"
@@ -358,7 +379,30 @@ std::string FormatHtml(const CompareReport& r) {
     h << "</span></li>\n";
   }
   h << "</ul>\n";
+}
 
+// The figures of the series against a reference model: the camera centres from above
+// (`alignment` says which alignment in the heading), then the rotation and position errors per
+// image (positions in `units`).
+void PoseFiguresHtml(std::ostringstream& h,
+                     const colmap::Reconstruction& reference,
+                     const std::vector<Series>& series,
+                     const std::string& reference_label,
+                     const std::string& alignment,
+                     const std::string& units) {
+  std::vector<NamedPose> ref = PosesFromReconstruction(reference);
+  std::vector<std::string> names;
+  for (const auto& p : ref) names.push_back(p.name);
+  h << "<h3>Camera centres from above (" << alignment << ")</h3>\n"
+    << TrajectorySvg(ref, series, reference_label);
+  h << "<h3>Rotation error per image</h3>\n"
+    << PerFrameSvg(names, series, true, "rotation error (deg)");
+  h << "<h3>Position error per image</h3>\n"
+    << PerFrameSvg(names, series, false, "position error (" + units + " units)");
+}
+
+// "Against the ground truth": the methods compared with it, where any was.
+void GroundTruthHtml(std::ostringstream& h, const CompareReport& r) {
   std::vector<Series> gt_series;
   std::vector<std::pair<std::string, const ModelComparison*>> gt_rows;
   for (const MethodResult& m : r.methods) {
@@ -367,61 +411,51 @@ std::string FormatHtml(const CompareReport& r) {
       gt_rows.emplace_back(m.method, &*m.vs_gt);
     }
   }
-  if (!gt_rows.empty()) {
-    h << "<h2>Against the ground truth</h2>\n<p class='note'>Images matched by name; metrics over "
-         "the registered images after a Sim(3) Umeyama alignment of their camera centres onto the "
-         "GT (GT units, degrees). RPE-rot: the paper protocol (evo) reports the RMSE; the mean "
-         "follows it. AUC@30 \"all pairs\" counts a pair with an unregistered image as a failure."
-         "</p>\n";
-    ComparisonTable(h, gt_rows);
-    for (const MethodResult& m : r.methods) {
-      if (m.vs_gt && !m.vs_gt->unregistered.empty()) {
-        h << "<p class='note'>" << Esc(m.method) << " did not register "
-          << m.vs_gt->unregistered.size() << ": ";
-        for (size_t i = 0; i < m.vs_gt->unregistered.size(); ++i)
-          h << (i ? ", " : "") << Esc(m.vs_gt->unregistered[i]);
-        h << ".</p>\n";
-      }
-    }
-    std::vector<NamedPose> ref = PosesFromReconstruction(*r.gt);
-    std::vector<std::string> names;
-    for (const auto& p : ref) names.push_back(p.name);
-    h << "<h3>Camera centres from above (after alignment)</h3>\n"
-      << TrajectorySvg(ref, gt_series, "ground truth");
-    h << "<h3>Rotation error per image</h3>\n"
-      << PerFrameSvg(names, gt_series, true, "rotation error (deg)");
-    h << "<h3>Position error per image</h3>\n"
-      << PerFrameSvg(names, gt_series, false, "position error (GT units)");
-  }
-  if (r.gth_vs_colmap) {
-    const MethodResult* colmap = nullptr;
-    const MethodResult* gth = nullptr;
-    for (const MethodResult& m : r.methods) {
-      if (m.method == "COLMAP") colmap = &m;
-      if (m.method == "gth-sfm") gth = &m;
-    }
-    h << "<h2>gth-sfm against COLMAP</h2>\n<p class='note'>COLMAP's model as the reference "
-         "(COLMAP's arbitrary units).</p>\n";
-    ComparisonTable(h, {{"gth-sfm", &*r.gth_vs_colmap}});
-    if (r.points_gth_vs_colmap) {
-      h << "<p>Points after the camera alignment: accuracy "
-        << F(r.points_gth_vs_colmap->accuracy_mean) << ", completeness "
-        << F(r.points_gth_vs_colmap->completeness_mean) << ", normal consistency "
-        << F(r.points_gth_vs_colmap->nc_mean, "%.3f") << ".</p>\n";
-    }
-    if (!r.gt && colmap && gth) {
-      std::vector<NamedPose> ref = PosesFromReconstruction(*colmap->model);
-      std::vector<std::string> names;
-      for (const auto& p : ref) names.push_back(p.name);
-      std::vector<Series> s = {{"gth-sfm", &*r.gth_vs_colmap, &*gth->model}};
-      h << "<h3>Camera centres from above (gth-sfm aligned to COLMAP)</h3>\n"
-        << TrajectorySvg(ref, s, "COLMAP");
-      h << "<h3>Rotation error per image</h3>\n"
-        << PerFrameSvg(names, s, true, "rotation error (deg)");
-      h << "<h3>Position error per image</h3>\n"
-        << PerFrameSvg(names, s, false, "position error (COLMAP units)");
+  if (gt_rows.empty()) return;
+  h << "<h2>Against the ground truth</h2>\n<p class='note'>Images matched by name; metrics over "
+       "the registered images after a Sim(3) Umeyama alignment of their camera centres onto the "
+       "GT (GT units, degrees). RPE-rot: the paper protocol (evo) reports the RMSE; the mean "
+       "follows it. AUC@30 \"all pairs\" counts a pair with an unregistered image as a failure."
+       "</p>\n";
+  ComparisonTable(h, gt_rows);
+  for (const MethodResult& m : r.methods) {
+    if (m.vs_gt && !m.vs_gt->unregistered.empty()) {
+      h << "<p class='note'>" << Esc(m.method) << " did not register "
+        << m.vs_gt->unregistered.size() << ": ";
+      for (size_t i = 0; i < m.vs_gt->unregistered.size(); ++i)
+        h << (i ? ", " : "") << Esc(m.vs_gt->unregistered[i]);
+      h << ".</p>\n";
     }
   }
+  PoseFiguresHtml(h, *r.gt, gt_series, "ground truth", "after alignment", "GT");
+}
+
+// "gth-sfm against COLMAP", where both ran; its figures only without a ground truth.
+void GthVsColmapHtml(std::ostringstream& h, const CompareReport& r) {
+  if (!r.gth_vs_colmap) return;
+  const MethodResult* colmap = nullptr;
+  const MethodResult* gth = nullptr;
+  for (const MethodResult& m : r.methods) {
+    if (m.method == "COLMAP") colmap = &m;
+    if (m.method == "gth-sfm") gth = &m;
+  }
+  h << "<h2>gth-sfm against COLMAP</h2>\n<p class='note'>COLMAP's model as the reference "
+       "(COLMAP's arbitrary units).</p>\n";
+  ComparisonTable(h, {{"gth-sfm", &*r.gth_vs_colmap}});
+  if (r.points_gth_vs_colmap) {
+    h << "<p>Points after the camera alignment: accuracy "
+      << F(r.points_gth_vs_colmap->accuracy_mean) << ", completeness "
+      << F(r.points_gth_vs_colmap->completeness_mean) << ", normal consistency "
+      << F(r.points_gth_vs_colmap->nc_mean, "%.3f") << ".</p>\n";
+  }
+  if (!r.gt && colmap && gth) {
+    std::vector<Series> s = {{"gth-sfm", &*r.gth_vs_colmap, &*gth->model}};
+    PoseFiguresHtml(h, *colmap->model, s, "COLMAP", "gth-sfm aligned to COLMAP", "COLMAP");
+  }
+}
+
+// "Stage timings": the bars, the table, and each method's commands.
+void TimingsHtml(std::ostringstream& h, const CompareReport& r) {
   h << "<h2>Stage timings</h2>\n" << TimingSvg(r.methods);
   h << "<table><tr><th>method</th><th>stage</th><th>seconds</th><th>max RSS (MiB)</th></tr>\n";
   for (const MethodResult& m : r.methods) {
@@ -438,6 +472,16 @@ std::string FormatHtml(const CompareReport& r) {
     for (const std::string& c : m.commands) h << Esc(c) << "\n";
     h << "</pre></details>\n";
   }
+}
+
+}  // namespace
+
+std::string FormatHtml(const CompareReport& r) {
+  std::ostringstream h;
+  HeadAndMethodsHtml(h, r);
+  GroundTruthHtml(h, r);
+  GthVsColmapHtml(h, r);
+  TimingsHtml(h, r);
   for (const std::string& n : r.notes) h << "<p class='note'>" << Esc(n) << "</p>\n";
   h << "</body></html>\n";
   return h.str();
