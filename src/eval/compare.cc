@@ -494,6 +494,43 @@ const char* kComparisonHeader =
     "median / max (deg) | RPE-trans RMSE | RPE-rot RMSE / mean (deg) | RRE / RTE mean (deg) | "
     "AUC@30 registered / all pairs |\n|---|---|---|---|---|---|---|---|---|\n";
 
+// "Against the ground truth", where any method was compared with it: the table, then what each
+// method did not register, its focal length error and its points' errors.
+void GroundTruthMarkdown(std::ostringstream& md, const CompareReport& r) {
+  bool any_gt = false;
+  for (const MethodResult& m : r.methods) any_gt |= m.vs_gt.has_value();
+  if (!any_gt) return;
+  md << "## Against the ground truth\n\nAfter a Sim(3) Umeyama alignment of the registered "
+        "camera centres onto the GT; GT units, angles in degrees.\n\n"
+     << kComparisonHeader;
+  for (const MethodResult& m : r.methods) {
+    if (m.vs_gt) ComparisonRows(md, m.method, *m.vs_gt);
+  }
+  md << "\n";
+  for (const MethodResult& m : r.methods) {
+    if (!m.vs_gt) continue;
+    if (!m.vs_gt->unregistered.empty()) {
+      md << "* " << m.method << " did not register " << m.vs_gt->unregistered.size() << ": ";
+      for (size_t i = 0; i < m.vs_gt->unregistered.size(); ++i) {
+        md << (i ? ", " : "") << m.vs_gt->unregistered[i];
+      }
+      md << " (metrics are over the registered images; the all-pairs AUC counts their pairs as "
+            "failures).\n";
+    }
+    if (!m.vs_gt->focal_rel_errors.empty()) {
+      md << "* " << m.method
+         << " focal length vs GT: " << Fmt(100 * Mean(m.vs_gt->focal_rel_errors), "%+.2f")
+         << " % (mean relative error).\n";
+    }
+    if (m.points_vs_gt) {
+      md << "* " << m.method << " points vs GT points: accuracy "
+         << Fmt(m.points_vs_gt->accuracy_mean) << ", completeness "
+         << Fmt(m.points_vs_gt->completeness_mean) << ".\n";
+    }
+  }
+  md << "\n";
+}
+
 }  // namespace
 
 std::string FormatMarkdown(const CompareReport& r) {
@@ -515,39 +552,7 @@ std::string FormatMarkdown(const CompareReport& r) {
   }
   md << "\n";
 
-  bool any_gt = false;
-  for (const MethodResult& m : r.methods) any_gt |= m.vs_gt.has_value();
-  if (any_gt) {
-    md << "## Against the ground truth\n\nAfter a Sim(3) Umeyama alignment of the registered "
-          "camera centres onto the GT; GT units, angles in degrees.\n\n"
-       << kComparisonHeader;
-    for (const MethodResult& m : r.methods) {
-      if (m.vs_gt) ComparisonRows(md, m.method, *m.vs_gt);
-    }
-    md << "\n";
-    for (const MethodResult& m : r.methods) {
-      if (!m.vs_gt) continue;
-      if (!m.vs_gt->unregistered.empty()) {
-        md << "* " << m.method << " did not register " << m.vs_gt->unregistered.size() << ": ";
-        for (size_t i = 0; i < m.vs_gt->unregistered.size(); ++i) {
-          md << (i ? ", " : "") << m.vs_gt->unregistered[i];
-        }
-        md << " (metrics are over the registered images; the all-pairs AUC counts their pairs as "
-              "failures).\n";
-      }
-      if (!m.vs_gt->focal_rel_errors.empty()) {
-        md << "* " << m.method
-           << " focal length vs GT: " << Fmt(100 * Mean(m.vs_gt->focal_rel_errors), "%+.2f")
-           << " % (mean relative error).\n";
-      }
-      if (m.points_vs_gt) {
-        md << "* " << m.method << " points vs GT points: accuracy "
-           << Fmt(m.points_vs_gt->accuracy_mean) << ", completeness "
-           << Fmt(m.points_vs_gt->completeness_mean) << ".\n";
-      }
-    }
-    md << "\n";
-  }
+  GroundTruthMarkdown(md, r);
   if (r.gth_vs_colmap) {
     md << "## gth-sfm against COLMAP\n\nCOLMAP's model as the reference (COLMAP units).\n\n"
        << kComparisonHeader;
