@@ -74,6 +74,72 @@ std::string Seconds(double s) {
   std::snprintf(buf, sizeof(buf), "%.1f s", s);
   return buf;
 }
+// The child's side of the fork: its own process group, stdout and stderr to `log`, stdin from
+// /dev/null, then exec. Only async-signal-safe calls; an errno that stops it goes back through
+// `err_fd` (closed on a successful exec).
+[[noreturn]] void ExecInChild(const std::string& exe,
+                              const std::vector<char*>& cargv,
+                              const std::string& log,
+                              const std::string& working_dir,
+                              int err_fd) {
+  UnblockInterruptSignalsInChild();
+  ::setpgid(0, 0);
+  int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+  int in = ::open("/dev/null", O_RDONLY);
+  int code = 0;
+  if (fd < 0 || in < 0) code = errno;
+  if (!code && (::dup2(fd, 1) < 0 || ::dup2(fd, 2) < 0 || ::dup2(in, 0) < 0)) code = errno;
+  if (!code && !working_dir.empty() && ::chdir(working_dir.c_str()) != 0) code = errno;
+  if (!code) {
+    ::execv(exe.c_str(), cargv.data());
+    code = errno;
+  }
+  ssize_t ignored = ::write(err_fd, &code, sizeof(code));
+  (void)ignored;
+  ::_exit(127);
+}
+
+// Waits for the child: SIGTERM to its group past the timeout, SIGKILL 5 s after that, and
+// "running" lines where `show_progress`. Returns wait4's status; sets result->error on a timeout
+// or a failed wait.
+int WaitForChild(pid_t pid,
+                 const ProcessOptions& options,
+                 const Timer& timer,
+                 bool show_progress,
+                 bool tty,
+                 struct rusage* usage,
+                 ProcessResult* result) {
+  const std::string& label = options.stage_label;
+  double next_print = tty ? 0.5 : options.progress_interval_s;
+  bool term_sent = false;
+  double term_time = 0;
+  int status = 0;
+  while (true) {
+    pid_t r = ::wait4(pid, &status, WNOHANG, usage);
+    if (r == pid) break;
+    if (r < 0 && errno != EINTR) {
+      result->error = std::string("wait: ") + std::strerror(errno);
+      break;
+    }
+    const double t = timer.Seconds();
+    if (options.timeout_s > 0 && t > options.timeout_s) {
+      if (!term_sent) {
+        ::kill(-pid, SIGTERM);
+        term_sent = true;
+        term_time = t;
+        result->error = "timed out after " + Seconds(options.timeout_s);
+      } else if (t - term_time > 5) {
+        ::kill(-pid, SIGKILL);
+      }
+    }
+    if (show_progress && t >= next_print) {
+      PrintStage("[" + label + "] running, " + Seconds(t), tty, false);
+      next_print = t + (tty ? 0.5 : options.progress_interval_s);
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  return status;
+}
 }  // namespace
 
 ProcessResult RunProcess(const std::vector<std::string>& argv, const ProcessOptions& options) {
@@ -105,24 +171,8 @@ ProcessResult RunProcess(const std::vector<std::string>& argv, const ProcessOpti
     ::close(err_pipe[1]);
     return result;
   }
-  if (pid == 0) {
-    UnblockInterruptSignalsInChild();
-    ::setpgid(0, 0);
-    int fd = ::open(log.c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
-    int in = ::open("/dev/null", O_RDONLY);
-    int code = 0;
-    if (fd < 0 || in < 0) code = errno;
-    if (!code && (::dup2(fd, 1) < 0 || ::dup2(fd, 2) < 0 || ::dup2(in, 0) < 0)) code = errno;
-    if (!code && !options.working_dir.empty() && ::chdir(options.working_dir.c_str()) != 0)
-      code = errno;
-    if (!code) {
-      ::execv(exe.c_str(), cargv.data());
-      code = errno;
-    }
-    ssize_t ignored = ::write(err_pipe[1], &code, sizeof(code));
-    (void)ignored;
-    ::_exit(127);
-  }
+  if (pid == 0) ExecInChild(exe, cargv, log, options.working_dir, err_pipe[1]);
+  // An errno from the child (n > 0) means it never started; the pipe closes empty on exec.
   ::close(err_pipe[1]);
   int child_errno = 0;
   ssize_t n;
@@ -133,37 +183,11 @@ ProcessResult RunProcess(const std::vector<std::string>& argv, const ProcessOpti
 
   const bool tty = ::isatty(2) != 0;
   const std::string& label = options.stage_label;
-  if (!label.empty() && n <= 0) PrintStage("[" + label + "] running", tty, false);
-  double next_print = tty ? 0.5 : options.progress_interval_s;
-  bool term_sent = false;
-  double term_time = 0;
-  int status = 0;
+  const bool show_progress = !label.empty() && n <= 0;
+  if (show_progress) PrintStage("[" + label + "] running", tty, false);
   struct rusage usage;
   std::memset(&usage, 0, sizeof(usage));
-  while (true) {
-    pid_t r = ::wait4(pid, &status, WNOHANG, &usage);
-    if (r == pid) break;
-    if (r < 0 && errno != EINTR) {
-      result.error = std::string("wait: ") + std::strerror(errno);
-      break;
-    }
-    const double t = timer.Seconds();
-    if (options.timeout_s > 0 && t > options.timeout_s) {
-      if (!term_sent) {
-        ::kill(-pid, SIGTERM);
-        term_sent = true;
-        term_time = t;
-        result.error = "timed out after " + Seconds(options.timeout_s);
-      } else if (t - term_time > 5) {
-        ::kill(-pid, SIGKILL);
-      }
-    }
-    if (!label.empty() && n <= 0 && t >= next_print) {
-      PrintStage("[" + label + "] running, " + Seconds(t), tty, false);
-      next_print = t + (tty ? 0.5 : options.progress_interval_s);
-    }
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  }
+  const int status = WaitForChild(pid, options, timer, show_progress, tty, &usage, &result);
   result.seconds = timer.Seconds();
   result.max_rss_bytes = static_cast<int64_t>(usage.ru_maxrss) * 1024;
   if (n > 0) {
