@@ -33,42 +33,33 @@ void CheckImagesExist(const std::string& image_dir, const colmap::Reconstruction
   }
 }
 
-ImageFeatures ExtractImageFeatures(const SiftOptions& options,
-                                   const std::string& path,
-                                   int camera_width,
-                                   int camera_height) {
-  std::error_code ec;
-  GTH_USER_CHECK(fs::is_regular_file(path, ec)) << path << ": image file not found";
-  // The project's one decoder (format guard, corrupt-JPEG check); pixels as stored, as COLMAP
-  // reads them, and alpha dropped, as COLMAP's feature extractor does.
-  image::RgbImage rgb = image::LoadImage(path, image::LoadOptions{false, image::AlphaMode::kDiscard}).rgb;
-  const cv::Mat color(rgb.height, rgb.width, CV_8UC3, rgb.data.data());
-  cv::Mat gray;
-  cv::cvtColor(color, gray, cv::COLOR_RGB2GRAY);
+namespace {
 
-  ImageFeatures features;
-  features.image_width = gray.cols;
-  features.image_height = gray.rows;
-  // The camera may describe a resized copy of the file; only a uniform scale is accepted.
-  const double scale_x = static_cast<double>(camera_width) / gray.cols;
-  const double scale_y = static_cast<double>(camera_height) / gray.rows;
-  GTH_USER_CHECK(std::abs(scale_x / scale_y - 1) < 0.01)
-      << path << ": image is " << gray.cols << "x" << gray.rows << " but its camera is "
-      << camera_width << "x" << camera_height << " (not a uniform scaling)";
-
-  double detect_scale = 1;  // file pixels per detection pixel
-  const int longer = std::max(gray.cols, gray.rows);
-  if (longer > options.max_image_size) {
-    detect_scale = static_cast<double>(longer) / options.max_image_size;
+// Shrinks `gray` with area averaging so that its longer side is at most max_image_size; returns
+// the file pixels per detection pixel (1 where it is small enough).
+double DownscaleForDetection(int max_image_size, cv::Mat* gray) {
+  const int width = gray->cols;
+  double detect_scale = 1;
+  const int longer = std::max(gray->cols, gray->rows);
+  if (longer > max_image_size) {
+    detect_scale = static_cast<double>(longer) / max_image_size;
     cv::Mat resized;
-    cv::resize(gray, resized,
-               cv::Size(std::max(1, static_cast<int>(std::lround(gray.cols / detect_scale))),
-                        std::max(1, static_cast<int>(std::lround(gray.rows / detect_scale)))),
+    cv::resize(*gray, resized,
+               cv::Size(std::max(1, static_cast<int>(std::lround(gray->cols / detect_scale))),
+                        std::max(1, static_cast<int>(std::lround(gray->rows / detect_scale)))),
                0, 0, cv::INTER_AREA);
-    gray = resized;
-    detect_scale = static_cast<double>(features.image_width) / gray.cols;
+    *gray = resized;
+    detect_scale = static_cast<double>(width) / gray->cols;
   }
+  return detect_scale;
+}
 
+// SIFT keypoints and descriptors of `gray`, in a reproducible order and at most
+// options.max_num_features of them.
+void DetectSift(const SiftOptions& options,
+                const cv::Mat& gray,
+                std::vector<cv::KeyPoint>* keypoints_out,
+                cv::Mat* descriptors_out) {
   cv::Ptr<cv::SIFT> sift =
       cv::SIFT::create(options.max_num_features, options.num_octave_layers,
                        options.contrast_threshold, options.edge_threshold, options.sigma);
@@ -92,16 +83,61 @@ ImageFeatures ExtractImageFeatures(const SiftOptions& options,
     order.resize(options.max_num_features);
     std::sort(order.begin(), order.end(), [&](int a, int b) { return key(a) < key(b); });
   }
-  {
-    std::vector<cv::KeyPoint> kept;
-    cv::Mat kept_desc(static_cast<int>(order.size()), descriptors.cols, descriptors.type());
-    for (size_t i = 0; i < order.size(); ++i) {
-      kept.push_back(keypoints[order[i]]);
-      descriptors.row(order[i]).copyTo(kept_desc.row(static_cast<int>(i)));
-    }
-    keypoints = std::move(kept);
-    descriptors = kept_desc;
+  std::vector<cv::KeyPoint> kept;
+  cv::Mat kept_desc(static_cast<int>(order.size()), descriptors.cols, descriptors.type());
+  for (size_t i = 0; i < order.size(); ++i) {
+    kept.push_back(keypoints[order[i]]);
+    descriptors.row(order[i]).copyTo(kept_desc.row(static_cast<int>(i)));
   }
+  *keypoints_out = std::move(kept);
+  *descriptors_out = kept_desc;
+}
+
+// One 128-float descriptor normalised: RootSIFT (L1, then square roots) or L2.
+void NormalizeDescriptor(const float* src, bool root_sift, float* dst) {
+  if (root_sift) {
+    double l1 = 0;
+    for (int c = 0; c < 128; ++c) l1 += std::abs(src[c]);
+    const double inv = l1 > 0 ? 1.0 / l1 : 0;
+    for (int c = 0; c < 128; ++c) dst[c] = static_cast<float>(std::sqrt(std::abs(src[c]) * inv));
+  } else {
+    double l2 = 0;
+    for (int c = 0; c < 128; ++c) l2 += static_cast<double>(src[c]) * src[c];
+    const double inv = l2 > 0 ? 1.0 / std::sqrt(l2) : 0;
+    for (int c = 0; c < 128; ++c) dst[c] = static_cast<float>(src[c] * inv);
+  }
+}
+
+}  // namespace
+
+ImageFeatures ExtractImageFeatures(const SiftOptions& options,
+                                   const std::string& path,
+                                   int camera_width,
+                                   int camera_height) {
+  std::error_code ec;
+  GTH_USER_CHECK(fs::is_regular_file(path, ec)) << path << ": image file not found";
+  // The project's one decoder (format guard, corrupt-JPEG check); pixels as stored, as COLMAP
+  // reads them, and alpha dropped, as COLMAP's feature extractor does.
+  image::RgbImage rgb =
+      image::LoadImage(path, image::LoadOptions{false, image::AlphaMode::kDiscard}).rgb;
+  const cv::Mat color(rgb.height, rgb.width, CV_8UC3, rgb.data.data());
+  cv::Mat gray;
+  cv::cvtColor(color, gray, cv::COLOR_RGB2GRAY);
+
+  ImageFeatures features;
+  features.image_width = gray.cols;
+  features.image_height = gray.rows;
+  // The camera may describe a resized copy of the file; only a uniform scale is accepted.
+  const double scale_x = static_cast<double>(camera_width) / gray.cols;
+  const double scale_y = static_cast<double>(camera_height) / gray.rows;
+  GTH_USER_CHECK(std::abs(scale_x / scale_y - 1) < 0.01)
+      << path << ": image is " << gray.cols << "x" << gray.rows << " but its camera is "
+      << camera_width << "x" << camera_height << " (not a uniform scaling)";
+
+  const double detect_scale = DownscaleForDetection(options.max_image_size, &gray);
+  std::vector<cv::KeyPoint> keypoints;
+  cv::Mat descriptors;
+  DetectSift(options, gray, &keypoints, &descriptors);
 
   const int n = static_cast<int>(keypoints.size());
   features.keypoints.resize(n);
@@ -122,19 +158,8 @@ ImageFeatures ExtractImageFeatures(const SiftOptions& options,
     const int cy = std::clamp(static_cast<int>(y_file), 0, color.rows - 1);
     const cv::Vec3b bgr = color.at<cv::Vec3b>(cy, cx);
     features.colors[i] = Eigen::Matrix<uint8_t, 3, 1>(bgr[2], bgr[1], bgr[0]);
-    const float* src = descriptors.ptr<float>(i);
-    float* dst = features.descriptors.row(i).data();
-    if (options.root_sift) {
-      double l1 = 0;
-      for (int c = 0; c < 128; ++c) l1 += std::abs(src[c]);
-      const double inv = l1 > 0 ? 1.0 / l1 : 0;
-      for (int c = 0; c < 128; ++c) dst[c] = static_cast<float>(std::sqrt(std::abs(src[c]) * inv));
-    } else {
-      double l2 = 0;
-      for (int c = 0; c < 128; ++c) l2 += static_cast<double>(src[c]) * src[c];
-      const double inv = l2 > 0 ? 1.0 / std::sqrt(l2) : 0;
-      for (int c = 0; c < 128; ++c) dst[c] = static_cast<float>(src[c] * inv);
-    }
+    NormalizeDescriptor(descriptors.ptr<float>(i), options.root_sift,
+                        features.descriptors.row(i).data());
   }
   return features;
 }
