@@ -125,6 +125,100 @@ CandidateMask CovisibilityMask(const Eigen::MatrixXf& similarity, double percent
   return mask;
 }
 
+namespace {
+
+// The rows of SelectFrames' strategies for query frame i: k picks among the `allowed` frames
+// (n of them), with i itself where include_self; unsorted.
+
+// Farthest point sampling from no seed; i replaces the last pick where it must be in the row.
+std::vector<int> DiverseRow(const Eigen::MatrixXd& dist,
+                            int i,
+                            int k,
+                            bool include_self,
+                            const std::vector<bool>& allowed) {
+  const int n = static_cast<int>(allowed.size());
+  std::vector<int> row = FarthestPointSampling(dist, k, std::vector<double>(n, kInf), allowed);
+  if (include_self && std::find(row.begin(), row.end(), i) == row.end() && !row.empty())
+    row.back() = i;
+  return row;
+}
+
+// FPS seeded by the query's own distances; i itself is never a pick.
+std::vector<int> DiverseSelfRow(
+    const Eigen::MatrixXd& dist, int i, int k, bool include_self, std::vector<bool> allowed) {
+  const int n = static_cast<int>(allowed.size());
+  std::vector<int> row;
+  allowed[i] = false;
+  std::vector<double> initial(n);
+  for (int j = 0; j < n; ++j) initial[j] = dist(i, j);
+  if (include_self) row.push_back(i);
+  for (int j : FarthestPointSampling(dist, k - static_cast<int>(row.size()), initial, allowed))
+    row.push_back(j);
+  return row;
+}
+
+// The allowed frames in order, without i where it is added to the row anyway.
+std::vector<int> OtherCandidates(int i, bool include_self, const std::vector<bool>& allowed) {
+  const int n = static_cast<int>(allowed.size());
+  std::vector<int> cand;
+  for (int j = 0; j < n; ++j)
+    if (allowed[j] && !(include_self && j == i)) cand.push_back(j);
+  return cand;
+}
+
+// Evenly spaced among the candidates, padded with the lowest unused frames.
+std::vector<int> EvenRow(int i, int k, bool include_self, const std::vector<bool>& allowed) {
+  const int n = static_cast<int>(allowed.size());
+  const std::vector<int> cand = OtherCandidates(i, include_self, allowed);
+  std::vector<int> row;
+  const int want = include_self ? k - 1 : k;
+  for (int idx : LinspaceIndices(static_cast<int>(cand.size()), want)) row.push_back(cand[idx]);
+  if (include_self) row.push_back(i);
+  return DedupAndPad(row, k, n);
+}
+
+// The nearest allowed frames in index order, half before and half after i where there are.
+std::vector<int> ClosestRow(int i, int k, bool include_self, const std::vector<bool>& allowed) {
+  const int n = static_cast<int>(allowed.size());
+  std::vector<int> row;
+  const int want = include_self ? k - 1 : k;
+  std::vector<int> before, after;
+  for (int j = i - 1; j >= 0; --j)
+    if (allowed[j]) before.push_back(j);
+  for (int j = i + 1; j < n; ++j)
+    if (allowed[j]) after.push_back(j);
+  int nb = std::min<int>(want / 2, static_cast<int>(before.size()));
+  int na = std::min<int>(want - nb, static_cast<int>(after.size()));
+  nb = std::min<int>(want - na, static_cast<int>(before.size()));  // the other side makes up
+  row.assign(before.begin(), before.begin() + nb);
+  row.insert(row.end(), after.begin(), after.begin() + na);
+  if (include_self) row.push_back(i);
+  // Remaining shortfall: nearest by |j - i|, ignoring the mask.
+  std::vector<int> by_distance(n);
+  std::iota(by_distance.begin(), by_distance.end(), 0);
+  std::stable_sort(by_distance.begin(), by_distance.end(),
+                   [i](int a, int b) { return std::abs(a - i) < std::abs(b - i); });
+  for (int j : by_distance) {
+    if (static_cast<int>(row.size()) >= k) break;
+    if (j == i && !include_self) continue;
+    if (std::find(row.begin(), row.end(), j) == row.end()) row.push_back(j);
+  }
+  return row;
+}
+
+// A random choice among the candidates, from the one generator shared by all rows.
+std::vector<int> RandomRow(
+    int i, int k, bool include_self, const std::vector<bool>& allowed, std::mt19937_64* rng) {
+  std::vector<int> cand = OtherCandidates(i, include_self, allowed);
+  std::shuffle(cand.begin(), cand.end(), *rng);
+  const int want = std::min<int>(include_self ? k - 1 : k, static_cast<int>(cand.size()));
+  std::vector<int> row(cand.begin(), cand.begin() + want);
+  if (include_self) row.push_back(i);
+  return row;
+}
+
+}  // namespace
+
 FrameNeighbors SelectFrames(const FrameSelectionOptions& o, const Eigen::MatrixXf& similarity,
                             const CandidateMask& mask) {
   const int n = static_cast<int>(similarity.rows());
@@ -147,69 +241,24 @@ FrameNeighbors SelectFrames(const FrameSelectionOptions& o, const Eigen::MatrixX
   const Eigen::MatrixXd dist = sim.maxCoeff() - sim.array();
   std::mt19937_64 rng(o.seed);
   for (int i = 0; i < n; ++i) {
-    std::vector<bool> allowed = RowAllowed(mask, i, n);
+    const std::vector<bool> allowed = RowAllowed(mask, i, n);
     std::vector<int> row;
     switch (o.strategy) {
-      case FrameStrategy::kDiverse: {
-        row = FarthestPointSampling(dist, k, std::vector<double>(n, kInf), allowed);
-        if (o.include_self && std::find(row.begin(), row.end(), i) == row.end() && !row.empty())
-          row.back() = i;
+      case FrameStrategy::kDiverse:
+        row = DiverseRow(dist, i, k, o.include_self, allowed);
         break;
-      }
-      case FrameStrategy::kDiverseSelf: {
-        // FPS seeded by the query's own distances; i itself is never a pick.
-        allowed[i] = false;
-        std::vector<double> initial(n);
-        for (int j = 0; j < n; ++j) initial[j] = dist(i, j);
-        if (o.include_self) row.push_back(i);
-        for (int j : FarthestPointSampling(dist, k - static_cast<int>(row.size()), initial, allowed)) row.push_back(j);
+      case FrameStrategy::kDiverseSelf:
+        row = DiverseSelfRow(dist, i, k, o.include_self, allowed);
         break;
-      }
-      case FrameStrategy::kEven: {
-        std::vector<int> cand;
-        for (int j = 0; j < n; ++j)
-          if (allowed[j] && !(o.include_self && j == i)) cand.push_back(j);
-        const int want = o.include_self ? k - 1 : k;
-        for (int idx : LinspaceIndices(static_cast<int>(cand.size()), want)) row.push_back(cand[idx]);
-        if (o.include_self) row.push_back(i);
-        row = DedupAndPad(row, k, n);
+      case FrameStrategy::kEven:
+        row = EvenRow(i, k, o.include_self, allowed);
         break;
-      }
-      case FrameStrategy::kClosest: {
-        const int want = o.include_self ? k - 1 : k;
-        std::vector<int> before, after;
-        for (int j = i - 1; j >= 0; --j)
-          if (allowed[j]) before.push_back(j);
-        for (int j = i + 1; j < n; ++j)
-          if (allowed[j]) after.push_back(j);
-        int nb = std::min<int>(want / 2, static_cast<int>(before.size()));
-        int na = std::min<int>(want - nb, static_cast<int>(after.size()));
-        nb = std::min<int>(want - na, static_cast<int>(before.size()));  // the other side makes up
-        row.assign(before.begin(), before.begin() + nb);
-        row.insert(row.end(), after.begin(), after.begin() + na);
-        if (o.include_self) row.push_back(i);
-        // Remaining shortfall: nearest by |j - i|, ignoring the mask.
-        std::vector<int> by_distance(n);
-        std::iota(by_distance.begin(), by_distance.end(), 0);
-        std::stable_sort(by_distance.begin(), by_distance.end(),
-                         [i](int a, int b) { return std::abs(a - i) < std::abs(b - i); });
-        for (int j : by_distance) {
-          if (static_cast<int>(row.size()) >= k) break;
-          if (j == i && !o.include_self) continue;
-          if (std::find(row.begin(), row.end(), j) == row.end()) row.push_back(j);
-        }
+      case FrameStrategy::kClosest:
+        row = ClosestRow(i, k, o.include_self, allowed);
         break;
-      }
-      case FrameStrategy::kRandom: {
-        std::vector<int> cand;
-        for (int j = 0; j < n; ++j)
-          if (allowed[j] && !(o.include_self && j == i)) cand.push_back(j);
-        std::shuffle(cand.begin(), cand.end(), rng);
-        const int want = std::min<int>(o.include_self ? k - 1 : k, static_cast<int>(cand.size()));
-        row.assign(cand.begin(), cand.begin() + want);
-        if (o.include_self) row.push_back(i);
+      case FrameStrategy::kRandom:
+        row = RandomRow(i, k, o.include_self, allowed, &rng);
         break;
-      }
       default:
         break;
     }
