@@ -231,12 +231,12 @@ int BitDepth(int cv_depth) {
   }
 }
 
-}  // namespace
-
-LoadedImage DecodeImage(const uint8_t* data,
-                        size_t size,
-                        const std::string& label,
-                        const LoadOptions& options) {
+// The checks before decoding: a size OpenCV takes, a known signature, and for a JPEG an
+// end-of-image marker and a stream libjpeg reads without corruption. Returns what libjpeg warned
+// about, one line each.
+std::vector<std::string> CheckEncodedImage(const uint8_t* data,
+                                           size_t size,
+                                           const std::string& label) {
   GTH_USER_CHECK(data != nullptr && size > 0) << label << ": empty file (0 bytes)";
   GTH_USER_CHECK(size <= static_cast<size_t>(INT32_MAX))
       << label << ": file too large to decode (" << size << " bytes)";
@@ -254,7 +254,15 @@ LoadedImage DecodeImage(const uint8_t* data,
         << label << ": corrupt JPEG data (libjpeg: " << diag.corrupt[0]
         << "); parts of the image would decode as grey blocks";
   }
+  return notes;
+}
 
+// cv::imdecode with IMREAD_UNCHANGED (alpha and 16-bit/float samples kept). What the libraries
+// print on stderr is added to `notes`, each line once; a failure to decode throws with them.
+cv::Mat DecodeWithOpenCv(const uint8_t* data,
+                         size_t size,
+                         const std::string& label,
+                         std::vector<std::string>* notes) {
   cv::Mat decoded;
   std::string why;
   // libpng, libtiff, libwebp and OpenCV's logger print on stderr themselves: heard here instead.
@@ -272,13 +280,13 @@ LoadedImage DecodeImage(const uint8_t* data,
   std::istringstream lines(printed);
   for (std::string line; std::getline(lines, line);) {
     line = OneLine(line);
-    const bool repeat = std::any_of(notes.begin(), notes.end(), [&](const std::string& n) {
+    const bool repeat = std::any_of(notes->begin(), notes->end(), [&](const std::string& n) {
       return n.compare(0, line.size(), line) == 0;  // libjpeg saying again what the check heard
     });
-    if (!line.empty() && !repeat) notes.push_back(line);
+    if (!line.empty() && !repeat) notes->push_back(line);
   }
   std::string said;
-  for (const std::string& n : notes) said += (said.empty() ? "" : "; ") + n;
+  for (const std::string& n : *notes) said += (said.empty() ? "" : "; ") + n;
   GTH_USER_CHECK(why.empty()) << label << ": cannot decode image (" << why << (said.empty() ? "" : "; " + said)
                               << ")";
   GTH_USER_CHECK(!decoded.empty()) << label << ": cannot decode image ("
@@ -288,6 +296,17 @@ LoadedImage DecodeImage(const uint8_t* data,
       << label << ": zero-size image";
   GTH_USER_CHECK(decoded.channels() >= 1 && decoded.channels() <= 4)
       << label << ": unsupported channel count " << decoded.channels();
+  return decoded;
+}
+
+}  // namespace
+
+LoadedImage DecodeImage(const uint8_t* data,
+                        size_t size,
+                        const std::string& label,
+                        const LoadOptions& options) {
+  std::vector<std::string> notes = CheckEncodedImage(data, size, label);
+  const cv::Mat decoded = DecodeWithOpenCv(data, size, label, &notes);
 
   LoadedImage out;
   for (const std::string& n : notes) {
