@@ -123,11 +123,14 @@ float Fp16ToFloat(uint16_t h) {
   return f;
 }
 
-SafetensorsFile SafetensorsFile::FromBuffer(const uint8_t* data, size_t size,
-                                            const std::string& label) {
-  SafetensorsFile file;
-  file.path_ = label;
-  const std::string& where = label;
+namespace {
+
+// The header after the 8-byte little-endian length: checked against the buffer and the limits,
+// parsed as a JSON object. Sets *header_len.
+nlohmann::json ParseHeader(const uint8_t* data,
+                           size_t size,
+                           const std::string& where,
+                           uint64_t* header_len_out) {
   GTH_USER_CHECK(size >= 8) << where << ": not a safetensors file (" << size
                             << " bytes, shorter than the 8-byte header length)";
   uint64_t header_len = ReadU64(data);
@@ -142,6 +145,78 @@ SafetensorsFile SafetensorsFile::FromBuffer(const uint8_t* data, size_t size,
   nlohmann::json header = nlohmann::json::parse(hp, hp + header_len, nullptr, false);
   GTH_USER_CHECK(!header.is_discarded()) << where << ": header is not valid JSON";
   GTH_USER_CHECK(header.is_object()) << where << ": header is not a JSON object";
+  *header_len_out = header_len;
+  return header;
+}
+
+// One tensor's header entry {dtype, shape, data_offsets}, checked: a known dtype, a shape whose
+// byte count cannot overflow, and offsets inside the data block (data_size bytes) that hold
+// exactly that many bytes.
+TensorInfo ParseTensorEntry(const std::string& name,
+                            const nlohmann::json& v,
+                            const std::string& where,
+                            uint64_t data_size) {
+  const std::string tw = where + ": tensor '" + name + "'";
+  GTH_USER_CHECK(v.is_object()) << tw << ": entry is not an object";
+  auto dt = v.find("dtype");
+  auto sh = v.find("shape");
+  auto off = v.find("data_offsets");
+  GTH_USER_CHECK(dt != v.end() && dt->is_string()) << tw << ": missing or bad dtype";
+  GTH_USER_CHECK(sh != v.end() && sh->is_array()) << tw << ": missing or bad shape";
+  GTH_USER_CHECK(off != v.end() && off->is_array() && off->size() == 2)
+      << tw << ": missing or bad data_offsets";
+  TensorInfo info;
+  info.name = name;
+  GTH_USER_CHECK(ParseDType(dt->get<std::string>(), &info.dtype))
+      << tw << ": unsupported dtype " << dt->get<std::string>();
+  uint64_t numel = 1;
+  for (const auto& d : *sh) {
+    GTH_USER_CHECK(d.is_number_unsigned()) << tw << ": shape entries must be non-negative integers";
+    uint64_t n = d.get<uint64_t>();
+    GTH_USER_CHECK(n == 0 || numel <= std::numeric_limits<uint64_t>::max() / 16 / n)
+        << tw << ": shape too large";
+    numel *= n;
+    info.shape.push_back(static_cast<int64_t>(n));
+  }
+  GTH_USER_CHECK((*off)[0].is_number_unsigned() && (*off)[1].is_number_unsigned())
+      << tw << ": data_offsets must be non-negative integers";
+  info.begin = (*off)[0].get<uint64_t>();
+  info.end = (*off)[1].get<uint64_t>();
+  GTH_USER_CHECK(info.begin <= info.end) << tw << ": data_offsets begin > end";
+  GTH_USER_CHECK(info.end <= data_size)
+      << tw << ": data [" << info.begin << ", " << info.end << ") lies past the end of the data ("
+      << data_size << " bytes): file truncated or corrupt";
+  GTH_USER_CHECK(info.end - info.begin == numel * DTypeSize(info.dtype))
+      << tw << ": " << info.end - info.begin << " bytes stored, but " << DTypeName(info.dtype)
+      << " " << ShapeToString(info.shape) << " needs " << numel * DTypeSize(info.dtype);
+  return info;
+}
+
+// No two non-empty tensors share bytes; checked in storage order.
+void CheckNoOverlap(const std::vector<TensorInfo>& tensors, const std::string& where) {
+  std::vector<const TensorInfo*> by_offset;
+  for (const auto& t : tensors) by_offset.push_back(&t);
+  std::sort(by_offset.begin(), by_offset.end(), [](const TensorInfo* a, const TensorInfo* b) {
+    return a->begin != b->begin ? a->begin < b->begin : a->end < b->end;
+  });
+  for (size_t i = 1; i < by_offset.size(); ++i) {
+    const TensorInfo* a = by_offset[i - 1];
+    const TensorInfo* b = by_offset[i];
+    GTH_USER_CHECK(b->begin >= a->end || a->begin == a->end || b->begin == b->end)
+        << where << ": tensors '" << a->name << "' and '" << b->name << "' overlap";
+  }
+}
+
+}  // namespace
+
+SafetensorsFile SafetensorsFile::FromBuffer(const uint8_t* data,
+                                            size_t size,
+                                            const std::string& label) {
+  SafetensorsFile file;
+  file.path_ = label;
+  const std::string& where = label;
+  uint64_t header_len = 0;
+  const nlohmann::json header = ParseHeader(data, size, where, &header_len);
 
   const uint64_t data_size = size - 8 - header_len;
   file.data_ = data + 8 + header_len;
@@ -155,53 +230,9 @@ SafetensorsFile SafetensorsFile::FromBuffer(const uint8_t* data, size_t size,
                                                         : m.value().dump();
       continue;
     }
-    const std::string tw = where + ": tensor '" + name + "'";
-    GTH_USER_CHECK(v.is_object()) << tw << ": entry is not an object";
-    auto dt = v.find("dtype");
-    auto sh = v.find("shape");
-    auto off = v.find("data_offsets");
-    GTH_USER_CHECK(dt != v.end() && dt->is_string()) << tw << ": missing or bad dtype";
-    GTH_USER_CHECK(sh != v.end() && sh->is_array()) << tw << ": missing or bad shape";
-    GTH_USER_CHECK(off != v.end() && off->is_array() && off->size() == 2)
-        << tw << ": missing or bad data_offsets";
-    TensorInfo info;
-    info.name = name;
-    GTH_USER_CHECK(ParseDType(dt->get<std::string>(), &info.dtype))
-        << tw << ": unsupported dtype " << dt->get<std::string>();
-    uint64_t numel = 1;
-    for (const auto& d : *sh) {
-      GTH_USER_CHECK(d.is_number_unsigned()) << tw << ": shape entries must be non-negative integers";
-      uint64_t n = d.get<uint64_t>();
-      GTH_USER_CHECK(n == 0 || numel <= std::numeric_limits<uint64_t>::max() / 16 / n)
-          << tw << ": shape too large";
-      numel *= n;
-      info.shape.push_back(static_cast<int64_t>(n));
-    }
-    GTH_USER_CHECK((*off)[0].is_number_unsigned() && (*off)[1].is_number_unsigned())
-        << tw << ": data_offsets must be non-negative integers";
-    info.begin = (*off)[0].get<uint64_t>();
-    info.end = (*off)[1].get<uint64_t>();
-    GTH_USER_CHECK(info.begin <= info.end) << tw << ": data_offsets begin > end";
-    GTH_USER_CHECK(info.end <= data_size)
-        << tw << ": data [" << info.begin << ", " << info.end << ") lies past the end of the data ("
-        << data_size << " bytes): file truncated or corrupt";
-    GTH_USER_CHECK(info.end - info.begin == numel * DTypeSize(info.dtype))
-        << tw << ": " << info.end - info.begin << " bytes stored, but " << DTypeName(info.dtype)
-        << " " << ShapeToString(info.shape) << " needs " << numel * DTypeSize(info.dtype);
-    file.tensors_.push_back(std::move(info));
+    file.tensors_.push_back(ParseTensorEntry(name, v, where, data_size));
   }
-  // Overlap check in storage order.
-  std::vector<const TensorInfo*> by_offset;
-  for (const auto& t : file.tensors_) by_offset.push_back(&t);
-  std::sort(by_offset.begin(), by_offset.end(), [](const TensorInfo* a, const TensorInfo* b) {
-    return a->begin != b->begin ? a->begin < b->begin : a->end < b->end;
-  });
-  for (size_t i = 1; i < by_offset.size(); ++i) {
-    const TensorInfo* a = by_offset[i - 1];
-    const TensorInfo* b = by_offset[i];
-    GTH_USER_CHECK(b->begin >= a->end || a->begin == a->end || b->begin == b->end)
-        << where << ": tensors '" << a->name << "' and '" << b->name << "' overlap";
-  }
+  CheckNoOverlap(file.tensors_, where);
   std::sort(file.tensors_.begin(), file.tensors_.end(),
             [](const TensorInfo& a, const TensorInfo& b) { return a.name < b.name; });
   for (size_t i = 0; i < file.tensors_.size(); ++i) file.index_[file.tensors_[i].name] = i;
