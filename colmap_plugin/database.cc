@@ -200,17 +200,24 @@ Eigen::Matrix3d Skew(const Eigen::Vector3d& v) {
 bool QuaternionIsZero(const Eigen::Quaterniond& q) { return q.coeffs().isZero(0); }
 
 // Throws "<label>: <table> row <id>: <problem>".
-[[noreturn]] void FailRow(const std::string& label, const char* table, int64_t id,
+[[noreturn]] void FailRow(const std::string& label,
+                          const char* table,
+                          int64_t id,
                           const std::string& problem) {
   throw Error(label + ": table " + table + ", row " + std::to_string(id) + ": " + problem);
 }
 
 // rows x cols x elem_size == blob size, with the counts checked before multiplying.
-void CheckBlob(const std::string& label, const char* table, int64_t id, int64_t rows,
-               int64_t cols, size_t elem_size, size_t bytes) {
+void CheckBlob(const std::string& label,
+               const char* table,
+               int64_t id,
+               int64_t rows,
+               int64_t cols,
+               size_t elem_size,
+               size_t bytes) {
   if (rows < 0 || cols < 0) {
-    FailRow(label, table, id, "negative rows or cols (" + std::to_string(rows) + " x " +
-                                  std::to_string(cols) + ")");
+    FailRow(label, table, id,
+            "negative rows or cols (" + std::to_string(rows) + " x " + std::to_string(cols) + ")");
   }
   uint64_t r = static_cast<uint64_t>(rows), c = static_cast<uint64_t>(cols);
   // Divisions only, so that absurd counts cannot overflow.
@@ -219,14 +226,15 @@ void CheckBlob(const std::string& label, const char* table, int64_t id, int64_t 
                                      (bytes / elem_size) / r == c;
   if (r > 0 && c == 0) ok = false;
   if (!ok) {
-    FailRow(label, table, id, std::to_string(rows) + " x " + std::to_string(cols) +
-                                  " values of " + std::to_string(elem_size) +
-                                  " bytes do not match the blob's " + std::to_string(bytes) +
-                                  " bytes");
+    FailRow(label, table, id,
+            std::to_string(rows) + " x " + std::to_string(cols) + " values of " +
+                std::to_string(elem_size) + " bytes do not match the blob's " +
+                std::to_string(bytes) + " bytes");
   }
 }
 
-std::optional<Eigen::Matrix3d> ReadMatrixBlob(const std::string& label, int64_t pair_id,
+std::optional<Eigen::Matrix3d> ReadMatrixBlob(const std::string& label,
+                                              int64_t pair_id,
                                               const char* name,
                                               std::pair<const uint8_t*, size_t> blob) {
   if (blob.second == 0) return std::nullopt;
@@ -241,8 +249,11 @@ std::optional<Eigen::Matrix3d> ReadMatrixBlob(const std::string& label, int64_t 
   return m;
 }
 
-std::vector<FeatureMatch> DecodeMatches(const std::string& label, const char* table,
-                                        int64_t pair_id, int64_t rows, int64_t cols,
+std::vector<FeatureMatch> DecodeMatches(const std::string& label,
+                                        const char* table,
+                                        int64_t pair_id,
+                                        int64_t rows,
+                                        int64_t cols,
                                         std::pair<const uint8_t*, size_t> blob) {
   if (rows > 0 && cols != 2) {
     FailRow(label, table, pair_id, "matches have " + std::to_string(cols) + " cols, not 2");
@@ -261,7 +272,8 @@ std::string PairLabel(const std::pair<image_t, image_t>& ids) {
   return "pair (" + std::to_string(ids.first) + ", " + std::to_string(ids.second) + ")";
 }
 
-std::pair<image_t, image_t> DecodePairId(const std::string& label, const char* table,
+std::pair<image_t, image_t> DecodePairId(const std::string& label,
+                                         const char* table,
                                          int64_t pair_id) {
   if (pair_id < 0) FailRow(label, table, pair_id, "negative pair_id");
   std::pair<image_t, image_t> ids = PairIdToImagePair(static_cast<uint64_t>(pair_id));
@@ -296,7 +308,8 @@ TwoViewGeometry TwoViewGeometry::Swapped() const {
   return s;
 }
 
-void Database::SetMatches(image_t image_id1, image_t image_id2,
+void Database::SetMatches(image_t image_id1,
+                          image_t image_id2,
                           std::vector<FeatureMatch> pair_matches) {
   GTH_CHECK(image_id1 != image_id2) << "a pair needs two different images (" << image_id1 << ")";
   if (image_id1 > image_id2) {
@@ -306,8 +319,7 @@ void Database::SetMatches(image_t image_id1, image_t image_id2,
   matches[{image_id1, image_id2}] = std::move(pair_matches);
 }
 
-void Database::SetTwoViewGeometry(image_t image_id1, image_t image_id2,
-                                  TwoViewGeometry geometry) {
+void Database::SetTwoViewGeometry(image_t image_id1, image_t image_id2, TwoViewGeometry geometry) {
   GTH_CHECK(image_id1 != image_id2) << "a pair needs two different images (" << image_id1 << ")";
   if (image_id1 > image_id2) {
     two_view_geometries[{image_id2, image_id1}] = geometry.Swapped();
@@ -320,16 +332,15 @@ void DatabaseFromReconstructionOptions::Check() const {
   GTH_USER_CHECK(keypoint_cols == 2 || keypoint_cols == 6)
       << "DatabaseFromReconstructionOptions.keypoint_cols: must be 2 or 6, got " << keypoint_cols;
   GTH_USER_CHECK(min_num_matches >= 1)
-      << "DatabaseFromReconstructionOptions.min_num_matches: must be >= 1, got "
-      << min_num_matches;
+      << "DatabaseFromReconstructionOptions.min_num_matches: must be >= 1, got " << min_num_matches;
 }
 
 Database DatabaseFromReconstruction(const Reconstruction& rec,
                                     const DatabaseFromReconstructionOptions& options) {
   options.Check();
   std::vector<ModelProblem> problems = ValidateReconstruction(rec, 1);
-  GTH_USER_CHECK(problems.empty()) << "cannot build a database from an inconsistent model: "
-                                   << problems.front().message;
+  GTH_USER_CHECK(problems.empty())
+      << "cannot build a database from an inconsistent model: " << problems.front().message;
   Database db;
   for (const auto& [id, camera] : rec.cameras) {
     db.cameras[id] = DatabaseCamera{camera, options.prior_focal_length};
@@ -342,8 +353,8 @@ Database DatabaseFromReconstruction(const Reconstruction& rec,
     dbi.image_id = id;
     dbi.name = image.name;
     dbi.camera_id = image.camera_id;
-    Keypoints kp = Keypoints::Zero(static_cast<Eigen::Index>(image.points2D.size()),
-                                   options.keypoint_cols);
+    Keypoints kp =
+        Keypoints::Zero(static_cast<Eigen::Index>(image.points2D.size()), options.keypoint_cols);
     for (size_t k = 0; k < image.points2D.size(); ++k) {
       Eigen::Index r = static_cast<Eigen::Index>(k);
       kp(r, 0) = static_cast<float>(image.points2D[k].xy.x());
@@ -377,7 +388,8 @@ Database DatabaseFromReconstruction(const Reconstruction& rec,
     Eigen::Quaterniond q1 = image1.cam_from_world.rotation.normalized();
     Eigen::Quaterniond q2 = image2.cam_from_world.rotation.normalized();
     rel.rotation = (q2 * q1.conjugate()).normalized();
-    rel.translation = image2.cam_from_world.translation - rel.rotation * image1.cam_from_world.translation;
+    rel.translation =
+        image2.cam_from_world.translation - rel.rotation * image1.cam_from_world.translation;
     TwoViewGeometry geometry;
     geometry.config = static_cast<int>(TwoViewConfig::kCalibrated);
     geometry.inlier_matches = pair_matches;
@@ -455,9 +467,8 @@ std::vector<std::string> ValidateDatabase(const Database& db, size_t max_problem
     for (size_t k = 0; k < matches.size(); ++k) {
       if (static_cast<int64_t>(matches[k].point2D_idx1) >= n1 ||
           static_cast<int64_t>(matches[k].point2D_idx2) >= n2) {
-        add(prefix + "match " + std::to_string(k) + " (" +
-            std::to_string(matches[k].point2D_idx1) + ", " +
-            std::to_string(matches[k].point2D_idx2) + ") is beyond the images' keypoints (" +
+        add(prefix + "match " + std::to_string(k) + " (" + std::to_string(matches[k].point2D_idx1) +
+            ", " + std::to_string(matches[k].point2D_idx2) + ") is beyond the images' keypoints (" +
             std::to_string(std::max<int64_t>(n1, 0)) + ", " +
             std::to_string(std::max<int64_t>(n2, 0)) + ")");
         break;

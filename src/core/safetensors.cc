@@ -26,9 +26,9 @@ struct DTypeEntry {
   int size;
 };
 constexpr DTypeEntry kDTypes[] = {
-    {"F64", DType::kF64, 8}, {"F32", DType::kF32, 4}, {"F16", DType::kF16, 2},
+    {"F64", DType::kF64, 8},   {"F32", DType::kF32, 4}, {"F16", DType::kF16, 2},
     {"BF16", DType::kBF16, 2}, {"I64", DType::kI64, 8}, {"I32", DType::kI32, 4},
-    {"I16", DType::kI16, 2}, {"I8", DType::kI8, 1}, {"U8", DType::kU8, 1},
+    {"I16", DType::kI16, 2},   {"I8", DType::kI8, 1},   {"U8", DType::kU8, 1},
     {"BOOL", DType::kBool, 1},
 };
 
@@ -49,8 +49,10 @@ bool JsonDepthOk(const char* p, size_t n) {
   for (size_t i = 0; i < n; ++i) {
     char c = p[i];
     if (in_string) {
-      if (c == '\\') ++i;
-      else if (c == '"') in_string = false;
+      if (c == '\\')
+        ++i;
+      else if (c == '"')
+        in_string = false;
     } else if (c == '"') {
       in_string = true;
     } else if (c == '{' || c == '[') {
@@ -226,8 +228,8 @@ SafetensorsFile SafetensorsFile::FromBuffer(const uint8_t* data,
     if (name == "__metadata__") {
       GTH_USER_CHECK(v.is_object()) << where << ": __metadata__ is not an object";
       for (auto m = v.begin(); m != v.end(); ++m)
-        file.metadata_[m.key()] = m.value().is_string() ? m.value().get<std::string>()
-                                                        : m.value().dump();
+        file.metadata_[m.key()] =
+            m.value().is_string() ? m.value().get<std::string>() : m.value().dump();
       continue;
     }
     file.tensors_.push_back(ParseTensorEntry(name, v, where, data_size));
@@ -262,8 +264,7 @@ SafetensorsFile SafetensorsFile::Open(const std::string& path) {
     if (p) ::munmap(p, size);
   });
   static const uint8_t kEmpty[1] = {0};
-  SafetensorsFile file =
-      FromBuffer(map ? static_cast<const uint8_t*>(map) : kEmpty, size, path);
+  SafetensorsFile file = FromBuffer(map ? static_cast<const uint8_t*>(map) : kEmpty, size, path);
   file.mapping_ = std::move(mapping);
   return file;
 }
@@ -281,16 +282,52 @@ const uint8_t* SafetensorsFile::RawData(const std::string& name) const {
 void ConvertToFloat(DType dtype, const uint8_t* src, int64_t n, float* dst) {
   for (int64_t i = 0; i < n; ++i) {
     switch (dtype) {
-      case DType::kF32: std::memcpy(&dst[i], src + 4 * i, 4); break;
-      case DType::kF64: { double d; std::memcpy(&d, src + 8 * i, 8); dst[i] = static_cast<float>(d); break; }
-      case DType::kF16: { uint16_t h; std::memcpy(&h, src + 2 * i, 2); dst[i] = Fp16ToFloat(h); break; }
-      case DType::kBF16: { uint16_t h; std::memcpy(&h, src + 2 * i, 2); dst[i] = Bf16ToFloat(h); break; }
-      case DType::kI64: { int64_t v; std::memcpy(&v, src + 8 * i, 8); dst[i] = static_cast<float>(v); break; }
-      case DType::kI32: { int32_t v; std::memcpy(&v, src + 4 * i, 4); dst[i] = static_cast<float>(v); break; }
-      case DType::kI16: { int16_t v; std::memcpy(&v, src + 2 * i, 2); dst[i] = static_cast<float>(v); break; }
-      case DType::kI8: dst[i] = static_cast<float>(static_cast<int8_t>(src[i])); break;
+      case DType::kF32:
+        std::memcpy(&dst[i], src + 4 * i, 4);
+        break;
+      case DType::kF64: {
+        double d;
+        std::memcpy(&d, src + 8 * i, 8);
+        dst[i] = static_cast<float>(d);
+        break;
+      }
+      case DType::kF16: {
+        uint16_t h;
+        std::memcpy(&h, src + 2 * i, 2);
+        dst[i] = Fp16ToFloat(h);
+        break;
+      }
+      case DType::kBF16: {
+        uint16_t h;
+        std::memcpy(&h, src + 2 * i, 2);
+        dst[i] = Bf16ToFloat(h);
+        break;
+      }
+      case DType::kI64: {
+        int64_t v;
+        std::memcpy(&v, src + 8 * i, 8);
+        dst[i] = static_cast<float>(v);
+        break;
+      }
+      case DType::kI32: {
+        int32_t v;
+        std::memcpy(&v, src + 4 * i, 4);
+        dst[i] = static_cast<float>(v);
+        break;
+      }
+      case DType::kI16: {
+        int16_t v;
+        std::memcpy(&v, src + 2 * i, 2);
+        dst[i] = static_cast<float>(v);
+        break;
+      }
+      case DType::kI8:
+        dst[i] = static_cast<float>(static_cast<int8_t>(src[i]));
+        break;
       case DType::kU8:
-      case DType::kBool: dst[i] = static_cast<float>(src[i]); break;
+      case DType::kBool:
+        dst[i] = static_cast<float>(src[i]);
+        break;
     }
   }
 }
@@ -334,7 +371,8 @@ void SafetensorsWriter::Add(const std::string& name, const Tensor& tensor) {
   AddRaw(name, DType::kF32, tensor.shape(), std::move(bytes));
 }
 
-void SafetensorsWriter::AddInt64(const std::string& name, const std::vector<int64_t>& values,
+void SafetensorsWriter::AddInt64(const std::string& name,
+                                 const std::vector<int64_t>& values,
                                  Shape shape) {
   GTH_CHECK_EQ(ShapeNumel(shape), static_cast<int64_t>(values.size()));
   std::vector<uint8_t> bytes(8 * values.size());
@@ -342,7 +380,9 @@ void SafetensorsWriter::AddInt64(const std::string& name, const std::vector<int6
   AddRaw(name, DType::kI64, std::move(shape), std::move(bytes));
 }
 
-void SafetensorsWriter::AddRaw(const std::string& name, DType dtype, Shape shape,
+void SafetensorsWriter::AddRaw(const std::string& name,
+                               DType dtype,
+                               Shape shape,
                                std::vector<uint8_t> bytes) {
   GTH_CHECK(name != "__metadata__" && !name.empty()) << "bad tensor name";
   GTH_CHECK_EQ(static_cast<int64_t>(bytes.size()), ShapeNumel(shape) * DTypeSize(dtype));

@@ -327,8 +327,9 @@ void EvaluateReport(CompareReport* report) {
 CompareReport RunCompare(const CompareOptions& options) {
   options.Check();
   // Claim the output first: a conflict is reported before minutes of work.
-  StagedDirectory out(options.output_dir, options.overwrite,
-                      {options.image_dir, options.gt_model, options.weights, options.config, options.workspace});
+  StagedDirectory out(
+      options.output_dir, options.overwrite,
+      {options.image_dir, options.gt_model, options.weights, options.config, options.workspace});
   CompareReport report;
   report.title = TitleFor(options);
   report.image_dir = options.image_dir;
@@ -385,7 +386,9 @@ CompareReport RunCompare(const CompareOptions& options) {
     CopyIfExists(ws.path / "gth_sfm.log", dir / "gth_sfm" / "gth_sfm.log");
     CopyIfExists(ws.path / "gth_sfm" / "report.json", dir / "gth_sfm" / "report.json");
   }
-  WriteTextFileAtomic((dir / "report.json").string(), ToJson(report).dump(1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
+  WriteTextFileAtomic(
+      (dir / "report.json").string(),
+      ToJson(report).dump(1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
   WriteTextFileAtomic((dir / "report.md").string(), FormatMarkdown(report));
   WriteTextFileAtomic((dir / "report.html").string(), FormatHtml(report));
   out.Commit();

@@ -19,10 +19,14 @@ struct NamedStrategy {
   FrameStrategy strategy;
 };
 constexpr NamedStrategy kStrategies[] = {
-    {"diverse", FrameStrategy::kDiverse},         {"diverse_self", FrameStrategy::kDiverseSelf},
-    {"even", FrameStrategy::kEven},               {"closest", FrameStrategy::kClosest},
-    {"random", FrameStrategy::kRandom},           {"topk", FrameStrategy::kTopK},
-    {"topk_mean", FrameStrategy::kTopKMean},      {"incvggt_max", FrameStrategy::kIncVggtMax},
+    {"diverse", FrameStrategy::kDiverse},
+    {"diverse_self", FrameStrategy::kDiverseSelf},
+    {"even", FrameStrategy::kEven},
+    {"closest", FrameStrategy::kClosest},
+    {"random", FrameStrategy::kRandom},
+    {"topk", FrameStrategy::kTopK},
+    {"topk_mean", FrameStrategy::kTopKMean},
+    {"incvggt_max", FrameStrategy::kIncVggtMax},
     {"incvggt_mean", FrameStrategy::kIncVggtMean},
 };
 
@@ -74,7 +78,8 @@ FrameStrategy ParseFrameStrategy(const std::string& name) {
   for (const auto& s : kStrategies)
     if (name == s.name) return s.strategy;
   GTH_FAIL() << "unknown frame selection strategy '" << name
-             << "' (known: diverse, diverse_self, even, closest, random, topk, topk_mean, incvggt_max, incvggt_mean)";
+             << "' (known: diverse, diverse_self, even, closest, random, topk, topk_mean, "
+                "incvggt_max, incvggt_mean)";
 }
 
 const char* FrameStrategyName(FrameStrategy s) {
@@ -84,12 +89,14 @@ const char* FrameStrategyName(FrameStrategy s) {
 }
 
 bool IsPerLayer(FrameStrategy s) {
-  return s == FrameStrategy::kTopK || s == FrameStrategy::kTopKMean || s == FrameStrategy::kIncVggtMax ||
-         s == FrameStrategy::kIncVggtMean;
+  return s == FrameStrategy::kTopK || s == FrameStrategy::kTopKMean ||
+         s == FrameStrategy::kIncVggtMax || s == FrameStrategy::kIncVggtMean;
 }
 
-std::vector<int> FarthestPointSampling(const Eigen::MatrixXd& dist, int k,
-                                       std::vector<double> min_dist, const std::vector<bool>& allowed) {
+std::vector<int> FarthestPointSampling(const Eigen::MatrixXd& dist,
+                                       int k,
+                                       std::vector<double> min_dist,
+                                       const std::vector<bool>& allowed) {
   const int n = static_cast<int>(dist.rows());
   GTH_CHECK(static_cast<int>(min_dist.size()) == n && static_cast<int>(allowed.size()) == n);
   std::vector<bool> open = allowed;
@@ -101,14 +108,16 @@ std::vector<int> FarthestPointSampling(const Eigen::MatrixXd& dist, int k,
     if (min_dist[best] == -kInf) break;
     picks.push_back(best);
     open[best] = false;
-    for (int j = 0; j < n; ++j) min_dist[j] = open[j] ? std::min(min_dist[j], dist(best, j)) : -kInf;
+    for (int j = 0; j < n; ++j)
+      min_dist[j] = open[j] ? std::min(min_dist[j], dist(best, j)) : -kInf;
   }
   return picks;
 }
 
 CandidateMask CovisibilityMask(const Eigen::MatrixXf& similarity, double percentile) {
   const int n = static_cast<int>(similarity.rows());
-  GTH_USER_CHECK(percentile >= 0 && percentile <= 100) << "covisibility percentile must be in [0, 100]";
+  GTH_USER_CHECK(percentile >= 0 && percentile <= 100)
+      << "covisibility percentile must be in [0, 100]";
   CandidateMask mask(n, n);
   for (int i = 0; i < n; ++i) {
     std::vector<double> row(n);
@@ -219,7 +228,8 @@ std::vector<int> RandomRow(
 
 }  // namespace
 
-FrameNeighbors SelectFrames(const FrameSelectionOptions& o, const Eigen::MatrixXf& similarity,
+FrameNeighbors SelectFrames(const FrameSelectionOptions& o,
+                            const Eigen::MatrixXf& similarity,
                             const CandidateMask& mask) {
   const int n = static_cast<int>(similarity.rows());
   GTH_CHECK_EQ(similarity.cols(), n);
@@ -269,7 +279,8 @@ FrameNeighbors SelectFrames(const FrameSelectionOptions& o, const Eigen::MatrixX
   return rows;
 }
 
-FrameNeighbors SelectTopK(const FrameSelectionOptions& o, const Eigen::MatrixXd& scores,
+FrameNeighbors SelectTopK(const FrameSelectionOptions& o,
+                          const Eigen::MatrixXd& scores,
                           const CandidateMask& mask) {
   const int n = static_cast<int>(scores.rows());
   const int k = std::min(o.top_k, n);

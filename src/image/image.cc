@@ -9,10 +9,10 @@
 #include <cmath>
 #include <cstring>
 #include <new>
-#include <sstream>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <sstream>
 
 #include "core/check.h"
 #include "core/log.h"
@@ -249,7 +249,8 @@ std::vector<std::string> CheckEncodedImage(const uint8_t* data,
   if (jpeg) {
     const JpegDiagnostics diag = CheckJpegStream(data, size);
     for (const std::string& w : diag.warnings) notes.push_back(w + " (libjpeg)");
-    GTH_USER_CHECK(diag.fatal.empty()) << label << ": cannot decode image (libjpeg: " << diag.fatal << ")";
+    GTH_USER_CHECK(diag.fatal.empty())
+        << label << ": cannot decode image (libjpeg: " << diag.fatal << ")";
     GTH_USER_CHECK(diag.corrupt.empty())
         << label << ": corrupt JPEG data (libjpeg: " << diag.corrupt[0]
         << "); parts of the image would decode as grey blocks";
@@ -287,11 +288,11 @@ cv::Mat DecodeWithOpenCv(const uint8_t* data,
   }
   std::string said;
   for (const std::string& n : *notes) said += (said.empty() ? "" : "; ") + n;
-  GTH_USER_CHECK(why.empty()) << label << ": cannot decode image (" << why << (said.empty() ? "" : "; " + said)
-                              << ")";
-  GTH_USER_CHECK(!decoded.empty()) << label << ": cannot decode image ("
-                                   << (said.empty() ? "corrupt, truncated, or not a format OpenCV reads" : said)
-                                   << ")";
+  GTH_USER_CHECK(why.empty()) << label << ": cannot decode image (" << why
+                              << (said.empty() ? "" : "; " + said) << ")";
+  GTH_USER_CHECK(!decoded.empty())
+      << label << ": cannot decode image ("
+      << (said.empty() ? "corrupt, truncated, or not a format OpenCV reads" : said) << ")";
   GTH_USER_CHECK(decoded.dims == 2 && decoded.rows > 0 && decoded.cols > 0)
       << label << ": zero-size image";
   GTH_USER_CHECK(decoded.channels() >= 1 && decoded.channels() <= 4)

@@ -1,9 +1,9 @@
 #include "sfm/build_model.h"
 
 #include <algorithm>
-#include <filesystem>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
 #include <limits>
 #include <list>
 #include <map>
@@ -24,7 +24,8 @@ void BuildModelOptions::Check() const {
   GTH_USER_CHECK(max_points >= 0) << "--max-points must be >= 0, got " << max_points;
   GTH_USER_CHECK(max_track_views >= 0) << "--track-views must be >= 0, got " << max_track_views;
   GTH_USER_CHECK(track_depth_tolerance > 0) << "track depth tolerance must be positive";
-  GTH_USER_CHECK(min_track_length >= 1) << "--min-track-length must be >= 1, got " << min_track_length;
+  GTH_USER_CHECK(min_track_length >= 1)
+      << "--min-track-length must be >= 1, got " << min_track_length;
 }
 
 namespace {
@@ -67,7 +68,8 @@ std::vector<Candidate> VoxelSubsample(std::vector<Candidate> c, int64_t budget) 
   for (int it = 0; it < 24; ++it) {
     const double mid = std::sqrt(small * large);
     std::vector<size_t> idx = pick(mid);
-    if (static_cast<int64_t>(idx.size()) > budget) small = mid;
+    if (static_cast<int64_t>(idx.size()) > budget)
+      small = mid;
     else {
       large = mid;
       chosen = std::move(idx);
@@ -107,8 +109,10 @@ class MapCache {
 
 // Calls fn(u, v, index in the frame, confidence) for every finite confidence on image content.
 template <typename Fn>
-void ForEachContentConfidence(const image::ImageGeometry& g, int h, int w, const Tensor& conf, Fn fn) {
-  GTH_CHECK(conf.numel() == int64_t{h} * w) << "confidence map " << ShapeToString(conf.shape()) << ", expected " << h << "x" << w;
+void ForEachContentConfidence(
+    const image::ImageGeometry& g, int h, int w, const Tensor& conf, Fn fn) {
+  GTH_CHECK(conf.numel() == int64_t{h} * w)
+      << "confidence map " << ShapeToString(conf.shape()) << ", expected " << h << "x" << w;
   for (int v = 0; v < h; ++v)
     for (int u = 0; u < w; ++u) {
       if (!g.Contains(u + 0.5, v + 0.5)) continue;
@@ -134,8 +138,9 @@ float FromOrderKey(uint32_t k) {
 // The order statistics `ranks` (0-based, ascending) of every frame's content confidences, exactly,
 // in two passes over the frames: a histogram of the keys' high 16 bits, then of the low 16 bits
 // within the bins that hold the ranks. Memory: the histograms, whatever the number of frames.
-std::vector<float> ConfidenceOrderStatistics(const std::function<void(const std::function<void(float)>&)>& for_all,
-                                             const std::vector<int64_t>& ranks) {
+std::vector<float> ConfidenceOrderStatistics(
+    const std::function<void(const std::function<void(float)>&)>& for_all,
+    const std::vector<int64_t>& ranks) {
   std::vector<int64_t> hi(65536, 0);
   for_all([&](float c) { ++hi[OrderKey(c) >> 16]; });
   std::vector<uint32_t> bin(ranks.size());
@@ -310,8 +315,8 @@ double ModelBuilder::ConfidenceCutoff(int64_t n) {
     // Linear interpolation between the order statistics around the percentile's rank.
     const double rank = o.conf_percentile / 100.0 * (n - 1);
     const int64_t lo = static_cast<int64_t>(rank);
-    const std::vector<float> v =
-        ConfidenceOrderStatistics(for_all, lo + 1 < n ? std::vector<int64_t>{lo, lo + 1} : std::vector<int64_t>{lo});
+    const std::vector<float> v = ConfidenceOrderStatistics(
+        for_all, lo + 1 < n ? std::vector<int64_t>{lo, lo + 1} : std::vector<int64_t>{lo});
     double value = v[0];
     if (v.size() > 1) value += (rank - lo) * (v[1] - value);
     cutoff = std::max(cutoff, value);
@@ -323,7 +328,8 @@ double ModelBuilder::ConfidenceCutoff(int64_t n) {
 // the cap they are thinned evenly. A sample of all n confidences is kept for the report.
 std::vector<Candidate> ModelBuilder::CollectCandidates(int64_t n, double cutoff) {
   const int64_t sample_step = std::max<int64_t>(1, n / 10000);
-  const int64_t cap = o.max_points > 0 ? kMaxCandidatesPerPoint * o.max_points : std::numeric_limits<int64_t>::max();
+  const int64_t cap = o.max_points > 0 ? kMaxCandidatesPerPoint * o.max_points
+                                       : std::numeric_limits<int64_t>::max();
   std::vector<Candidate> cand;
   std::vector<int64_t> order;  // each candidate's index among all confident pixels
   int64_t seen = 0, confident = 0, stride = 1;
@@ -453,7 +459,8 @@ colmap::Reconstruction BuildReconstruction(const BuildModelOptions& o,
   return std::move(b.rec);
 }
 
-void ColourPoints(colmap::Reconstruction* rec, const std::function<image::RgbImage(int frame)>& load_original) {
+void ColourPoints(colmap::Reconstruction* rec,
+                  const std::function<image::RgbImage(int frame)>& load_original) {
   std::map<colmap::image_t, std::vector<colmap::Point3D*>> by_image;
   for (auto& [id, pt] : rec->points3D)
     if (!pt.track.empty()) by_image[pt.track[0].image_id].push_back(&pt);
@@ -496,7 +503,8 @@ colmap::Reconstruction DropShortTracks(const colmap::Reconstruction& rec, int mi
 void WriteSparseModel(const std::string& dir, const colmap::Reconstruction& model, bool text) {
   const std::filesystem::path sparse = std::filesystem::path(dir) / "sparse" / "0";
   std::filesystem::create_directories(sparse);
-  colmap::WriteReconstruction(sparse.string(), model, text ? colmap::Format::kText : colmap::Format::kBinary);
+  colmap::WriteReconstruction(sparse.string(), model,
+                              text ? colmap::Format::kText : colmap::Format::kBinary);
   colmap::DatabaseFromReconstructionOptions dbo;
   dbo.matches_from_tracks = true;
   colmap::WriteDatabase(dir + "/database.db", colmap::DatabaseFromReconstruction(model, dbo));

@@ -34,8 +34,10 @@ std::string Table(const nlohmann::json& obj) {
   s << "<table>";
   for (auto it = obj.begin(); it != obj.end(); ++it) {
     s << "<tr><th>" << svg::Escape(it.key()) << "</th><td>";
-    if (it.value().is_string()) s << svg::Escape(it.value().get<std::string>());
-    else s << svg::Escape(it.value().dump(-1, ' ', false, nlohmann::json::error_handler_t::replace));
+    if (it.value().is_string())
+      s << svg::Escape(it.value().get<std::string>());
+    else
+      s << svg::Escape(it.value().dump(-1, ' ', false, nlohmann::json::error_handler_t::replace));
     s << "</td></tr>";
   }
   s << "</table>";
@@ -186,7 +188,8 @@ std::string RenderReportHtml(const ReportData& d) {
   std::ostringstream h;
   h << kReportHead;
   const nlohmann::json& j = d.json;
-  h << "<h1>gth-sfm reconstruction</h1><p>" << svg::Escape(j.value("summary", std::string())) << "</p>";
+  h << "<h1>gth-sfm reconstruction</h1><p>" << svg::Escape(j.value("summary", std::string()))
+    << "</p>";
   if (j.contains("counts")) h << "<h2>Result</h2>" << Table(j["counts"]);
   if (j.contains("warnings") && !j["warnings"].empty()) {
     h << "<h2>Warnings</h2><ul>";
@@ -194,7 +197,8 @@ std::string RenderReportHtml(const ReportData& d) {
     h << "</ul>";
   }
   if (d.reconstruction)
-    h << "<h2>3D view</h2>" << PointCloudViewerHtml(*d.reconstruction, d.dense ? *d.dense : *d.reconstruction, d.anchors);
+    h << "<h2>3D view</h2>"
+      << PointCloudViewerHtml(*d.reconstruction, d.dense ? *d.dense : *d.reconstruction, d.anchors);
   h << "<h2>Cameras and points</h2><div class=\"row\">";
   if (d.reconstruction) h << TopViewPlots(*d.reconstruction, d.anchors);
   h << "</div><h2>Confidence and frame similarity</h2><div class=\"row\">";
@@ -205,7 +209,8 @@ std::string RenderReportHtml(const ReportData& d) {
   if (j.contains("anchors")) h << "<h2>Anchors</h2>" << Table(j["anchors"]);
   if (j.contains("settings")) h << "<h2>Settings</h2>" << Table(j["settings"]);
   if (j.contains("inputs")) h << "<h2>Inputs</h2>" << Table(j["inputs"]);
-  h << "<p class=\"note\">Written by gth-sfm. All pictures are inline SVG; the 3D view is an inline canvas script (no network needed).</p></body></html>\n";
+  h << "<p class=\"note\">Written by gth-sfm. All pictures are inline SVG; the 3D view is an "
+       "inline canvas script (no network needed).</p></body></html>\n";
   return h.str();
 }
 
