@@ -26,9 +26,9 @@ struct DTypeEntry {
   int size;
 };
 constexpr DTypeEntry kDTypes[] = {
-    {"F64", DType::kF64, 8}, {"F32", DType::kF32, 4}, {"F16", DType::kF16, 2},
+    {"F64", DType::kF64, 8},   {"F32", DType::kF32, 4}, {"F16", DType::kF16, 2},
     {"BF16", DType::kBF16, 2}, {"I64", DType::kI64, 8}, {"I32", DType::kI32, 4},
-    {"I16", DType::kI16, 2}, {"I8", DType::kI8, 1}, {"U8", DType::kU8, 1},
+    {"I16", DType::kI16, 2},   {"I8", DType::kI8, 1},   {"U8", DType::kU8, 1},
     {"BOOL", DType::kBool, 1},
 };
 
@@ -49,8 +49,10 @@ bool JsonDepthOk(const char* p, size_t n) {
   for (size_t i = 0; i < n; ++i) {
     char c = p[i];
     if (in_string) {
-      if (c == '\\') ++i;
-      else if (c == '"') in_string = false;
+      if (c == '\\')
+        ++i;
+      else if (c == '"')
+        in_string = false;
     } else if (c == '"') {
       in_string = true;
     } else if (c == '{' || c == '[') {
@@ -123,11 +125,14 @@ float Fp16ToFloat(uint16_t h) {
   return f;
 }
 
-SafetensorsFile SafetensorsFile::FromBuffer(const uint8_t* data, size_t size,
-                                            const std::string& label) {
-  SafetensorsFile file;
-  file.path_ = label;
-  const std::string& where = label;
+namespace {
+
+// The header after the 8-byte little-endian length: checked against the buffer and the limits,
+// parsed as a JSON object. Sets *header_len.
+nlohmann::json ParseHeader(const uint8_t* data,
+                           size_t size,
+                           const std::string& where,
+                           uint64_t* header_len_out) {
   GTH_USER_CHECK(size >= 8) << where << ": not a safetensors file (" << size
                             << " bytes, shorter than the 8-byte header length)";
   uint64_t header_len = ReadU64(data);
@@ -142,57 +147,57 @@ SafetensorsFile SafetensorsFile::FromBuffer(const uint8_t* data, size_t size,
   nlohmann::json header = nlohmann::json::parse(hp, hp + header_len, nullptr, false);
   GTH_USER_CHECK(!header.is_discarded()) << where << ": header is not valid JSON";
   GTH_USER_CHECK(header.is_object()) << where << ": header is not a JSON object";
+  *header_len_out = header_len;
+  return header;
+}
 
-  const uint64_t data_size = size - 8 - header_len;
-  file.data_ = data + 8 + header_len;
-  for (auto it = header.begin(); it != header.end(); ++it) {
-    const std::string& name = it.key();
-    const nlohmann::json& v = it.value();
-    if (name == "__metadata__") {
-      GTH_USER_CHECK(v.is_object()) << where << ": __metadata__ is not an object";
-      for (auto m = v.begin(); m != v.end(); ++m)
-        file.metadata_[m.key()] = m.value().is_string() ? m.value().get<std::string>()
-                                                        : m.value().dump();
-      continue;
-    }
-    const std::string tw = where + ": tensor '" + name + "'";
-    GTH_USER_CHECK(v.is_object()) << tw << ": entry is not an object";
-    auto dt = v.find("dtype");
-    auto sh = v.find("shape");
-    auto off = v.find("data_offsets");
-    GTH_USER_CHECK(dt != v.end() && dt->is_string()) << tw << ": missing or bad dtype";
-    GTH_USER_CHECK(sh != v.end() && sh->is_array()) << tw << ": missing or bad shape";
-    GTH_USER_CHECK(off != v.end() && off->is_array() && off->size() == 2)
-        << tw << ": missing or bad data_offsets";
-    TensorInfo info;
-    info.name = name;
-    GTH_USER_CHECK(ParseDType(dt->get<std::string>(), &info.dtype))
-        << tw << ": unsupported dtype " << dt->get<std::string>();
-    uint64_t numel = 1;
-    for (const auto& d : *sh) {
-      GTH_USER_CHECK(d.is_number_unsigned()) << tw << ": shape entries must be non-negative integers";
-      uint64_t n = d.get<uint64_t>();
-      GTH_USER_CHECK(n == 0 || numel <= std::numeric_limits<uint64_t>::max() / 16 / n)
-          << tw << ": shape too large";
-      numel *= n;
-      info.shape.push_back(static_cast<int64_t>(n));
-    }
-    GTH_USER_CHECK((*off)[0].is_number_unsigned() && (*off)[1].is_number_unsigned())
-        << tw << ": data_offsets must be non-negative integers";
-    info.begin = (*off)[0].get<uint64_t>();
-    info.end = (*off)[1].get<uint64_t>();
-    GTH_USER_CHECK(info.begin <= info.end) << tw << ": data_offsets begin > end";
-    GTH_USER_CHECK(info.end <= data_size)
-        << tw << ": data [" << info.begin << ", " << info.end << ") lies past the end of the data ("
-        << data_size << " bytes): file truncated or corrupt";
-    GTH_USER_CHECK(info.end - info.begin == numel * DTypeSize(info.dtype))
-        << tw << ": " << info.end - info.begin << " bytes stored, but " << DTypeName(info.dtype)
-        << " " << ShapeToString(info.shape) << " needs " << numel * DTypeSize(info.dtype);
-    file.tensors_.push_back(std::move(info));
+// One tensor's header entry {dtype, shape, data_offsets}, checked: a known dtype, a shape whose
+// byte count cannot overflow, and offsets inside the data block (data_size bytes) that hold
+// exactly that many bytes.
+TensorInfo ParseTensorEntry(const std::string& name,
+                            const nlohmann::json& v,
+                            const std::string& where,
+                            uint64_t data_size) {
+  const std::string tw = where + ": tensor '" + name + "'";
+  GTH_USER_CHECK(v.is_object()) << tw << ": entry is not an object";
+  auto dt = v.find("dtype");
+  auto sh = v.find("shape");
+  auto off = v.find("data_offsets");
+  GTH_USER_CHECK(dt != v.end() && dt->is_string()) << tw << ": missing or bad dtype";
+  GTH_USER_CHECK(sh != v.end() && sh->is_array()) << tw << ": missing or bad shape";
+  GTH_USER_CHECK(off != v.end() && off->is_array() && off->size() == 2)
+      << tw << ": missing or bad data_offsets";
+  TensorInfo info;
+  info.name = name;
+  GTH_USER_CHECK(ParseDType(dt->get<std::string>(), &info.dtype))
+      << tw << ": unsupported dtype " << dt->get<std::string>();
+  uint64_t numel = 1;
+  for (const auto& d : *sh) {
+    GTH_USER_CHECK(d.is_number_unsigned()) << tw << ": shape entries must be non-negative integers";
+    uint64_t n = d.get<uint64_t>();
+    GTH_USER_CHECK(n == 0 || numel <= std::numeric_limits<uint64_t>::max() / 16 / n)
+        << tw << ": shape too large";
+    numel *= n;
+    info.shape.push_back(static_cast<int64_t>(n));
   }
-  // Overlap check in storage order.
+  GTH_USER_CHECK((*off)[0].is_number_unsigned() && (*off)[1].is_number_unsigned())
+      << tw << ": data_offsets must be non-negative integers";
+  info.begin = (*off)[0].get<uint64_t>();
+  info.end = (*off)[1].get<uint64_t>();
+  GTH_USER_CHECK(info.begin <= info.end) << tw << ": data_offsets begin > end";
+  GTH_USER_CHECK(info.end <= data_size)
+      << tw << ": data [" << info.begin << ", " << info.end << ") lies past the end of the data ("
+      << data_size << " bytes): file truncated or corrupt";
+  GTH_USER_CHECK(info.end - info.begin == numel * DTypeSize(info.dtype))
+      << tw << ": " << info.end - info.begin << " bytes stored, but " << DTypeName(info.dtype)
+      << " " << ShapeToString(info.shape) << " needs " << numel * DTypeSize(info.dtype);
+  return info;
+}
+
+// No two non-empty tensors share bytes; checked in storage order.
+void CheckNoOverlap(const std::vector<TensorInfo>& tensors, const std::string& where) {
   std::vector<const TensorInfo*> by_offset;
-  for (const auto& t : file.tensors_) by_offset.push_back(&t);
+  for (const auto& t : tensors) by_offset.push_back(&t);
   std::sort(by_offset.begin(), by_offset.end(), [](const TensorInfo* a, const TensorInfo* b) {
     return a->begin != b->begin ? a->begin < b->begin : a->end < b->end;
   });
@@ -202,6 +207,34 @@ SafetensorsFile SafetensorsFile::FromBuffer(const uint8_t* data, size_t size,
     GTH_USER_CHECK(b->begin >= a->end || a->begin == a->end || b->begin == b->end)
         << where << ": tensors '" << a->name << "' and '" << b->name << "' overlap";
   }
+}
+
+}  // namespace
+
+SafetensorsFile SafetensorsFile::FromBuffer(const uint8_t* data,
+                                            size_t size,
+                                            const std::string& label) {
+  SafetensorsFile file;
+  file.path_ = label;
+  const std::string& where = label;
+  uint64_t header_len = 0;
+  const nlohmann::json header = ParseHeader(data, size, where, &header_len);
+
+  const uint64_t data_size = size - 8 - header_len;
+  file.data_ = data + 8 + header_len;
+  for (auto it = header.begin(); it != header.end(); ++it) {
+    const std::string& name = it.key();
+    const nlohmann::json& v = it.value();
+    if (name == "__metadata__") {
+      GTH_USER_CHECK(v.is_object()) << where << ": __metadata__ is not an object";
+      for (auto m = v.begin(); m != v.end(); ++m)
+        file.metadata_[m.key()] =
+            m.value().is_string() ? m.value().get<std::string>() : m.value().dump();
+      continue;
+    }
+    file.tensors_.push_back(ParseTensorEntry(name, v, where, data_size));
+  }
+  CheckNoOverlap(file.tensors_, where);
   std::sort(file.tensors_.begin(), file.tensors_.end(),
             [](const TensorInfo& a, const TensorInfo& b) { return a.name < b.name; });
   for (size_t i = 0; i < file.tensors_.size(); ++i) file.index_[file.tensors_[i].name] = i;
@@ -231,8 +264,7 @@ SafetensorsFile SafetensorsFile::Open(const std::string& path) {
     if (p) ::munmap(p, size);
   });
   static const uint8_t kEmpty[1] = {0};
-  SafetensorsFile file =
-      FromBuffer(map ? static_cast<const uint8_t*>(map) : kEmpty, size, path);
+  SafetensorsFile file = FromBuffer(map ? static_cast<const uint8_t*>(map) : kEmpty, size, path);
   file.mapping_ = std::move(mapping);
   return file;
 }
@@ -250,16 +282,52 @@ const uint8_t* SafetensorsFile::RawData(const std::string& name) const {
 void ConvertToFloat(DType dtype, const uint8_t* src, int64_t n, float* dst) {
   for (int64_t i = 0; i < n; ++i) {
     switch (dtype) {
-      case DType::kF32: std::memcpy(&dst[i], src + 4 * i, 4); break;
-      case DType::kF64: { double d; std::memcpy(&d, src + 8 * i, 8); dst[i] = static_cast<float>(d); break; }
-      case DType::kF16: { uint16_t h; std::memcpy(&h, src + 2 * i, 2); dst[i] = Fp16ToFloat(h); break; }
-      case DType::kBF16: { uint16_t h; std::memcpy(&h, src + 2 * i, 2); dst[i] = Bf16ToFloat(h); break; }
-      case DType::kI64: { int64_t v; std::memcpy(&v, src + 8 * i, 8); dst[i] = static_cast<float>(v); break; }
-      case DType::kI32: { int32_t v; std::memcpy(&v, src + 4 * i, 4); dst[i] = static_cast<float>(v); break; }
-      case DType::kI16: { int16_t v; std::memcpy(&v, src + 2 * i, 2); dst[i] = static_cast<float>(v); break; }
-      case DType::kI8: dst[i] = static_cast<float>(static_cast<int8_t>(src[i])); break;
+      case DType::kF32:
+        std::memcpy(&dst[i], src + 4 * i, 4);
+        break;
+      case DType::kF64: {
+        double d;
+        std::memcpy(&d, src + 8 * i, 8);
+        dst[i] = static_cast<float>(d);
+        break;
+      }
+      case DType::kF16: {
+        uint16_t h;
+        std::memcpy(&h, src + 2 * i, 2);
+        dst[i] = Fp16ToFloat(h);
+        break;
+      }
+      case DType::kBF16: {
+        uint16_t h;
+        std::memcpy(&h, src + 2 * i, 2);
+        dst[i] = Bf16ToFloat(h);
+        break;
+      }
+      case DType::kI64: {
+        int64_t v;
+        std::memcpy(&v, src + 8 * i, 8);
+        dst[i] = static_cast<float>(v);
+        break;
+      }
+      case DType::kI32: {
+        int32_t v;
+        std::memcpy(&v, src + 4 * i, 4);
+        dst[i] = static_cast<float>(v);
+        break;
+      }
+      case DType::kI16: {
+        int16_t v;
+        std::memcpy(&v, src + 2 * i, 2);
+        dst[i] = static_cast<float>(v);
+        break;
+      }
+      case DType::kI8:
+        dst[i] = static_cast<float>(static_cast<int8_t>(src[i]));
+        break;
       case DType::kU8:
-      case DType::kBool: dst[i] = static_cast<float>(src[i]); break;
+      case DType::kBool:
+        dst[i] = static_cast<float>(src[i]);
+        break;
     }
   }
 }
@@ -303,7 +371,8 @@ void SafetensorsWriter::Add(const std::string& name, const Tensor& tensor) {
   AddRaw(name, DType::kF32, tensor.shape(), std::move(bytes));
 }
 
-void SafetensorsWriter::AddInt64(const std::string& name, const std::vector<int64_t>& values,
+void SafetensorsWriter::AddInt64(const std::string& name,
+                                 const std::vector<int64_t>& values,
                                  Shape shape) {
   GTH_CHECK_EQ(ShapeNumel(shape), static_cast<int64_t>(values.size()));
   std::vector<uint8_t> bytes(8 * values.size());
@@ -311,7 +380,9 @@ void SafetensorsWriter::AddInt64(const std::string& name, const std::vector<int6
   AddRaw(name, DType::kI64, std::move(shape), std::move(bytes));
 }
 
-void SafetensorsWriter::AddRaw(const std::string& name, DType dtype, Shape shape,
+void SafetensorsWriter::AddRaw(const std::string& name,
+                               DType dtype,
+                               Shape shape,
                                std::vector<uint8_t> bytes) {
   GTH_CHECK(name != "__metadata__" && !name.empty()) << "bad tensor name";
   GTH_CHECK_EQ(static_cast<int64_t>(bytes.size()), ShapeNumel(shape) * DTypeSize(dtype));
