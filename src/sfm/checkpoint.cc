@@ -4,6 +4,7 @@
 #include <sys/file.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -13,6 +14,7 @@
 #include "core/fs.h"
 #include "core/interrupt.h"
 #include "core/log.h"
+#include "core/parallel.h"
 
 namespace fs = std::filesystem;
 
@@ -113,12 +115,13 @@ FrameCheckpoint::FrameCheckpoint(fs::path dir, const nlohmann::json& manifest, b
       if (why.empty() && old.value(key, nlohmann::json()) != manifest.value(key, nlohmann::json()))
         why = std::string("the ") + key + " changed";
   }
-  const int kept = CountFrames();
+  int kept = CountFrames();
   if (!why.empty() && kept > 0) {
     GTH_LOG(kWarning) << dir_.string() << ": not resuming " << kept << " finished frame(s): " << why
                       << "; computing every frame again";
     ClearFrames();
   } else if (kept > 0) {
+    kept -= RemoveDamagedFrames();
     GTH_LOG(kInfo) << dir_.string() << ": resuming, " << kept << " frame(s) already finished";
   }
   KeepOnInterrupt(dir_, "the finished frames: the same command resumes");
@@ -170,6 +173,47 @@ void FrameCheckpoint::ClearFrames() const {
     if (e.path().filename().string().rfind("frame_", 0) == 0) fs::remove(e.path(), ec);
 }
 
+int FrameCheckpoint::RemoveDamagedFrames() const {
+  std::vector<fs::path> files;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(dir_, ec)) {
+    const std::string name = e.path().filename().string();
+    if (name.rfind("frame_", 0) == 0 && e.path().extension() == ".bin") files.push_back(e.path());
+  }
+  std::sort(files.begin(), files.end());
+  // Each file read and checked as the model builder will read it (a few GB at 1,000 frames:
+  // seconds, against the minutes each frame took to compute).
+  std::vector<std::string> problems(files.size());
+  ParallelFor(static_cast<int64_t>(files.size()), 1, [&](int64_t b, int64_t e) {
+    for (int64_t i = b; i < e; ++i) {
+      const std::string name = files[i].filename().string();
+      try {
+        Load(std::stoi(name.substr(6)));
+      } catch (const std::exception& error) {
+        // The reason without the path that starts it ("<path>: checksum mismatch ...").
+        std::string what = error.what();
+        const std::string prefix = files[i].string() + ": ";
+        if (what.rfind(prefix, 0) == 0) what = what.substr(prefix.size());
+        problems[i] = name + " (" + what + ")";
+      }
+    }
+  });
+  std::vector<std::string> damaged;
+  for (size_t i = 0; i < files.size(); ++i) {
+    if (problems[i].empty()) continue;
+    damaged.push_back(problems[i]);
+    fs::remove(files[i], ec);
+  }
+  if (!damaged.empty()) {
+    std::string list;
+    for (size_t i = 0; i < damaged.size() && i < 3; ++i) list += (i ? ", " : "") + damaged[i];
+    if (damaged.size() > 3) list += ", ...";
+    GTH_LOG(kWarning) << dir_.string() << ": " << damaged.size() << " finished frame file(s) damaged since they "
+                      << "were written, computed again: " << list;
+  }
+  return static_cast<int>(damaged.size());
+}
+
 void FrameCheckpoint::RemovePartialWrites() const {
   std::error_code ec;
   for (const auto& e : fs::directory_iterator(dir_, ec))
@@ -208,11 +252,8 @@ FrameRecord FrameCheckpoint::Load(int frame) const {
   const std::string bytes = ReadTextFile(label);
   GTH_USER_CHECK(bytes.size() >= sizeof(kMagic) + 8 + 8 && std::memcmp(bytes.data(), kMagic, sizeof(kMagic)) == 0)
       << label << ": not a gth-sfm frame checkpoint";
-  uint64_t stored = 0;
-  std::memcpy(&stored, bytes.data() + bytes.size() - 8, 8);
-  GTH_USER_CHECK(stored == Fnv1a(bytes.data(), bytes.size() - 8)) << label << ": checksum mismatch (a damaged file)";
-  const std::string body = bytes.substr(0, bytes.size() - 8);
-  Reader r(body, label);
+  // The header first, so that a file cut short says so (its checksum would fail too).
+  Reader r(bytes, label);
   char magic[sizeof(kMagic)];
   r.Bytes(magic, sizeof(magic));
   FrameRecord out;
@@ -221,6 +262,7 @@ FrameRecord FrameCheckpoint::Load(int frame) const {
   const int32_t count = r.Get<int32_t>();
   GTH_USER_CHECK(count >= 0 && count <= 64) << label << ": bad array count " << count;
   std::vector<std::pair<std::string, Shape>> shapes;
+  int64_t floats = 0;
   for (int32_t i = 0; i < count; ++i) {
     std::string name(r.Get<uint16_t>(), '\0');
     r.Bytes(name.data(), name.size());
@@ -234,14 +276,22 @@ FrameRecord FrameCheckpoint::Load(int frame) const {
       numel *= n;
       shape.push_back(n);
     }
+    floats += numel;
+    GTH_USER_CHECK(floats <= (int64_t{1} << 40)) << label << ": bad array size";
     shapes.emplace_back(std::move(name), std::move(shape));
   }
+  const uint64_t expected = r.pos() + sizeof(float) * static_cast<uint64_t>(floats) + 8;
+  GTH_USER_CHECK(bytes.size() >= expected)
+      << label << ": cut short (" << bytes.size() << " of " << expected << " bytes)";
+  GTH_USER_CHECK(bytes.size() == expected) << label << ": trailing bytes";
+  uint64_t stored = 0;
+  std::memcpy(&stored, bytes.data() + bytes.size() - 8, 8);
+  GTH_USER_CHECK(stored == Fnv1a(bytes.data(), bytes.size() - 8)) << label << ": checksum mismatch (a damaged file)";
   for (auto& [name, shape] : shapes) {
     Tensor t = Tensor::Empty(shape);
     r.Bytes(t.data(), sizeof(float) * t.numel());
     GTH_USER_CHECK(out.arrays.emplace(name, std::move(t)).second) << label << ": array " << name << " twice";
   }
-  GTH_USER_CHECK(r.pos() == body.size()) << label << ": trailing bytes";
   return out;
 }
 

@@ -6,7 +6,9 @@
 // The folder holds manifest.json (what the results depend on: the weights, the options that
 // change the forward pass, the image list with sizes and modification times, and the anchors)
 // and one file per finished frame, written atomically and checksummed. A folder whose manifest
-// differs is never reused: its frames are removed, with one line saying what changed.
+// differs is never reused: its frames are removed, with one line saying what changed. A frame
+// file that no longer reads back (checksum, size) is removed when the folder is opened, with one
+// line for all of them, and the frame computed again.
 #pragma once
 
 #include <nlohmann/json.hpp>
@@ -63,6 +65,9 @@ class FrameCheckpoint : public models::FrameSink {
   std::filesystem::path FramePath(int frame) const;
   void ClearFrames() const;
   void RemovePartialWrites() const;
+  // Removes the frame files that no longer read back (a crash of the storage, a full disk, a bad
+  // copy while the run was down), with one warning line; returns how many.
+  int RemoveDamagedFrames() const;
   std::filesystem::path dir_;
   int lock_fd_ = -1;
   bool owner_;

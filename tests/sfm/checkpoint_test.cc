@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstring>
 #include <functional>
 
@@ -82,7 +83,8 @@ TEST(FrameCheckpoint, DamagedFilesAreRefusedByName) {
   std::string flipped = good;
   flipped[flipped.size() / 2] ^= 0x10;
   expect_refused(flipped, "checksum mismatch");
-  expect_refused(good.substr(0, good.size() - 9), "checksum mismatch");
+  expect_refused(good.substr(0, good.size() - 9), "cut short");
+  expect_refused(good + "x", "trailing bytes");
   expect_refused("short", "not a gth-sfm frame checkpoint");
   expect_refused(std::string(good.size(), 'x'), "not a gth-sfm frame checkpoint");
   // A valid file of another frame under this frame's name.
@@ -124,6 +126,48 @@ TEST(FrameCheckpoint, AnotherRunsFramesAreNeverReused) {
     EXPECT_EQ(c.CountFrames(), 0);
   });
   EXPECT_NE(log.find("--no-resume"), std::string::npos) << log;
+}
+
+// A frame file damaged while the run was down (bytes flipped, cut short) is found when the folder
+// is opened again, said in one line for all of them, and removed so that the frame is computed
+// again; the sound frames are kept. An unreadable manifest keeps nothing.
+TEST(FrameCheckpoint, DamagedFramesAreFoundAtResumeAndComputedAgain) {
+  TempDirectory tmp;
+  const fs::path dir = tmp.path() / ".out.checkpoint";
+  {
+    FrameCheckpoint c(dir, Manifest(), true, true);
+    for (int f : {1, 2, 3, 4}) c.Save(Frame(f, true));
+  }
+  const fs::path flipped = dir / "frame_000002.bin", cut = dir / "frame_000003.bin";
+  std::string bytes = ReadTextFile(flipped.string());
+  for (size_t i = bytes.size() - 72; i < bytes.size() - 8; ++i) bytes[i] = static_cast<char>(~bytes[i]);  // 64 data bytes
+  WriteTextFileAtomic(flipped.string(), bytes);
+  bytes = ReadTextFile(cut.string());
+  WriteTextFileAtomic(cut.string(), bytes.substr(0, bytes.size() / 2));
+  std::string log;
+  {
+    log = LogOf([&] {
+      FrameCheckpoint c(dir, Manifest(), true, true);
+      EXPECT_TRUE(c.Has(1));
+      EXPECT_FALSE(c.Has(2));
+      EXPECT_FALSE(c.Has(3));
+      EXPECT_TRUE(c.Has(4));
+      EXPECT_EQ(c.CountFrames(), 2);
+      ExpectBitwise(c.Load(4).arrays.at("depth"), Frame(4, true).arrays.at("depth"));
+    });
+  }
+  EXPECT_NE(log.find("2 finished frame file(s) damaged since they were written, computed again: "
+                     "frame_000002.bin (checksum mismatch"),
+            std::string::npos)
+      << log;
+  EXPECT_NE(log.find("frame_000003.bin (cut short ("), std::string::npos) << log;
+  EXPECT_EQ(std::count(log.begin(), log.end(), '\n'), 1) << log;
+  WriteTextFileAtomic((dir / "manifest.json").string(), "{\"format\": 1, \"wei");
+  log = LogOf([&] {
+    FrameCheckpoint c(dir, Manifest(), true, true);
+    EXPECT_EQ(c.CountFrames(), 0);
+  });
+  EXPECT_NE(log.find("not resuming 2 finished frame(s): its manifest is unreadable"), std::string::npos) << log;
 }
 
 TEST(FrameCheckpoint, OneRunPerOutputAtATime) {
