@@ -1,6 +1,7 @@
 // gth-eval and gth-compare as programs: help, error messages and exit codes, JSON output.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -39,18 +40,25 @@ TEST(GthEvalCliTest, HelpDocumentsEveryFlag) {
 
 TEST(GthEvalCliTest, ErrorsAreOneLineAndNonZero) {
   std::string out;
+  // Files and data: 1.
   EXPECT_EQ(RunCommand(BinPath("gth-eval") + " poses --gt /nonexistent --pred /nonexistent", &out),
             1);
   EXPECT_EQ(out.rfind("gth-eval: error: ", 0), 0u) << out;
   EXPECT_EQ(std::count(out.begin(), out.end(), '\n'), 1) << out;
-  EXPECT_EQ(RunCommand(BinPath("gth-eval") + " frobnicate", &out), 1);
-  EXPECT_NE(out.find("unknown command"), std::string::npos);
-  EXPECT_EQ(RunCommand(BinPath("gth-eval") + " poses --gt a --bogus", &out), 1);
-  EXPECT_NE(out.find("unknown option '--bogus'"), std::string::npos);
-  EXPECT_EQ(RunCommand(BinPath("gth-compare"), &out), 1);
-  EXPECT_EQ(out.rfind("gth-compare: error: ", 0), 0u) << out;
   EXPECT_EQ(RunCommand(BinPath("gth-compare") + " /nonexistent -o /tmp/x", &out), 1);
   EXPECT_NE(out.find("/nonexistent: image folder not found"), std::string::npos) << out;
+  // The command line: 2, the message naming the command typed.
+  EXPECT_EQ(RunCommand(BinPath("gth-eval") + " frobnicate", &out), 2);
+  EXPECT_NE(out.find("not expected: frobnicate"), std::string::npos) << out;
+  EXPECT_EQ(RunCommand(BinPath("gth-eval"), &out), 2);
+  EXPECT_NE(out.find("a command (poses, points, depth) is required"), std::string::npos) << out;
+  EXPECT_EQ(RunCommand(BinPath("gth-eval") + " poses --gt a --pred b --bogus", &out), 2);
+  EXPECT_EQ(out.rfind("gth-eval poses: error: ", 0), 0u) << out;
+  EXPECT_NE(out.find("not expected: --bogus"), std::string::npos) << out;
+  EXPECT_EQ(RunCommand(BinPath("gth-eval") + " depth --gt a --gt b --pred c", &out), 2);
+  EXPECT_NE(out.find("--gt and --pred: given 2 and 1 times"), std::string::npos) << out;
+  EXPECT_EQ(RunCommand(BinPath("gth-compare"), &out), 2);
+  EXPECT_EQ(out.rfind("gth-compare: error: ", 0), 0u) << out;
 }
 
 TEST(GthEvalCliTest, PosesJsonMatchesTheRecordedBaseline) {

@@ -77,7 +77,7 @@ TEST_F(RefineCli, TextOutputQuietAndOverwrite) {
   const std::string out = Path("out_txt");
   fs::create_directories(out);
   const std::string log = Run(Path("model") + " --images " + Path("images") + " -o " + out +
-                                  " --overwrite --text --quiet --shared-intrinsics --radial",
+                                  " --overwrite --text --quiet --camera shared --radial",
                               &rc);
   ASSERT_EQ(rc, 0) << log;
   EXPECT_TRUE(log.empty()) << log;
@@ -85,7 +85,8 @@ TEST_F(RefineCli, TextOutputQuietAndOverwrite) {
   EXPECT_FALSE(fs::exists(out + "/sparse/0/cameras.bin"));
   const colmap::Reconstruction rec = colmap::ReadReconstruction(out + "/sparse/0");
   ASSERT_EQ(rec.cameras.size(), 1u);
-  // --radial gave the square-pixel PINHOLE camera (one focal: SIMPLE_PINHOLE) a radial term.
+  // --radial (alone: on) gave the square-pixel PINHOLE camera (one focal: SIMPLE_PINHOLE) a
+  // radial term.
   EXPECT_EQ(rec.cameras.begin()->second.model_id, colmap::CameraModelId::kSimpleRadial);
 }
 
@@ -94,17 +95,35 @@ TEST_F(RefineCli, OptionValuesAreChecked) {
   const std::string base = Path("model") + " --images " + Path("images") + " -o " + Path("v");
   std::string log = Run(base + " --camera sometimes", &rc);
   EXPECT_EQ(rc, 2);
-  EXPECT_NE(log.find("unknown camera sharing 'sometimes' (use auto, shared or per-image)"),
-            std::string::npos)
+  EXPECT_NE(log.find("--camera: sometimes not in {auto,shared,per-image}"), std::string::npos)
       << log;
   log = Run(base + " --prior-rotation-deg -1", &rc);
   EXPECT_EQ(rc, 2);
-  EXPECT_NE(log.find("--prior-rotation-deg: expected a positive number, got '-1'"),
+  EXPECT_NE(log.find("--prior-rotation-deg: must be a positive number, not '-1'"),
             std::string::npos)
+      << log;
+  log = Run(base + " --prior-position inf", &rc);
+  EXPECT_EQ(rc, 2);
+  EXPECT_NE(log.find("--prior-position: must be a positive number, not 'inf'"), std::string::npos)
       << log;
   log = Run(base + " --prior-focal", &rc);
   EXPECT_EQ(rc, 2);
-  EXPECT_NE(log.find("--prior-focal: missing value"), std::string::npos) << log;
+  EXPECT_NE(log.find("--prior-focal: 1 required"), std::string::npos) << log;
+  log = Run(base + " --max-features 2.5", &rc);
+  EXPECT_EQ(rc, 2);
+  EXPECT_NE(log.find("--max-features: must be a positive integer, not '2.5'"), std::string::npos)
+      << log;
+  // --radial takes an optional value; a word that is no choice is refused, not skipped.
+  log = Run(base + " --radial sometimes", &rc);
+  EXPECT_EQ(rc, 2);
+  EXPECT_NE(log.find("--radial: sometimes not in {auto,on,off}"), std::string::npos) << log;
+  log = Run(base + " --loss square", &rc);
+  EXPECT_EQ(rc, 2);
+  EXPECT_NE(log.find("--loss: square not in {cauchy,huber,trivial}"), std::string::npos) << log;
+  // One spelling of each choice: --camera shared, not --shared-intrinsics.
+  log = Run(base + " --shared-intrinsics", &rc);
+  EXPECT_EQ(rc, 2);
+  EXPECT_NE(log.find("not expected: --shared-intrinsics"), std::string::npos) << log;
   EXPECT_FALSE(fs::exists(Path("v")));
 }
 
@@ -112,16 +131,16 @@ TEST_F(RefineCli, ErrorsAreOneLineWithTheProgramNameAndNonZeroStatus) {
   int rc = -1;
   std::string log = Run("", &rc);
   EXPECT_EQ(rc, 2);
-  EXPECT_NE(log.find("gth-refine: error: missing <model_dir>"), std::string::npos) << log;
+  EXPECT_EQ(log, "gth-refine: error: model_dir is required (see gth-refine --help)\n");
   log = Run(Path("model") + " --images " + Path("images") + " -o " + Path("x") + " --bogus", &rc);
   EXPECT_EQ(rc, 2);
-  EXPECT_NE(log.find("unknown option --bogus"), std::string::npos) << log;
+  EXPECT_NE(log.find("The following argument was not expected: --bogus"), std::string::npos) << log;
   log =
       Run(Path("model") + " --images " + Path("images") + " -o " + Path("x") + " --threads 0", &rc);
   EXPECT_EQ(rc, 2);
   log = Run(Path("model") + " -o " + Path("x"), &rc);
   EXPECT_EQ(rc, 2);
-  EXPECT_NE(log.find("--images"), std::string::npos) << log;
+  EXPECT_NE(log.find("--images is required"), std::string::npos) << log;
   // A missing image is named; nothing is written.
   log = Run(Path("model") + " --images " + Path("model") + " -o " + Path("y"), &rc);
   EXPECT_EQ(rc, 1);
@@ -139,10 +158,10 @@ TEST_F(RefineCli, HelpDocumentsEveryFlag) {
   const std::string help = Run("--help", &rc);
   EXPECT_EQ(rc, 0);
   for (const char* flag :
-       {"<model_dir>", "--images", "-o, --output", "--overwrite", "--text", "--shared-intrinsics",
+       {"model_dir", "--images", "-o,--output", "--overwrite", "--text", "--camera",
         "--refine-principal-point", "--radial", "--fixed-focal", "--loss", "--max-features",
-        "--threads", "--quiet", "--help", "--camera", "--no-priors", "--prior-rotation-deg",
-        "--prior-position", "--prior-focal", "--no-guided-matching"}) {
+        "--threads", "--quiet", "--help", "--no-priors", "--prior-rotation-deg", "--prior-position",
+        "--prior-focal", "--no-guided-matching"}) {
     EXPECT_NE(help.find(flag), std::string::npos) << flag;
   }
 }

@@ -4,10 +4,11 @@
 
 #include <CLI/CLI.hpp>
 #include <functional>
-#include <string>
 #include <memory>
+#include <string>
 #include <vector>
 
+#include "../common/cli_parse.h"
 #include "hunt/plan.h"
 
 namespace gth::bench {
@@ -17,26 +18,10 @@ struct Bench {
   std::function<int()> run;
 };
 
-// Option checks: a positive count, and an image side that is a positive multiple of 14 (the
-// patch size).
-inline CLI::Validator IntegerCheck(bool (*ok)(long), const std::string& what, const std::string& name) {
-  return CLI::Validator(
-      [ok, what](std::string& v) {
-        try {
-          size_t used = 0;
-          const long n = std::stol(v, &used);
-          if (used == v.size() && ok(n)) return std::string();
-        } catch (const std::exception&) {
-        }
-        return "must be " + what + ", not '" + v + "'";
-      },
-      name);
-}
-inline const CLI::Validator kPositive = IntegerCheck([](long n) { return n > 0; }, "a positive integer", "POSITIVE");
-inline const CLI::Validator kNonNegative =
-    IntegerCheck([](long n) { return n >= 0; }, "a non-negative integer", "NON_NEGATIVE");
-inline const CLI::Validator kPatchMultiple =
-    IntegerCheck([](long n) { return n > 0 && n % 14 == 0; }, "a positive multiple of 14", "MULTIPLE_OF_14");
+// Option checks (tools/common/cli_parse.h), shared with the other programs.
+using tools::kNonNegativeInteger;
+using tools::kPatchMultiple;
+using tools::kPositiveInteger;
 
 // Best-of-N float32 GEMM rate (GFLOP/s) of an n x n x n product: the machine's practical peak.
 double MeasureGemmPeak(int n, int reps);

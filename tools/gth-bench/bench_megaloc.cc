@@ -83,9 +83,12 @@ void RegisterMegalocBenches(CLI::App& app, std::vector<Bench>* benches) {
   static Opts o;
   CLI::App* cmd = app.add_subcommand(
       "megaloc", "MegaLoc descriptor time per image (real architecture, synthetic weights)");
-  cmd->add_option("--frames", o.batches, "Batch sizes S to run")->delimiter(',')->check(kPositive);
+  cmd->add_option("--frames", o.batches, "Batch sizes S to run")
+      ->delimiter(',')
+      ->check(kPositiveInteger);
   cmd->add_option("--size", o.size, "Square input side (MegaLoc's official preprocessing: 322)");
-  cmd->add_option("--reps", o.reps, "Timed repetitions per batch size (best is reported)")->check(kPositive);
+  cmd->add_option("--reps", o.reps, "Timed repetitions per batch size (best is reported)")
+      ->check(kPositiveInteger);
   cmd->add_option("--config", o.config, "Architecture JSON (default: the released MegaLoc)");
   benches->push_back({cmd, [] { return BenchMegaloc(o.batches, o.size, o.reps, o.config); }});
 }

@@ -94,7 +94,9 @@ void RegisterPi3Benches(CLI::App& app, std::vector<Bench>* benches) {
   };
   static Opts o;
   CLI::App* pi3 = app.add_subcommand("pi3", "Pi3 forward pass per stage (synthetic weights)");
-  pi3->add_option("--frames", o.frames, "Frame counts S to run")->delimiter(',')->check(kPositive);
+  pi3->add_option("--frames", o.frames, "Frame counts S to run")
+      ->delimiter(',')
+      ->check(kPositiveInteger);
   pi3->add_option("--width", o.width, "Image width (multiple of 14)")->check(kPatchMultiple);
   pi3->add_option("--height", o.height, "Image height (multiple of 14)")->check(kPatchMultiple);
   pi3->add_option("--config", o.config,
@@ -102,8 +104,8 @@ void RegisterPi3Benches(CLI::App& app, std::vector<Bench>* benches) {
   pi3->add_flag("--no-heads", o.no_heads, "Encoder and decoder only");
   pi3->add_flag("--hunt", o.hunt,
                 "Token selection with the paper's plan over the 18 global layers");
-  pi3->add_option("--k", o.k, "Anchor frames K (--hunt)")->check(kPositive);
-  pi3->add_option("--sigma", o.sigma, "Stride of strided layers (--hunt)")->check(kPositive);
+  pi3->add_option("--k", o.k, "Anchor frames K (--hunt)")->check(kPositiveInteger);
+  pi3->add_option("--sigma", o.sigma, "Stride of strided layers (--hunt)")->check(kPositiveInteger);
   benches->push_back({pi3, [] {
                         return BenchPi3(o.frames, o.width, o.height, o.config, !o.no_heads, o.hunt,
                                         o.k, o.sigma);

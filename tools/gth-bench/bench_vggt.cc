@@ -345,39 +345,57 @@ void RegisterVggtBenches(CLI::App& app, std::vector<Bench>* benches) {
   };
   static Opts o;
   CLI::App* vggt = app.add_subcommand("vggt", "VGGT-1B forward pass per stage (synthetic weights)");
-  vggt->add_option("--frames", vo.frames, "Frame counts S to run")->delimiter(',')->check(kPositive);
+  vggt->add_option("--frames", vo.frames, "Frame counts S to run")
+      ->delimiter(',')
+      ->check(kPositiveInteger);
   vggt->add_option("--width", vo.width, "Image width (multiple of 14)")->check(kPatchMultiple);
   vggt->add_option("--height", vo.height, "Image height (multiple of 14)")->check(kPatchMultiple);
   vggt->add_option("--config", vo.config, "Architecture JSON (default: VGGT-1B)");
   vggt->add_flag("--no-heads", o.no_heads, "Encoder and aggregator only");
   vggt->add_flag("--bf16", vo.bf16, "bf16 products in the transformer blocks (float32 accumulation)");
   vggt->add_flag("--hunt", vo.hunt, "Token selection with the paper's plan (default: dense)");
-  vggt->add_option("--k", vo.k, "Anchor frames K (--hunt)")->check(kPositive);
-  vggt->add_option("--sigma", vo.sigma, "Stride of strided layers (--hunt)")->check(kPositive);
-  vggt->add_flag("--retain-disk", vo.retain_disk, "Keep the heads' layers in a temporary file (long sequences)");
+  vggt->add_option("--k", vo.k, "Anchor frames K (--hunt)")->check(kPositiveInteger);
+  vggt->add_option("--sigma", vo.sigma, "Stride of strided layers (--hunt)")
+      ->check(kPositiveInteger);
+  // gth-sfm's spelling of the choice (--retain), less its auto: the bench runs what it is told.
+  static std::string retain = "memory";
+  vggt->add_option("--retain", retain,
+                   "Keep the heads' layers in memory (default) or on disk, in a temporary file "
+                   "(long sequences)")
+      ->check(CLI::IsMember({"memory", "disk"}));
   vggt->add_flag("--layer-major", vo.layer_major, "With --hunt: layer by layer over all frames instead of streamed");
-  vggt->add_option("--batch", vo.batch, "With --hunt: frames per batch of the streamed frame pass (0 = all)")->check(kNonNegative);
+  vggt->add_option("--batch", vo.batch,
+                   "With --hunt: frames per batch of the streamed frame pass (0 = all)")
+      ->check(kNonNegativeInteger);
   vggt->add_flag("--estimate-only", vo.estimate_only, "Print the memory estimate for each S and run nothing");
   benches->push_back({vggt, [] {
                         vo.heads = !o.no_heads;
+                        vo.retain_disk = retain == "disk";
                         return BenchVggt(vo);
                       }});
   CLI::App* block = app.add_subcommand("global-block", "One VGGT-1B global block: dense vs the default plan's layers");
-  block->add_option("--frames", o.block_frames, "Frame counts N")->delimiter(',')->check(kPositive);
-  block->add_option("--dense-max", o.dense_max, "Largest N to run dense attention for (it grows as N^2)")->check(kNonNegative);
-  block->add_option("--k", o.k, "Anchor frames K")->check(kPositive);
-  block->add_option("--sigma", o.sigma, "Stride of strided layers")->check(kPositive);
+  block->add_option("--frames", o.block_frames, "Frame counts N")
+      ->delimiter(',')
+      ->check(kPositiveInteger);
+  block
+      ->add_option("--dense-max", o.dense_max,
+                   "Largest N to run dense attention for (it grows as N^2)")
+      ->check(kNonNegativeInteger);
+  block->add_option("--k", o.k, "Anchor frames K")->check(kPositiveInteger);
+  block->add_option("--sigma", o.sigma, "Stride of strided layers")->check(kPositiveInteger);
   benches->push_back({block, [] { return BenchGlobalBlock(o.block_frames, o.dense_max, o.k, o.sigma); }});
   CLI::App* attn = app.add_subcommand("attention", "The attention kernel alone (VGGT-1B width)");
   static std::vector<int> attn_keys{1041, 3375, 26025};
   static int attn_queries = 1041;
-  attn->add_option("--keys", attn_keys, "Key counts")->delimiter(',');
-  attn->add_option("--queries", attn_queries, "Query tokens");
+  attn->add_option("--keys", attn_keys, "Key counts")->delimiter(',')->check(kPositiveInteger);
+  attn->add_option("--queries", attn_queries, "Query tokens")->check(kPositiveInteger);
   benches->push_back({attn, [] { return BenchAttention(attn_keys, attn_queries); }});
   CLI::App* dpt = app.add_subcommand("dpt", "One VGGT-1B DPT head alone (synthetic weights and tokens)");
   static std::vector<int> dpt_frames{1};
   static int dpt_width = 518, dpt_height = 392;
-  dpt->add_option("--frames", dpt_frames, "Frame counts S")->delimiter(',')->check(kPositive);
+  dpt->add_option("--frames", dpt_frames, "Frame counts S")
+      ->delimiter(',')
+      ->check(kPositiveInteger);
   dpt->add_option("--width", dpt_width, "Image width (multiple of 14)")->check(kPatchMultiple);
   dpt->add_option("--height", dpt_height, "Image height (multiple of 14)")->check(kPatchMultiple);
   benches->push_back({dpt, [] { return BenchDpt(dpt_frames, dpt_width, dpt_height); }});

@@ -10,10 +10,11 @@
 
 int main(int argc, char** argv) {
   try {
-    CLI::App app{"gth-bench: benchmarks of the engine on this machine"};
-    app.require_subcommand(1);
+    CLI::App app{"gth-bench: benchmarks of the engine on this machine", "gth-bench"};
+    gth::tools::RequireOneSubcommand(app);
     int threads = 0;
-    app.add_option("--threads", threads, "Worker threads (0 = all CPUs)");
+    app.add_option("--threads", threads, "Worker threads (0 = all CPUs)")
+        ->check(gth::tools::kNonNegativeInteger);
     std::vector<gth::bench::Bench> benches;
     gth::bench::RegisterVggtBenches(app, &benches);
     gth::bench::RegisterPi3Benches(app, &benches);

@@ -293,45 +293,54 @@ int Run(const Options& o) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  constexpr const char* kProgram = "gth-descriptor-study";
   try {
     CLI::App app{
-        "gth-descriptor-study: frame descriptors vs ground-truth co-visibility on real scenes"};
+        "gth-descriptor-study: frame descriptors vs ground-truth co-visibility on real scenes",
+        kProgram};
     Options o;
     int threads = 0;
-    app.add_option("--scene", o.scenes, "Scene folder (images/, gt/); repeatable")
-        ->required()
-        ->check(CLI::ExistingDirectory);
+    // Missing files and folders are errors about files (exit status 1, below), not about the
+    // command line: no CLI::ExistingFile.
+    app.add_option("--scene", o.scenes, "Scene folder (images/, gt/); repeatable")->required();
     app.add_option("--scenes-config", o.scenes_config,
                    "Per-scene box and mask rule (tests/data/descriptor_study/scenes.json)")
-        ->required()
-        ->check(CLI::ExistingFile);
-    app.add_option("--k", o.ks, "Anchor counts K")->delimiter(',');
-    app.add_option("--resolution", o.resolution, "Voxels along the scene box's longest side");
+        ->required();
+    app.add_option("--k", o.ks, "Anchor counts K")
+        ->delimiter(',')
+        ->check(gth::tools::kPositiveInteger);
+    app.add_option("--resolution", o.resolution, "Voxels along the scene box's longest side")
+        ->check(gth::tools::IntegerCheck([](long long n) { return n > 1; }, "at least 2", ">= 2"));
     app.add_option("--offset-voxels", o.offset_voxels,
                    "Ray-casting start offset along the normal, in voxel sizes");
     app.add_option(
         "--max-angle", o.max_angle,
         "Largest angle (deg) between a surface normal and the view direction that counts as seen");
-    app.add_option("--random-samples", o.random_samples, "Draws for the random-anchor expectation");
+    app.add_option("--random-samples", o.random_samples, "Draws for the random-anchor expectation")
+        ->check(gth::tools::kPositiveInteger);
     app.add_option("--megaloc-weights", o.megaloc_weights,
-                   "MegaLoc model.safetensors (adds a MegaLoc row)")
-        ->check(CLI::ExistingFile);
+                   "MegaLoc model.safetensors (adds a MegaLoc row)");
     app.add_option("--megaloc-config", o.megaloc_config,
-                   "MegaLoc config JSON (default: the released model)")
-        ->check(CLI::ExistingFile);
+                   "MegaLoc config JSON (default: the released model)");
     app.add_option("--vggt-weights", o.vggt_weights,
-                   "VGGT weights (adds the DINO mean-pool fallback row)")
-        ->check(CLI::ExistingFile);
-    app.add_option("--vggt-config", o.vggt_config, "VGGT config JSON (default: VGGT-1B)")
-        ->check(CLI::ExistingFile);
+                   "VGGT weights (adds the DINO mean-pool fallback row)");
+    app.add_option("--vggt-config", o.vggt_config, "VGGT config JSON (default: VGGT-1B)");
     app.add_option("--output-dir", o.output_dir,
                    "Write the GT overlap and similarity matrices (CSV) here");
-    app.add_option("--threads", threads, "Worker threads (0 = all CPUs)");
-    if (const int rc = gth::tools::ParseCommandLine(app, argc, argv, "gth-descriptor-study"); rc >= 0) return rc;
+    app.add_option("--threads", threads, "Worker threads (0 = all CPUs)")
+        ->check(gth::tools::kNonNegativeInteger);
+    if (const int rc = gth::tools::ParseCommandLine(app, argc, argv, kProgram); rc >= 0) return rc;
+    // Every input before the first scene's work (minutes).
+    std::error_code ec;
+    for (const std::string& dir : o.scenes)
+      GTH_USER_CHECK(fs::is_directory(dir, ec)) << dir << ": scene folder not found";
+    for (const std::string* f :
+         {&o.scenes_config, &o.megaloc_weights, &o.megaloc_config, &o.vggt_weights, &o.vggt_config})
+      GTH_USER_CHECK(f->empty() || fs::is_regular_file(*f, ec)) << *f << ": file not found";
     gth::SetNumThreads(threads);
     return Run(o);
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "gth-descriptor-study: error: %s\n", e.what());
+    std::fprintf(stderr, "%s: error: %s\n", kProgram, e.what());
     return 1;
   }
 }

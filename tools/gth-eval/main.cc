@@ -1,12 +1,13 @@
 // gth-eval: pose, point-cloud and video-depth metrics against ground truth
 // (gotohunt_method.md section 6). Argument parsing and messages only; the work is in gth_eval.
+#include <CLI/CLI.hpp>
 #include <cstdio>
-#include <cstdlib>
 #include <iostream>
 #include <optional>
 #include <string>
 #include <vector>
 
+#include "../common/cli_parse.h"
 #include "core/check.h"
 #include "core/fs.h"
 #include "core/log.h"
@@ -20,64 +21,18 @@
 
 namespace {
 
-constexpr const char* kUsage = R"(usage: gth-eval <command> [options]
+constexpr const char* kProgram = "gth-eval";
 
-Commands:
-  poses   camera pose metrics of a prediction against ground truth
-  points  point-cloud metrics (Accuracy, Completeness, Normal Consistency)
-  depth   video-depth metrics (AbsRel, SqRel, RMSE, LogRMSE, delta)
+constexpr const char* kPosesNotes =
+    "Pose metrics (over the registered images, in GT units): ATE = RMSE of camera-centre errors\n"
+    "after an Umeyama Sim(3) alignment of the centres; rotation error per image; RPE-trans and\n"
+    "RPE-rot between consecutive frames, RMSE (the paper protocol's, as evo) and mean; relative\n"
+    "rotation and translation-direction errors over all pairs with RRA/RTA@5/15/30 and\n"
+    "AUC@30/15/5/3 (pairs with an unregistered image count as failures under \"all pairs\").";
 
-gth-eval poses --gt <ref> --pred <pred> [options]
-  --gt PATH            ground truth: a COLMAP model folder (.bin or .txt), or a dataset sequence
-                       folder with --dataset
-  --pred PATH          prediction: a COLMAP model folder (images matched by name), or a TUM
-                       trajectory file "t tx ty tz qx qy qz qw" (matched to the GT frames by order)
-  --dataset KIND       the --gt layout: 7scenes, nrgbd, tum, tum-dynamics, bonn
-  --kf-every N         keep every N-th dataset frame (default: the protocol's; 7scenes 2, nrgbd 5,
-                       others 1)
-  --max-frames N       keep at most N dataset frames after sampling (default: all)
-  --no-align           no Sim(3) alignment (the prediction is already in the GT frame)
-  --no-scale           SE(3) instead of Sim(3) alignment
-  --rpe-delta N        RPE frame offset (default 1)
-  Metrics (over the registered images, in GT units): ATE = RMSE of camera-centre errors after an
-  Umeyama Sim(3) alignment of the centres; rotation error per image; RPE-trans and RPE-rot between
-  consecutive frames, RMSE (the paper protocol's, as evo) and mean; relative rotation and
-  translation-direction errors over all pairs with RRA/RTA@5/15/30 and AUC@30/15/5/3 (pairs with
-  an unregistered image count as failures under "all pairs").
-
-gth-eval points --gt <ref> --pred <pred> [options]
-  --gt PATH            a PLY file or a COLMAP model folder (its points3D); with --dataset, a
-                       7scenes or nrgbd sequence folder (depth-view protocol)
-  --pred PATH          a PLY file or a COLMAP model folder; with --dataset, a safetensors file with
-                       world_points [N,H,W,3] and world_from_cam (or cam_from_world) [N,4,4]
-  --dataset KIND       7scenes or nrgbd: the depth-view protocol (GT depth back-projected, 224x224
-                       centre crop); --kf-every and --max-frames as for poses
-  --no-normalize       skip the median-z shift and median-norm scale of the prediction
-  --no-icp             skip the point-to-point ICP
-  --icp-threshold D    ICP correspondence distance in GT units (default 0.1)
-  --icp-iterations N   ICP iterations at most (default 30)
-  --knn K              neighbours for the PCA normals (default 30)
-  --crop N             centre crop in pixels for the depth-view protocol, 0 = none (default 224)
-
-gth-eval depth --gt <ref> --pred <pred.safetensors> [--gt <ref> --pred <...>]... [options]
-  --gt PATH            a dataset sequence folder (with --dataset) or a safetensors file with a
-                       'depth' tensor [N,H,W] in metres; repeat --gt/--pred for several sequences
-  --pred PATH          a safetensors file with a 'depth' tensor [N,H,W] (camera z, any scale),
-                       one map per GT frame in order; resized to the GT with bicubic interpolation
-  --dataset KIND       7scenes, nrgbd, tum, tum-dynamics (no depth), bonn
-  --align MODE         scale (one median ratio per sequence, the default), scale&shift (L1 by
-                       Adam, 1000 steps at lr 1e-4) or metric (none)
-  --max-depth D        GT depths >= D are invalid (default: 70 bonn, 10 7scenes/nrgbd, 80 other)
-  --no-max-depth       no depth cap
-  --kf-every N, --max-frames N  dataset frame sampling as for poses
-
-Common options:
-  --json FILE          also write the results as JSON (atomically)
-  --quiet              no progress messages
-  -h, --help           this help
-
-Exit status: 0 on success, 1 on any error (message "gth-eval: error: ...").
-)";
+constexpr const char* kExitStatus =
+    "Exit status: 0 on success, 1 on an error about the files or data (message\n"
+    "\"gth-eval: error: ...\"), 2 bad command line.";
 
 struct Args {
   std::string command;
@@ -95,95 +50,151 @@ struct Args {
   std::optional<double> max_depth;
   bool no_max_depth = false;
   std::string json;
+  bool quiet = false;
 };
 
-int ParseInt(const std::string& flag, const std::string& v) {
-  try {
-    size_t used = 0;
-    int x = std::stoi(v, &used);
-    if (used == v.size()) return x;
-  } catch (const std::exception&) {
-  }
-  GTH_FAIL() << flag << ": expected an integer, got '" << v << "'";
+// The command line's own variables, where they differ from Args: one --gt/--pred for poses and
+// points, the --no-* flags, --dataset and --max-depth before they become optional.
+struct Flags {
+  std::string gt, pred, dataset;
+  bool no_align = false, no_scale = false, no_normalize = false, no_icp = false;
+  double max_depth = 0;
+};
+
+const std::vector<std::string> kDatasets = {"7scenes", "nrgbd", "tum", "tum-dynamics", "bonn"};
+
+void AddDatasetSampling(CLI::App* cmd, Args* a) {
+  cmd->add_option("--kf-every", a->dataset_options.kf_every,
+                  "Keep every N-th dataset frame (default: the protocol's; 7scenes 2, nrgbd 5, "
+                  "others 1)")
+      ->check(gth::tools::kNonNegativeInteger);
+  cmd->add_option("--max-frames", a->dataset_options.max_frames,
+                  "Keep at most N dataset frames after sampling (default: all)")
+      ->check(gth::tools::kNonNegativeInteger);
 }
 
-double ParseDouble(const std::string& flag, const std::string& v) {
-  try {
-    size_t used = 0;
-    double x = std::stod(v, &used);
-    if (used == v.size()) return x;
-  } catch (const std::exception&) {
-  }
-  GTH_FAIL() << flag << ": expected a number, got '" << v << "'";
+void AddCommon(CLI::App* cmd, Args* a) {
+  cmd->add_option("--json", a->json, "Also write the results as JSON (atomically)");
+  cmd->add_flag("--quiet", a->quiet, "No progress messages");
+  cmd->footer(kExitStatus);
 }
 
-Args Parse(int argc, char** argv) {
-  Args a;
-  std::vector<std::string> args(argv + 1, argv + argc);
-  for (const std::string& s : args) {
-    if (s == "-h" || s == "--help") {
-      std::fputs(kUsage, stdout);
-      std::exit(0);
-    }
+void AddPoses(CLI::App* cmd, Args* a, Flags* f) {
+  cmd->add_option("--gt", f->gt,
+                  "Ground truth: a COLMAP model folder (.bin or .txt), or a dataset sequence "
+                  "folder with --dataset")
+      ->required();
+  cmd->add_option("--pred", f->pred,
+                  "Prediction: a COLMAP model folder (images matched by name), or a TUM trajectory "
+                  "file \"t tx ty tz qx qy qz qw\" (matched to the GT frames by order)")
+      ->required();
+  cmd->add_option("--dataset", f->dataset,
+                  "The --gt layout: 7scenes, nrgbd, tum, tum-dynamics, bonn")
+      ->check(CLI::IsMember(kDatasets));
+  AddDatasetSampling(cmd, a);
+  cmd->add_flag("--no-align", f->no_align,
+                "No Sim(3) alignment (the prediction is already in the GT frame)");
+  cmd->add_flag("--no-scale", f->no_scale, "SE(3) instead of Sim(3) alignment");
+  cmd->add_option("--rpe-delta", a->rpe_delta, "RPE frame offset (default 1)")
+      ->check(gth::tools::kPositiveInteger);
+  AddCommon(cmd, a);
+  cmd->footer(std::string(kPosesNotes) + "\n\n" + kExitStatus);
+}
+
+void AddPoints(CLI::App* cmd, Args* a, Flags* f) {
+  cmd->add_option("--gt", f->gt,
+                  "A PLY file or a COLMAP model folder (its points3D); with --dataset, a 7scenes "
+                  "or nrgbd sequence folder (depth-view protocol)")
+      ->required();
+  cmd->add_option("--pred", f->pred,
+                  "A PLY file or a COLMAP model folder; with --dataset, a safetensors file with "
+                  "world_points [N,H,W,3] and world_from_cam (or cam_from_world) [N,4,4]")
+      ->required();
+  cmd->add_option("--dataset", f->dataset,
+                  "7scenes or nrgbd: the depth-view protocol (GT depth back-projected, 224x224 "
+                  "centre crop); --kf-every and --max-frames as for poses")
+      ->check(CLI::IsMember(kDatasets));
+  AddDatasetSampling(cmd, a);
+  cmd->add_flag("--no-normalize", f->no_normalize,
+                "Skip the median-z shift and median-norm scale of the prediction");
+  cmd->add_flag("--no-icp", f->no_icp, "Skip the point-to-point ICP");
+  cmd->add_option("--icp-threshold", a->icp_threshold,
+                  "ICP correspondence distance in GT units (default 0.1)")
+      ->check(gth::tools::kPositiveNumber);
+  cmd->add_option("--icp-iterations", a->icp_iterations, "ICP iterations at most (default 30)")
+      ->check(gth::tools::kPositiveInteger);
+  cmd->add_option("--knn", a->knn, "Neighbours for the PCA normals (default 30)")
+      ->check(gth::tools::IntegerCheck([](long long n) { return n >= 3; }, "at least 3", ">= 3"));
+  cmd->add_option("--crop", a->crop,
+                  "Centre crop in pixels for the depth-view protocol, 0 = none (default 224)")
+      ->check(gth::tools::kNonNegativeInteger);
+  AddCommon(cmd, a);
+}
+
+void AddDepth(CLI::App* cmd, Args* a, Flags* f) {
+  cmd->add_option("--gt", a->gt,
+                  "A dataset sequence folder (with --dataset) or a safetensors file with a 'depth' "
+                  "tensor [N,H,W] in metres; repeat --gt/--pred for several sequences")
+      ->required();
+  cmd->add_option("--pred", a->pred,
+                  "A safetensors file with a 'depth' tensor [N,H,W] (camera z, any scale), one map "
+                  "per GT frame in order; resized to the GT with bicubic interpolation")
+      ->required();
+  cmd->add_option("--dataset", f->dataset, "7scenes, nrgbd, tum, tum-dynamics (no depth), bonn")
+      ->check(CLI::IsMember(kDatasets));
+  cmd->add_option("--align", a->align_mode,
+                  "scale (one median ratio per sequence, the default), scale&shift (L1 by Adam, "
+                  "1000 steps at lr 1e-4) or metric (none)")
+      ->check(CLI::IsMember({"scale", "scale&shift", "metric"}));
+  cmd->add_option("--max-depth", f->max_depth,
+                  "GT depths >= D are invalid (default: 70 bonn, 10 7scenes/nrgbd, 80 other)")
+      ->check(gth::tools::kPositiveNumber);
+  cmd->add_flag("--no-max-depth", a->no_max_depth, "No depth cap");
+  AddDatasetSampling(cmd, a);
+  AddCommon(cmd, a);
+  // Each --gt has its --pred: a count that differs is a command-line error.
+  cmd->callback([a] {
+    if (a->gt.size() != a->pred.size())
+      throw CLI::ValidationError("--gt and --pred", "given " + std::to_string(a->gt.size()) +
+                                                        " and " + std::to_string(a->pred.size()) +
+                                                        " times");
+  });
+}
+
+// Returns -1 when the command should run, otherwise the exit status.
+int Parse(int argc, char** argv, Args* a) {
+  CLI::App app{"gth-eval: pose, point-cloud and video-depth metrics against ground truth",
+               kProgram};
+  // --help documents every command's options, as one page.
+  app.set_help_flag();
+  app.set_help_all_flag("-h,--help", "Print this help message and exit");
+  Flags f;
+  CLI::App* poses =
+      app.add_subcommand("poses", "Camera pose metrics of a prediction against ground truth");
+  AddPoses(poses, a, &f);
+  CLI::App* points = app.add_subcommand(
+      "points", "Point-cloud metrics (Accuracy, Completeness, Normal Consistency)");
+  AddPoints(points, a, &f);
+  CLI::App* depth =
+      app.add_subcommand("depth", "Video-depth metrics (AbsRel, SqRel, RMSE, LogRMSE, delta)");
+  AddDepth(depth, a, &f);
+  gth::tools::RequireOneSubcommand(app);
+  // The poses notes too: the one-page help shows no sub-command's footer.
+  app.footer(std::string(kPosesNotes) + "\n\n" + kExitStatus);
+  if (const int rc = gth::tools::ParseCommandLine(app, argc, argv, kProgram); rc >= 0) return rc;
+  a->command = app.get_subcommands().front()->get_name();
+  if (a->command != "depth") {
+    a->gt = {f.gt};
+    a->pred = {f.pred};
   }
-  GTH_USER_CHECK(!args.empty()) << "no command given (poses, points or depth; see --help)";
-  a.command = args[0];
-  GTH_USER_CHECK(a.command == "poses" || a.command == "points" || a.command == "depth")
-      << "unknown command '" << a.command << "' (expected poses, points or depth)";
-  for (size_t i = 1; i < args.size(); ++i) {
-    const std::string& f = args[i];
-    auto value = [&]() -> std::string {
-      GTH_USER_CHECK(i + 1 < args.size()) << f << ": missing value";
-      return args[++i];
-    };
-    if (f == "--gt")
-      a.gt.push_back(value());
-    else if (f == "--pred")
-      a.pred.push_back(value());
-    else if (f == "--dataset")
-      a.dataset = value();
-    else if (f == "--kf-every")
-      a.dataset_options.kf_every = ParseInt(f, value());
-    else if (f == "--max-frames")
-      a.dataset_options.max_frames = ParseInt(f, value());
-    else if (f == "--no-align")
-      a.align = false;
-    else if (f == "--no-scale")
-      a.scale = false;
-    else if (f == "--rpe-delta")
-      a.rpe_delta = ParseInt(f, value());
-    else if (f == "--no-normalize")
-      a.normalize = false;
-    else if (f == "--no-icp")
-      a.icp = false;
-    else if (f == "--icp-threshold")
-      a.icp_threshold = ParseDouble(f, value());
-    else if (f == "--icp-iterations")
-      a.icp_iterations = ParseInt(f, value());
-    else if (f == "--knn")
-      a.knn = ParseInt(f, value());
-    else if (f == "--crop")
-      a.crop = ParseInt(f, value());
-    else if (f == "--align")
-      a.align_mode = value();
-    else if (f == "--max-depth")
-      a.max_depth = ParseDouble(f, value());
-    else if (f == "--no-max-depth")
-      a.no_max_depth = true;
-    else if (f == "--json")
-      a.json = value();
-    else if (f == "--quiet")
-      gth::SetLogLevel(gth::LogLevel::kWarning);
-    else
-      GTH_FAIL() << "unknown option '" << f << "' (see --help)";
-  }
-  GTH_USER_CHECK(!a.gt.empty()) << "--gt: not given";
-  GTH_USER_CHECK(!a.pred.empty()) << "--pred: not given";
-  GTH_USER_CHECK(a.gt.size() == a.pred.size())
-      << "--gt and --pred: given " << a.gt.size() << " and " << a.pred.size() << " times";
-  GTH_USER_CHECK(a.command == "depth" || a.gt.size() == 1)
-      << "--gt/--pred: only the depth command takes several sequences";
-  return a;
+  if (!f.dataset.empty()) a->dataset = f.dataset;
+  a->align = !f.no_align;
+  a->scale = !f.no_scale;
+  a->normalize = !f.no_normalize;
+  a->icp = !f.no_icp;
+  if (f.max_depth > 0) a->max_depth = f.max_depth;
+  if (a->quiet) gth::SetLogLevel(gth::LogLevel::kWarning);
+  return -1;
 }
 
 nlohmann::json RunPoses(const Args& a) {
@@ -272,7 +283,8 @@ nlohmann::json RunDepth(const Args& a) {
 
 int main(int argc, char** argv) {
   try {
-    Args a = Parse(argc, argv);
+    Args a;
+    if (const int rc = Parse(argc, argv, &a); rc >= 0) return rc;
     nlohmann::json j;
     if (a.command == "poses")
       j = RunPoses(a);
@@ -282,7 +294,8 @@ int main(int argc, char** argv) {
       j = RunDepth(a);
     if (!a.json.empty()) {
       j["command"] = a.command;
-      gth::WriteTextFileAtomic(a.json, j.dump(1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
+      gth::WriteTextFileAtomic(
+          a.json, j.dump(1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
     }
     return 0;
   } catch (const std::exception& e) {

@@ -296,38 +296,27 @@ struct Doctor {
 
 }  // namespace
 
-int DoctorMain(int argc, char** argv) {
-  CLI::App app{
-      "gth-sfm doctor: what gth-sfm finds on this machine, and what is missing (exit 0: ready)"};
-  app.name("gth-sfm doctor");
-  bool verify = false;
-  std::string cache, manifest;
-  app.add_flag("--verify", verify,
-               "Also compute each weight file's SHA-256 (reads every file: 5 to 10 s per GB)");
-  app.add_option("--cache", cache,
-                 "The weights cache (default: $GTH_WEIGHTS, else ~/.cache/gth-sfm)");
-  app.add_option(
-      "--manifest", manifest,
+void AddDoctorCommand(CLI::App* app, DoctorCommand* cmd) {
+  app->description(
+      "What gth-sfm finds on this machine, and what is missing (exit status 0: ready)");
+  app->add_flag("--verify", cmd->verify,
+                "Also compute each weight file's SHA-256 (reads every file: 5 to 10 s per GB)");
+  app->add_option("--cache", cmd->cache,
+                  "The weights cache (default: $GTH_WEIGHTS, else ~/.cache/gth-sfm)");
+  app->add_option(
+      "--manifest", cmd->manifest,
       "The weights manifest (default: $GTH_WEIGHTS_MANIFEST, else tools/weights-manifest.tsv)");
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::CallForHelp& e) {
-    return app.exit(e);
-  } catch (const CLI::ParseError& e) {
-    std::fprintf(stderr,
-                 "gth-sfm: error: doctor: %s (see gth-sfm doctor --help; a folder named 'doctor' "
-                 "is ./doctor)\n",
-                 e.what());
-    return 2;
-  }
+}
+
+int RunDoctor(const DoctorCommand& cmd) {
   try {
     gth::sfm::WeightsSetup setup = gth::sfm::DefaultWeightsSetup(GTH_SOURCE_DIR);
-    if (!cache.empty()) {
-      setup.cache_dir = cache;
+    if (!cmd.cache.empty()) {
+      setup.cache_dir = cmd.cache;
       setup.cache_from_env = true;  // the fetch command must name it
     }
-    if (!manifest.empty()) {
-      setup.manifest = manifest;
+    if (!cmd.manifest.empty()) {
+      setup.manifest = cmd.manifest;
       setup.manifest_from_env = true;
     }
     std::printf("gth-sfm %s doctor (source %s)\n", GTH_VERSION, GTH_SOURCE_DIR);
@@ -335,7 +324,7 @@ int DoctorMain(int argc, char** argv) {
     d.Cpu();
     d.Threads();
     d.Gemm();
-    d.Weights(setup, verify);
+    d.Weights(setup, cmd.verify);
     d.Programs(GTH_SOURCE_DIR);
     if (!d.needed_fixes.empty()) {
       std::printf("missing for the main command:\n");
@@ -350,7 +339,7 @@ int DoctorMain(int argc, char** argv) {
                             : "NOT READY: fix the items under 'missing for the main command'");
     return d.needed_fixes.empty() ? 0 : 1;
   } catch (const std::exception& e) {
-    std::fprintf(stderr, "gth-sfm: error: doctor: %s\n", e.what());
+    std::fprintf(stderr, "gth-sfm doctor: error: %s\n", e.what());
     return 1;
   }
 }

@@ -6,5 +6,18 @@
 // wrong, 2 bad command line.
 #pragma once
 
-// argv[0] is "doctor" (main() passes its arguments from the subcommand on).
-int DoctorMain(int argc, char** argv);
+#include <string>
+
+namespace CLI {
+class App;
+}
+
+struct DoctorCommand {
+  bool verify = false;
+  std::string cache, manifest;
+};
+
+// Adds the sub-command's description and options to `app`, writing into *cmd.
+void AddDoctorCommand(CLI::App* app, DoctorCommand* cmd);
+// Runs a parsed command; returns the exit status (0 ready, 1 not ready or an error).
+int RunDoctor(const DoctorCommand& cmd);

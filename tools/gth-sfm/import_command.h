@@ -5,5 +5,19 @@
 // command line.
 #pragma once
 
-// argv[0] is "import" (main() passes its arguments from the subcommand on).
-int ImportCommandMain(int argc, char** argv);
+#include <string>
+
+#include "sfm/import.h"
+#include "shared_flags.h"
+
+struct ImportCommand {
+  gth::sfm::ImportOptions options;
+  gth::tools::SharedFlags shared_flags;
+  std::string network = "auto", mode = "auto";
+};
+
+// Adds the sub-command's description, arguments and options to `app`, writing into *cmd (which
+// must outlive the parse).
+void AddImportCommand(CLI::App* app, ImportCommand* cmd);
+// Runs a parsed command; returns the exit status (0 success, 1 error, the message on stderr).
+int RunImport(ImportCommand& cmd);

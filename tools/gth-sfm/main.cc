@@ -1,10 +1,13 @@
 // gth-sfm: an image folder in, a COLMAP sparse model out.
 //   gth-sfm <image_dir> -o <out_dir> [--weights model.safetensors] [--config config.json] ...
+//   gth-sfm doctor | refine | import ...   (the sub-commands; `gth-sfm <command> --help`)
 // Exit codes: 0 success, 1 the run failed (message on stderr), 2 bad command line.
 #include <CLI/CLI.hpp>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <utility>
+#include <vector>
 
 #include "../common/cli_parse.h"
 #include "core/check.h"
@@ -14,10 +17,10 @@
 #include "core/processes.h"
 #include "doctor.h"
 #include "import_command.h"
-#include "shared_flags.h"
 #include "refine_command.h"
 #include "sfm/pipeline.h"
 #include "sfm/weights_cache.h"
+#include "shared_flags.h"
 
 namespace fs = std::filesystem;
 
@@ -34,13 +37,40 @@ std::string FindDefaultWeights(gth::sfm::NetworkKind network) {
                                      "vggt-1b/model.safetensors", "VGGT-1B");
 }
 
+// The sub-commands, each parsed into its own struct; main options cannot be combined with them.
+struct SubCommands {
+  CLI::App* doctor = nullptr;
+  CLI::App* refine = nullptr;
+  CLI::App* import = nullptr;
+  DoctorCommand doctor_command;
+  gth::refine::RefineCommand refine_command;
+  ImportCommand import_command;
+};
+
+void AddSubCommands(CLI::App& app, SubCommands* subs) {
+  const std::vector<CLI::Option*> main_options = app.get_options();
+  subs->doctor = app.add_subcommand("doctor");
+  AddDoctorCommand(subs->doctor, &subs->doctor_command);
+  subs->refine = app.add_subcommand("refine");
+  gth::refine::AddRefineCommand(subs->refine, &subs->refine_command);
+  subs->import = app.add_subcommand("import");
+  AddImportCommand(subs->import, &subs->import_command);
+  // Only one command runs: a main option given with a sub-command would be ignored.
+  for (CLI::App* sub : {subs->doctor, subs->refine, subs->import})
+    for (CLI::Option* opt : main_options) sub->excludes(opt);
+  app.require_subcommand(0, 1);
+}
+
 int Run(int argc, char** argv) {
-  CLI::App app{"gth-sfm: feed-forward Structure-from-Motion. Reads every image of a folder, runs VGGT with "
-               "GoToHunt token selection, and writes a COLMAP sparse model with points, a database, and a report.\n"
-               "Other commands: 'gth-sfm doctor' (what is installed and what is missing), "
-               "'gth-sfm refine <model_dir> --images <dir> -o <out>' (bundle adjustment of any COLMAP model), "
-               "'gth-sfm import <predictions.npz> --images <dir> -o <out>' (a COLMAP model from VGGT or Pi3 predictions "
-               "made by the official code)."};
+  CLI::App app{
+      "gth-sfm: feed-forward Structure-from-Motion. Reads every image of a folder, runs VGGT with "
+      "GoToHunt token selection, and writes a COLMAP sparse model with points, a database, and a "
+      "report.\n"
+      "Other commands: 'gth-sfm doctor' (what is installed and what is missing), "
+      "'gth-sfm refine <model_dir> --images <dir> -o <out>' (bundle adjustment of any COLMAP "
+      "model), 'gth-sfm import <predictions.npz> --images <dir> -o <out>' (a COLMAP model from "
+      "VGGT or Pi3 predictions made by the official code); 'gth-sfm <command> --help' for each.",
+      kProgram};
   app.set_version_flag("--version", std::string("gth-sfm ") + GTH_VERSION);
   gth::sfm::SfmOptions o;
   bool dense = false;
@@ -48,25 +78,42 @@ int Run(int argc, char** argv) {
   std::string mode = "crop", descriptors = "auto";
   gth::tools::SharedFlags shared_flags;
   std::string network = "vggt";
-  app.add_option("image_dir", o.image_dir, "Folder of images (JPEG, PNG, TIFF, BMP), taken in natural order")
-      ->required();
-  app.add_option("-o,--output", o.output_dir, "Output folder (created; must not exist unless --overwrite)")->required();
+  // Not required() for CLI11: a required positional would take a sub-command's name as its value.
+  // The callback below requires it (and -o) of the main command.
+  CLI::Option* image_dir = app.add_option(
+      "image_dir", o.image_dir,
+      "Folder of images (JPEG, PNG, TIFF, BMP), taken in natural order; required (a folder named "
+      "like a command: ./doctor)");
+  CLI::Option* output =
+      app.add_option("-o,--output", o.output_dir,
+                     "Output folder (created; must not exist unless --overwrite); required");
   app.add_option("--model", network, "Network: vggt (VGGT-1B) or pi3 (Pi3; no reference frame, intrinsics fitted to its local points)")
       ->check(CLI::IsMember({"vggt", "pi3"}));
   app.add_option("--weights", o.weights, "VGGT-1B model.safetensors (default: the weights cache, $GTH_WEIGHTS or ~/.cache/gth-sfm)");
   app.add_option("--config", o.config, "Model config JSON (the Hugging Face config.json, or one like vggt_1b.json); default VGGT-1B");
   shared_flags.AddModel(app, &o);
-  app.add_option("--max-frames", o.max_frames, "Use at most this many images (after --stride); 0 = all");
-  app.add_option("--stride", o.stride, "Use every N-th image");
+  app.add_option("--max-frames", o.max_frames,
+                 "Use at most this many images (after --stride); 0 = all")
+      ->check(gth::tools::kNonNegativeInteger);
+  app.add_option("--stride", o.stride, "Use every N-th image")->check(gth::tools::kPositiveInteger);
   app.add_flag("--skip-bad-images", o.skip_bad_images, "Skip unreadable images with a warning instead of stopping");
   app.add_option("--mode", mode, "Preprocessing as VGGT's loader: crop (width 518, centre crop) or pad (longer side 518, white padding)")
       ->check(CLI::IsMember({"crop", "pad"}));
   app.add_flag("--dense", dense, "Plain dense global attention (no token selection; memory and time grow as N^2)");
-  app.add_option("--k", k, "GoToHunt: anchor frames K shared by every query");
-  app.add_option("--sigma", sigma, "GoToHunt: patch stride in the strided layers");
-  app.add_option("--l-local", l_local, "GoToHunt: global layers below this attend within their own frame");
-  app.add_option("--l-sample", l_sample, "GoToHunt: global layers below this (and >= l-local) see strided anchor tokens");
-  app.add_option("--l-late", l_late, "GoToHunt: global layers from this one on are strided again (-1 = none)");
+  app.add_option("--k", k, "GoToHunt: anchor frames K shared by every query")
+      ->check(gth::tools::kPositiveInteger);
+  app.add_option("--sigma", sigma, "GoToHunt: patch stride in the strided layers")
+      ->check(gth::tools::kPositiveInteger);
+  app.add_option("--l-local", l_local,
+                 "GoToHunt: global layers below this attend within their own frame")
+      ->check(gth::tools::kNonNegativeInteger);
+  app.add_option("--l-sample", l_sample,
+                 "GoToHunt: global layers below this (and >= l-local) see strided anchor tokens")
+      ->check(gth::tools::kNonNegativeInteger);
+  app.add_option("--l-late", l_late,
+                 "GoToHunt: global layers from this one on are strided again (-1 = none)")
+      ->check(gth::tools::IntegerCheck([](long long n) { return n >= -1; },
+                                       "-1 (none) or a layer index", ">= -1"));
   app.add_option("--descriptors", descriptors, "Frame descriptors for anchor selection: auto (MegaLoc if its weights are given or cached, else dino), dino (VGGT's own DINO tokens, mean-pooled) or megaloc")
       ->check(CLI::IsMember({"auto", "dino", "megaloc"}));
   app.add_option("--descriptor-weights", o.descriptor_weights, "MegaLoc model.safetensors (for --descriptors megaloc; default: the weights cache)");
@@ -74,17 +121,45 @@ int Run(int argc, char** argv) {
   std::string retain = "auto";
   app.add_option("--retain", retain, "Keep the layers the heads read in memory, on disk (a temporary file in $TMPDIR), or auto (disk only when memory would not fit)")
       ->check(CLI::IsMember({"auto", "memory", "disk"}));
-  app.add_option("--memory-fraction", o.memory_fraction, "Refuse runs whose estimated peak exceeds this fraction of available memory");
+  app.add_option("--memory-fraction", o.memory_fraction,
+                 "Refuse runs whose estimated peak exceeds this fraction of available memory")
+      ->check(
+          gth::tools::NumberCheck([](double f) { return f > 0 && f <= 1; }, "in (0, 1]", "(0, 1]"));
   app.add_flag("--bf16", o.bf16,
                "bf16 matrix products in the transformer (faster where bf16 outruns float32, e.g. "
                "Zen 4; warns where it does not; see README for the error)");
   bool layer_major = false;
-  app.add_option("--batch", o.batch, "Frames per batch when streaming (the anchors first, then the other frames against their cached keys; 0 = all at once)");
+  app.add_option("--batch", o.batch,
+                 "Frames per batch when streaming (the anchors first, then the other frames "
+                 "against their cached keys; 0 = all at once)")
+      ->check(gth::tools::kNonNegativeInteger);
   app.add_flag("--layer-major", layer_major, "Run all frames layer by layer instead of streaming them (more memory; the same result)");
   bool no_resume = false;
   app.add_flag("--no-resume", no_resume, "Compute every frame again instead of resuming the finished frames a killed run of the same output left");
   shared_flags.AddRun(app);
+  SubCommands subs;
+  AddSubCommands(app, &subs);
+  app.callback([&] {
+    if (!app.get_subcommands().empty()) return;
+    for (const CLI::Option* required : {image_dir, output})
+      if (required->count() == 0) throw CLI::RequiredError(required->get_name());
+    o.network = network == "pi3" ? gth::sfm::NetworkKind::kPi3 : gth::sfm::NetworkKind::kVggt;
+    // The paper's layer indices count global layers: 24 in VGGT, 18 in Pi3. Whether the layer
+    // bounds fit them and each other is the library's check, and a command-line error.
+    const int global_layers = o.network == gth::sfm::NetworkKind::kPi3 ? 18 : 24;
+    try {
+      o.hunt =
+          dense ? gth::hunt::HuntOptions::Dense()
+                : gth::hunt::HuntOptions::Paper(k, sigma, l_local, l_sample, l_late, global_layers);
+    } catch (const gth::Error& e) {
+      throw CLI::ValidationError(e.what());
+    }
+  });
   if (const int rc = gth::tools::ParseCommandLine(app, argc, argv, kProgram); rc >= 0) return rc;
+  if (*subs.doctor) return RunDoctor(subs.doctor_command);
+  if (*subs.refine)
+    return gth::refine::RunRefineCommand(std::move(subs.refine_command), "gth-sfm refine");
+  if (*subs.import) return RunImport(subs.import_command);
   o.stream = !layer_major;
   o.resume = !no_resume;
   shared_flags.Apply(&o);
@@ -96,11 +171,6 @@ int Run(int argc, char** argv) {
              : retain == "memory" ? gth::sfm::SfmOptions::Retain::kMemory
                                   : gth::sfm::SfmOptions::Retain::kAuto;
   if (const char* tmp = std::getenv("TMPDIR"); tmp && *tmp) o.spill_dir = tmp;
-  o.network = network == "pi3" ? gth::sfm::NetworkKind::kPi3 : gth::sfm::NetworkKind::kVggt;
-  // The paper's layer indices count global layers: 24 in VGGT, 18 in Pi3.
-  const int global_layers = o.network == gth::sfm::NetworkKind::kPi3 ? 18 : 24;
-  o.hunt = dense ? gth::hunt::HuntOptions::Dense()
-                 : gth::hunt::HuntOptions::Paper(k, sigma, l_local, l_sample, l_late, global_layers);
   if (o.weights.empty()) o.weights = FindDefaultWeights(o.network);
   if (o.descriptor_weights.empty() && o.descriptors != gth::sfm::DescriptorKind::kDino && !dense) {
     // MegaLoc from the cache: required for --descriptors megaloc, used when present for auto.
@@ -120,15 +190,9 @@ int Run(int argc, char** argv) {
 
 int main(int argc, char** argv) {
   gth::InstallInterruptHandler(kProgram);
-  if (argc > 1 && std::string(argv[1]) == "doctor") return DoctorMain(argc - 1, argv + 1);
-  if (argc > 1 && std::string(argv[1]) == "refine") {
-    std::string name = "gth-sfm refine";  // the command's messages say what the user typed
-    std::vector<char*> args(argv + 1, argv + argc);
-    args[0] = name.data();
-    return gth::refine::RefineCommandMain(static_cast<int>(args.size()), args.data());
-  }
-  if (argc > 1 && std::string(argv[1]) == "import") return ImportCommandMain(argc - 1, argv + 1);
-  gth::InitProcesses(&argc, &argv);  // an MPI job's rank when started by mpirun or srun
+  // An MPI job's rank when started by mpirun or srun (nothing otherwise); before the parse, as
+  // MPI_Init may take its own arguments out of argv.
+  gth::InitProcesses(&argc, &argv);
   const gth::Processes& ps = gth::Processes::World();
   try {
     return Run(argc, argv);

@@ -11,8 +11,8 @@ namespace gth::tools {
 
 struct SharedFlags {
   std::string camera_model = "PINHOLE", points = "depth", subsample = "voxel";
-  bool refine_radial = false;
-  bool refine_no_radial = false;
+  // --refine-radial as typed: refine::RadialRule's names, as `gth-sfm refine --radial` takes them.
+  std::string refine_radial;
   int threads = 0;
   bool quiet = false, verbose = false;
   // Adds the model options to `app`, writing into *o (which must outlive the parse).
