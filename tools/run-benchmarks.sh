@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Reproduces the README's "Performance" tables: every gth-bench subcommand with 2 threads at
+# Reproduces the "Performance" tables of docs/performance.md: every gth-bench subcommand with 2 threads at
 # 518x392 (OPENBLAS_CORETYPE=Haswell as in the tests; the products are oneDNN's, which ignores
 # it), the 1-thread whole model, and with --with-s100 the full-width N=100 streamed runs in
 # float32 and bf16 (seconds per frame and memory). Writes one log per bench to OUT_DIR (default

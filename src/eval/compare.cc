@@ -579,7 +579,7 @@ std::string FormatMarkdown(const CompareReport& r) {
       md << "| COLMAP | **total** | **" << Fmt(m.total_seconds, "%.2f") << "** | |\n";
     }
   }
-  md << "\nRPE-rot: the paper protocol (evo, gotohunt_method.md 6.2) reports the RMSE of the "
+  md << "\nRPE-rot: the paper protocol (evo, docs/evaluation.md §2) reports the RMSE of the "
         "angle; the mean is given after it. RPE is over consecutive registered images in name "
         "order. AUC@30: pair error max(RRE, RTE) in 1-degree bins; \"all pairs\" counts a pair "
         "with an unregistered image as a failure.\n";

@@ -1,5 +1,5 @@
 // Readers for the benchmark datasets' folder layouts, with the GoToHunt protocol's frame
-// sampling and depth conventions (gotohunt_method.md section 6.1). Each reader returns one
+// sampling and depth conventions (docs/evaluation.md §5). Each reader returns one
 // sequence: frames in order, with image and depth paths, GT camera poses (world_from_cam, OpenCV
 // camera axes: x right, y down, z forward) and the depth decoding rule.
 //

@@ -1,4 +1,4 @@
-// Video-depth metrics (gotohunt_method.md section 6.4, the ZipMap / StreamVGGT protocol):
+// Video-depth metrics (docs/evaluation.md §4, the ZipMap / StreamVGGT protocol):
 //
 //   1. The predicted depth (z in the camera frame) is resized to the GT resolution with bicubic
 //      interpolation (PyTorch's: a = -0.75, half-pixel centres, edge clamping); all frames of

@@ -1,4 +1,4 @@
-// Point-cloud metrics (gotohunt_method.md section 6.3, the StreamVGGT / CUT3R protocol):
+// Point-cloud metrics (docs/evaluation.md §3, the StreamVGGT / CUT3R protocol):
 //
 //   1. GT points: GT depth resized (nearest) to the prediction resolution, intrinsics scaled,
 //      back-projected with the GT pose and expressed in GT camera-0 coordinates; the predicted

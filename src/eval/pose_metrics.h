@@ -1,4 +1,4 @@
-// Camera pose metrics against ground truth (gotohunt_method.md section 6.2, vggt_arch.md 9.6).
+// Camera pose metrics against ground truth (docs/evaluation.md §2).
 //
 // Trajectory metrics (evo's `ape` and `rpe` as the GoToHunt evaluation calls them):
 //  * The predicted camera centres are aligned onto the GT centres with an Umeyama Sim(3)

@@ -1,5 +1,5 @@
 // Inter-frame selection: which frames' tokens each query frame attends to in the sparse global
-// layers. Semantics are the official GoToHunt code's (docs/gotohunt_method.md §2), every default
+// layers. Semantics are the official GoToHunt code's (docs/token_selection.md §2), every default
 // explicit. Rows are sorted ascending. The paper's strategy is `kDiverse` without include_self:
 // one anchor set shared by every query, chosen by farthest point sampling on max(S) - S.
 #pragma once

@@ -1,5 +1,5 @@
 // GoToHunt's per-layer plan for the global attention layers and the planner that turns it into
-// attention layouts during a forward pass (docs/gotohunt_method.md §3, §7).
+// attention layouts during a forward pass (docs/token_selection.md §3).
 //
 // Paper parameters: K anchors, stride sigma, l_local, l_sample (defaults 25, 3, 2, 9):
 //   g < l_local            local   (own frame only, the global block's weights)
@@ -56,7 +56,7 @@ struct HuntOptions {
   // global_as_meanpool_layers, token_ds_entropy_threshold, adaptive_ds_threshold,
   // adaptive_frame_threshold, use_covisibility, covisibility_percentile, seed). "selector": null
   // or no strategy means dense. Omitted fields take the official CLI's defaults (top_k 10,
-  // include_self true, ds_keep_register true, token_downsample 1; gotohunt_method.md §1.2), not
+  // include_self true, ds_keep_register true, token_downsample 1; docs/token_selection.md §4), not
   // the paper's. Unknown fields are an error naming them.
   static HuntOptions FromRunJson(const nlohmann::json& run, const std::string& where);
   // Throws gth::Error naming the bad option.

@@ -1,5 +1,5 @@
 // Attention probes on the hidden state entering a global block: the official entropy probe that
-// drives the adaptive layer partition (docs/gotohunt_method.md §5.1) and the paper's attention
+// drives the adaptive layer partition (docs/token_selection.md §3, "Entropy-driven and adaptive layers") and the paper's attention
 // diagnostics (normalised entropy, top-1 weight, frame mass), computed over ALL S*P keys.
 #pragma once
 

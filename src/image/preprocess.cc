@@ -253,11 +253,10 @@ struct NormaliseTable {
   }
 };
 
-void MegalocOne(const RgbImage& image, int size, const std::string& label, float* out) {
-  GTH_USER_CHECK(!image.empty()) << label << ": zero-size image";
+// One resized image [size, size] into its normalised planes [3, size, size] at `out`.
+void NormalizeOne(const RgbImage& r, float* out) {
   static const NormaliseTable table;
-  const RgbImage r = ResizeBilinearPil(image, size, size);
-  const int64_t plane = int64_t{size} * size;
+  const int64_t plane = int64_t{r.width} * r.height;
   for (int64_t p = 0; p < plane; ++p) {
     for (int c = 0; c < 3; ++c) out[c * plane + p] = table.v[c][r.data[3 * p + c]];
   }
@@ -277,32 +276,40 @@ void NormalizeImagenet(Tensor& images) {
   }
 }
 
-Tensor PreprocessMegaloc(const std::vector<RgbImage>& images,
-                         const MegalocPreprocessOptions& options) {
-  options.Check();
-  GTH_USER_CHECK(!images.empty()) << "MegaLoc preprocessing: no images";
-  const int s = options.size;
-  Tensor out = Tensor::Empty({static_cast<int64_t>(images.size()), 3, s, s});
-  ParallelFor(static_cast<int64_t>(images.size()), 1, [&](int64_t b, int64_t e) {
-    for (int64_t i = b; i < e; ++i) {
-      MegalocOne(images[i], s, "image " + std::to_string(i), out.data() + i * 3 * s * s);
-    }
-  });
+RgbImage ResizeMegaloc(const RgbImage& image, const MegalocPreprocessOptions& options, const std::string& label) {
+  GTH_USER_CHECK(!image.empty()) << label << ": zero-size image";
+  return ResizeBilinearPil(image, options.size, options.size);
+}
+
+Tensor NormalizeMegaloc(const std::vector<RgbImage>& resized) {
+  GTH_USER_CHECK(!resized.empty()) << "MegaLoc preprocessing: no images";
+  const int64_t h = resized[0].height, w = resized[0].width;
+  Tensor out = Tensor::Empty({static_cast<int64_t>(resized.size()), 3, h, w});
+  for (size_t i = 0; i < resized.size(); ++i) {
+    GTH_CHECK(resized[i].height == h && resized[i].width == w) << "MegaLoc preprocessing: images of two sizes";
+    NormalizeOne(resized[i], out.data() + i * 3 * h * w);
+  }
   return out;
 }
 
-Tensor PreprocessMegaloc(const std::vector<std::string>& paths,
-                         const MegalocPreprocessOptions& options) {
+Tensor PreprocessMegaloc(const std::vector<RgbImage>& images, const MegalocPreprocessOptions& options) {
+  options.Check();
+  GTH_USER_CHECK(!images.empty()) << "MegaLoc preprocessing: no images";
+  std::vector<RgbImage> resized(images.size());
+  ParallelFor(static_cast<int64_t>(images.size()), 1, [&](int64_t b, int64_t e) {
+    for (int64_t i = b; i < e; ++i) resized[i] = ResizeMegaloc(images[i], options, "image " + std::to_string(i));
+  });
+  return NormalizeMegaloc(resized);
+}
+
+Tensor PreprocessMegaloc(const std::vector<std::string>& paths, const MegalocPreprocessOptions& options) {
   options.Check();
   GTH_USER_CHECK(!paths.empty()) << "MegaLoc preprocessing: no images";
-  const int s = options.size;
-  Tensor out = Tensor::Empty({static_cast<int64_t>(paths.size()), 3, s, s});
+  std::vector<RgbImage> resized(paths.size());
   ParallelFor(static_cast<int64_t>(paths.size()), 1, [&](int64_t b, int64_t e) {
-    for (int64_t i = b; i < e; ++i) {
-      MegalocOne(LoadImage(paths[i], options.load).rgb, s, paths[i], out.data() + i * 3 * s * s);
-    }
+    for (int64_t i = b; i < e; ++i) resized[i] = ResizeMegaloc(LoadImage(paths[i], options.load).rgb, options, paths[i]);
   });
-  return out;
+  return NormalizeMegaloc(resized);
 }
 
 }  // namespace gth::image

@@ -21,7 +21,7 @@
 namespace gth::image {
 
 // ---------------------------------------------------------------------------------------------
-// VGGT (ref: vggt/utils/load_fn.py load_and_preprocess_images; spec vggt_arch.md section 1.1)
+// VGGT (ref: vggt/utils/load_fn.py load_and_preprocess_images; docs/vggt.md §1)
 
 enum class VggtMode {
   kCrop,  // width -> target, height by aspect (multiple of 14), centre-crop rows above target
@@ -126,7 +126,7 @@ VggtBatch PreprocessVggt(const std::vector<RgbImage>& images,
                          const VggtPreprocessOptions& options,
                          const std::vector<std::string>& labels = {});
 
-// Pi3's reference loader (pi3/utils/basic.py load_images_as_tensor; spec pi3_arch.md section 1):
+// Pi3's reference loader (pi3/utils/basic.py load_images_as_tensor; docs/pi3.md §1):
 // one target for the whole sequence from the FIRST image's size: scale to about 255,000 pixels,
 // both sides multiples of 14 (Python's rounding), shrunk a patch at a time (the side farther from
 // the aspect ratio) until at most 255,000 pixels; every image is then resized to it (aspect ratio
@@ -134,7 +134,7 @@ VggtBatch PreprocessVggt(const std::vector<RgbImage>& images,
 void Pi3LoaderSize(int first_width, int first_height, int* width, int* height);
 
 // ---------------------------------------------------------------------------------------------
-// MegaLoc (ref: gotohunt's retrieval step, gotohunt_method.md; MegaLoc spec megaloc_arch.md
+// MegaLoc (ref: gotohunt's retrieval step, docs/token_selection.md §1; docs/megaloc.md
 // section 1): PIL .convert("RGB") -> torchvision Resize((322, 322)) on the PIL image (= PIL
 // BILINEAR resize, aspect ratio not kept) -> ToTensor -> Normalize(ImageNet mean, std).
 
@@ -155,7 +155,11 @@ constexpr float kImagenetStd[3] = {0.229f, 0.224f, 0.225f};
 void NormalizeImagenet(Tensor& images);
 
 // [S, 3, size, size] float32: ((k / 255) - mean) / std per channel, computed in float32 in that
-// order as torchvision does.
+// order as torchvision does. The same in two steps, for a caller that resizes each image while it
+// has it decoded for another reason (gth-sfm's first decode): ResizeMegaloc, then
+// NormalizeMegaloc of the resized images.
+RgbImage ResizeMegaloc(const RgbImage& image, const MegalocPreprocessOptions& options, const std::string& label);
+Tensor NormalizeMegaloc(const std::vector<RgbImage>& resized);
 Tensor PreprocessMegaloc(const std::vector<std::string>& paths,
                          const MegalocPreprocessOptions& options);
 Tensor PreprocessMegaloc(const std::vector<RgbImage>& images,

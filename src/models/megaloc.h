@@ -1,7 +1,7 @@
 // MegaLoc (gmberton/MegaLoc) in our engine: place-recognition frame descriptors for GoToHunt's
 // anchor selection. DINOv2 ViT-B/14 without registers -> SALAD aggregation (Sinkhorn optimal
 // transport with a dustbin) -> linear projection -> L2 normalisation.
-// Spec: docs/megaloc_arch.md; ref: MegaLoc megaloc_model.py (DINOv2, FeatureAggregator,
+// Notes: docs/megaloc.md; ref: MegaLoc megaloc_model.py (DINOv2, FeatureAggregator,
 // log_otp_solver, get_matching_probs, Aggregator, MegaLoc.forward).
 //
 // Input contract: [S, 3, H, W] float32 images that are ALREADY ImageNet-normalised (the model

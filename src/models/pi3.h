@@ -1,5 +1,5 @@
 // Pi3 (yyfz/Pi3, "pi^3") in our engine: the permutation-equivariant model with no reference frame.
-// Spec: docs/pi3_arch.md (/work/shared/docs); ref: pi3/models/pi3.py, pi3/models/layers/*.py.
+// Notes: docs/pi3.md; ref: pi3/models/pi3.py, pi3/models/layers/*.py.
 //
 //   images [S, 3, H, W] in [0, 1]
 //   -> DINOv2 ViT with 4 registers (the encoder VGGT also uses: models/dino.h)

@@ -1,4 +1,4 @@
-// Pi3's heads (ref: pi3/models/layers/transformer_head.py, camera_head.py; docs/pi3_arch.md §4):
+// Pi3's heads (ref: pi3/models/layers/transformer_head.py, camera_head.py; docs/pi3.md §4):
 // the per-frame TransformerDecoder stacks, the pixel-shuffle dense head (LinearPts3d) and the
 // camera head with its SVD orthogonalisation.
 #pragma once

@@ -1,6 +1,6 @@
 // VGGT (facebookresearch/vggt) in our engine: the DINOv2 encoder with registers, the alternating
 // frame/global aggregator, the camera head and the depth/point DPT heads.
-// Spec: docs/vggt_arch.md; ref: vggt/models/{vggt,aggregator}.py, vggt/heads/*.py.
+// Notes: docs/vggt.md; ref: vggt/models/{vggt,aggregator}.py, vggt/heads/*.py.
 //
 // VggtModel holds the weights (read-only, bound by name from a WeightSource); RunVggt performs one
 // forward pass with a VggtRunOptions and returns VggtOutputs. The global-attention pattern of each

@@ -1,6 +1,6 @@
 // Peak-memory estimate of a VGGT forward pass (our engine's buffers, not PyTorch's), so a run
 // that cannot fit is refused before it starts. The terms follow RunVggt's allocations; the
-// benchmark compares the estimate with the measured peak RSS (README "Performance").
+// benchmark compares the estimate with the measured peak RSS (docs/performance.md).
 #pragma once
 
 #include <cstdint>

@@ -1,4 +1,4 @@
-// Matrix products on oneDNN's sgemm (see README "Why oneDNN"): row-major,
+// Matrix products on oneDNN's sgemm (README "Dependencies" says why oneDNN): row-major,
 //   C[m, n] = alpha * op(A)[m, k] * op(B)[k, n] + beta * C,   op(X) = X or X^T.
 // Called from inside a ParallelFor it runs on the calling thread; otherwise it uses all threads.
 //

@@ -1,7 +1,7 @@
 // Optional bf16 path for the large matrix products (this CPU class has AVX512-BF16): weights are
 // converted once to bf16, activations are rounded to bf16 per call, products accumulate in float32
 // (oneDNN matmul) and the output is float32. Off by default; the float32 path is the reference and
-// the README states the measured error of this one against it.
+// docs/performance.md states the measured error of this one against it.
 #pragma once
 
 #include <cstdint>

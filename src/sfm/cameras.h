@@ -1,6 +1,6 @@
 // From the network's camera predictions to COLMAP cameras and poses.
 //
-// VGGT's pose encoding (docs/vggt_arch.md §3.1-3.2): [t (3), quaternion x y z w (4), fov_h, fov_w]
+// VGGT's pose encoding (docs/vggt.md §8): [t (3), quaternion x y z w (4), fov_h, fov_w]
 // of the camera-from-world transform in OpenCV axes; intrinsics fx = (W/2) / tan(fov_w/2),
 // fy = (H/2) / tan(fov_h/2), principal point (W/2, H/2), where (W, H) is the network input size.
 // VGGT's own unprojection uses integer pixel indices u, v with that K, so K maps camera points to

@@ -3,7 +3,7 @@
 // Without MegaLoc weights we describe a frame by its DINOv2 patch tokens (the VGGT encoder's
 // normalised output, computed anyway), mean-pooled and L2-normalised. DINOv2 features are strong
 // for place recognition (AnyLoc aggregates the same features), and mean pooling keeps what the
-// frame shows while discarding where; README "Frame descriptors" measures how well this proxy
+// frame shows while discarding where; docs/descriptors.md measures how well this proxy
 // tracks true view overlap on the real scenes.
 #pragma once
 

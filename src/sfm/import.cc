@@ -26,8 +26,9 @@ namespace gth::sfm {
 
 void ImportOptions::Check() const {
   GTH_USER_CHECK(!predictions.empty()) << "no predictions file given";
-  GTH_USER_CHECK(!sfm.image_dir.empty()) << "no image folder given (--images)";
-  GTH_USER_CHECK(!sfm.output_dir.empty()) << "no output folder given (-o)";
+  GTH_USER_CHECK(!sfm.inputs.image_dir.empty()) << "no image folder given (--images)";
+  sfm.inputs.Check();
+  sfm.output.Check();
   GTH_USER_CHECK(target_size > 0 && target_size % 14 == 0)
       << "--target-size must be a positive multiple of 14, got " << target_size;
   sfm.model.Check();
@@ -302,7 +303,7 @@ ImportedPredictions ReadPredictions(const PredictionArrays& a, const ImportPlan&
 // official demos' sorted(glob(...)) and sorted(os.listdir(...))).
 std::vector<std::string> ImagePaths(const ImportOptions& o) {
   std::vector<image::SkippedFile> skipped;
-  std::vector<std::string> listed = image::ListImages(o.sfm.image_dir, &skipped);
+  std::vector<std::string> listed = image::ListImages(o.sfm.inputs.image_dir, &skipped);
   if (o.image_list.empty()) {
     std::sort(listed.begin(), listed.end(), [](const std::string& a, const std::string& b) {
       return fs::path(a).filename().string() < fs::path(b).filename().string();
@@ -316,10 +317,10 @@ std::vector<std::string> ImagePaths(const ImportOptions& o) {
   for (int n = 1; std::getline(in, line); ++n) {
     while (!line.empty() && (line.back() == '\r' || line.back() == ' ')) line.pop_back();
     if (line.empty()) continue;
-    const fs::path p = fs::path(o.sfm.image_dir) / line;
+    const fs::path p = fs::path(o.sfm.inputs.image_dir) / line;
     std::error_code ec;
     GTH_USER_CHECK(fs::is_regular_file(p, ec))
-        << o.image_list << ":" << n << ": no image '" << line << "' in " << o.sfm.image_dir;
+        << o.image_list << ":" << n << ": no image '" << line << "' in " << o.sfm.inputs.image_dir;
     out.push_back(p.string());
   }
   GTH_USER_CHECK(!out.empty()) << o.image_list << ": names no image";
@@ -500,15 +501,18 @@ nlohmann::json RunImport(const ImportOptions& io) {
   // Keys and shapes first (headers only), then the images, then the arrays' data.
   const PredictionArrays arrays(io.predictions);
   const ImportPlan plan = PlanImport(arrays, io);
-  StagedDirectory out(o.output_dir, o.overwrite, {o.image_dir, io.predictions, io.image_list});
-  o.image_paths = ImagePaths(io);
-  GTH_USER_CHECK(static_cast<int64_t>(o.image_paths.size()) == plan.dims.s)
-      << io.predictions << ": '" << plan.dims.from << "' has " << plan.dims.s << " frames but " << o.image_dir
-      << " has " << o.image_paths.size() << " images (frame i is the i-th file name in sorted order; --image-list "
-      << "gives another)";
-  const InputImages inputs = ReadInputs(o, nullptr, &log);
+  StagedDirectory out(o.output.dir, o.output.overwrite, {o.inputs.image_dir, io.predictions, io.image_list});
+  o.inputs.image_paths = ImagePaths(io);
+  GTH_USER_CHECK(static_cast<int64_t>(o.inputs.image_paths.size()) == plan.dims.s)
+      << io.predictions << ": '" << plan.dims.from << "' has " << plan.dims.s << " frames but " << o.inputs.image_dir
+      << " has " << o.inputs.image_paths.size()
+      << " images (frame i is the i-th file name in sorted order; --image-list gives another)";
+  InputChecks checks = InputChecksFor(o);
+  checks.megaloc_input = false;  // no descriptors: the predictions are made
+  const InputImages inputs = ReadInputs(o.inputs, checks, nullptr, &log);
   GTH_USER_CHECK(static_cast<int64_t>(inputs.paths.size()) == plan.dims.s)
-      << o.image_dir << ": " << inputs.paths.size() << " readable images for " << plan.dims.s << " frames of predictions";
+      << o.inputs.image_dir << ": " << inputs.paths.size() << " readable images for " << plan.dims.s
+      << " frames of predictions";
   stages.Done("decode", &t);
   ImportLayout layout = ImportLayout::kAuto;
   const std::vector<image::ImageGeometry> geometry =
@@ -517,21 +521,22 @@ nlohmann::json RunImport(const ImportOptions& io) {
   GTH_LOG(kInfo) << "predictions: " << (plan.network == ImportNetwork::kPi3 ? "Pi3" : "VGGT") << ", " << plan.dims.s
                  << " frames of " << plan.dims.w << "x" << plan.dims.h << ", " << LayoutName(layout)
                  << " preprocessing";
-  o.mode = layout == ImportLayout::kPad ? image::VggtMode::kPad : image::VggtMode::kCrop;
-  o.network = plan.network == ImportNetwork::kPi3 ? NetworkKind::kPi3 : NetworkKind::kVggt;
+  o.network.mode = layout == ImportLayout::kPad ? image::VggtMode::kPad : image::VggtMode::kCrop;
+  o.network.kind = plan.network == ImportNetwork::kPi3 ? NetworkKind::kPi3 : NetworkKind::kVggt;
   if (plan.network == ImportNetwork::kVggt && arrays.Has("images")) {
-    image::LoadOptions load = NetworkPreprocessing(o).load;
+    image::LoadOptions load = checks.network_input.load;
     load.log_warnings = false;
     CheckSavedInput(arrays, plan, geometry, inputs.paths, load, &log);
   }
   ImportedPredictions imported = ReadPredictions(arrays, plan, geometry, o.model.max_track_views > 0, &log);
   stages.Done("read_predictions", &t);
   const Eigen::MatrixXf related = ViewingDirectionSimilarity(imported.predictions.cameras);
-  ModelResult model = BuildModel(o, std::move(imported.predictions), geometry, inputs.paths, inputs.names, related, &log);
+  ModelResult model = BuildModel(o.model, checks.network_input.load, std::move(imported.predictions), geometry,
+                                 inputs.paths, inputs.names, related, &log);
   stages.Done("build_model", &t);
   nlohmann::json refine;
   if (o.refine) {
-    refine = RefineModel(o, out.path(), &model, &log);
+    refine = RefineModel(o.refine_options, o.inputs.image_dir, o.output.text, out.path(), &model, &log);
     stages.Done("refine", &t);
   }
   nlohmann::json timings = stages.json_;

@@ -45,9 +45,8 @@ struct ImportOptions {
   ImportLayout layout = ImportLayout::kAuto;
   int target_size = 518;  // VGGT's loader (crop / pad)
   std::string image_list;  // optional text file: the image file names in frame order
-  // The folder, output, model building, refinement and output options (image_dir, output_dir,
-  // overwrite, text, model, refine, refine_options); the network and token selection fields are
-  // not used.
+  // The images, the model building, the refinement and the outputs (inputs, model, refine,
+  // refine_options, output); the network, descriptors, token selection and memory are not used.
   SfmOptions sfm;
   void Check() const;  // throws gth::Error naming the option
 };

@@ -18,6 +18,8 @@ namespace gth::sfm {
 
 const char* NetworkName(NetworkKind kind) { return kind == NetworkKind::kVggt ? "vggt" : "pi3"; }
 
+int GlobalLayerCount(NetworkKind kind) { return kind == NetworkKind::kPi3 ? 18 : 24; }
+
 namespace {
 
 // Frames [first, first + n).

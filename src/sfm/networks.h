@@ -22,6 +22,9 @@ namespace gth::sfm {
 
 enum class NetworkKind { kVggt, kPi3 };
 const char* NetworkName(NetworkKind kind);
+// The network's global-attention layers, which the paper's layer indices count: 24 in VGGT, 18 in
+// Pi3 (known before the weights are read, to check the token-selection options).
+int GlobalLayerCount(NetworkKind kind);
 
 class FrameCheckpoint;
 

@@ -1,7 +1,7 @@
 // Pi3's outputs -> the per-frame predictions the model builder takes (sfm/build_model.h), so
 // `gth-sfm --model pi3` builds the same COLMAP model, report and files as VGGT.
 //
-// Pi3 predicts no intrinsics and no world-to-camera pose (docs/pi3_arch.md §4-5):
+// Pi3 predicts no intrinsics and no world-to-camera pose (docs/pi3.md §4-5):
 //  * cam_from_world = inverse of the predicted camera-to-world pose [R | t]: (R^T, -R^T t).
 //  * Intrinsics are fitted per frame by least squares to the local points: with (a, b) = (x/z, y/z)
 //    of the local point of pixel (u, v) (integer pixel indices 0..W-1, 0..H-1, i.e. NetworkCamera's

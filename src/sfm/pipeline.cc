@@ -17,71 +17,10 @@ namespace fs = std::filesystem;
 
 namespace gth::sfm {
 
-void SfmOptions::Check() const {
-  GTH_USER_CHECK(!image_dir.empty()) << "no image folder given";
-  GTH_USER_CHECK(!output_dir.empty()) << "no output folder given (-o)";
-  GTH_USER_CHECK(!weights.empty()) << "no weights given (--weights)";
-  GTH_USER_CHECK(max_frames >= 0) << "--max-frames must be >= 0, got " << max_frames;
-  GTH_USER_CHECK(stride >= 1) << "--stride must be >= 1, got " << stride;
-  GTH_USER_CHECK(batch >= 0) << "--batch must be >= 0 (0: all frames at once), got " << batch;
-  GTH_USER_CHECK(memory_fraction > 0 && memory_fraction <= 1) << "memory fraction must be in (0, 1]";
-  GTH_USER_CHECK(descriptors != DescriptorKind::kMegaloc || !descriptor_weights.empty())
-      << "--descriptors megaloc needs --descriptor-weights <megaloc model.safetensors> (or the weights cache)";
-  GTH_USER_CHECK(descriptors != DescriptorKind::kDino || descriptor_weights.empty())
-      << "--descriptor-weights is for --descriptors megaloc, not dino";
-  model.Check();
-  if (refine) refine_options.Check();
-  hunt.Check(network == NetworkKind::kPi3 ? 18 : 24);
-  GTH_USER_CHECK(!bf16 || network == NetworkKind::kVggt) << "--bf16 is implemented for VGGT only";
-  if (bf16) nn::RequireBf16Matmul("--bf16");
-  if (Processes::World().size() > 1) {
-    hunt::TokenGrid grid;
-    grid.frames = 2;
-    grid.patch_h = grid.patch_w = 2;
-    GTH_USER_CHECK(stream && hunt::MakeStreamPlan(hunt, Eigen::MatrixXf::Ones(2, 2),
-                                                  network == NetworkKind::kPi3 ? 18 : 24, grid)
-                                 .has_value())
-        << "an MPI job shares a streamed pass, whose plan has one anchor set for every frame: "
-           "not --layer-major, --dense, include_self, per-layer or adaptive plans";
-  }
-}
-
-
-int64_t EstimateSfmPeakBytes(const SfmOptions& o, const Network& net, int frames, int width, int height,
-                             int64_t largest_original_pixels, bool retained_on_disk) {
-  const int64_t p = 5 + static_cast<int64_t>(height / 14) * (width / 14);
-  const int64_t anchors = o.hunt.enabled ? std::min<int64_t>(o.hunt.frames.top_k, frames) : frames;
-  // Model building: the model (about 200 bytes a point of the budget), the candidate pixels (at
-  // most kMaxCandidatesPerPoint per point of the budget, 48 bytes each with their order), 32
-  // frames' maps cached for the tracks, the similarity and the track candidates (8 bytes a frame
-  // pair). Colours: one original decoded at a time (RGB, OpenCV's decode and its orientation
-  // copy, 3 bytes a pixel each).
-  const int64_t budget = o.model.max_points > 0 ? o.model.max_points : int64_t{frames} * height * width;
-  const int64_t candidates = std::min(kMaxCandidatesPerPoint * budget, int64_t{frames} * height * width);
-  const int64_t model_bytes = std::max<int64_t>(budget, 100000) * 200 + candidates * 48 +
-                              std::min(32, frames) * int64_t{6} * height * width * 4 + int64_t{8} * frames * frames;
-  const int64_t original_bytes = 9 * largest_original_pixels;
-  const std::optional<int64_t> streamed =
-      o.stream ? net.EstimateStreamedPeakBytes(frames, height, width, o.hunt, o.batch) : std::nullopt;
-  return (streamed ? *streamed : net.EstimatePeakBytes(frames, height, width, anchors * p, retained_on_disk)) +
-         model_bytes + original_bytes;
-}
-
-void CheckFreeDisk(const std::string& dir, int64_t bytes, const std::string& what) {
-  std::error_code ec;
-  const fs::space_info space = fs::space(dir, ec);
-  if (ec) return;  // unknown: the write itself will report a full disk
-  // 5% and 100 MB spare for everything else written meanwhile.
-  const int64_t need = bytes + bytes / 20 + (int64_t{100} << 20);
-  GTH_USER_CHECK(static_cast<int64_t>(space.available) >= need)
-      << dir << ": " << what << " need about " << Gb(need) << " of disk but only "
-      << Gb(static_cast<int64_t>(space.available)) << " is free (set TMPDIR to a larger disk, or pass --max-frames)";
-}
-
 namespace {
 
-// What the checkpointed frames depend on (sfm/checkpoint.h): not the threads or the batch size,
-// which change the last bits at most.
+// What the checkpointed frames depend on (sfm/checkpoint.h), from every part of the options: not
+// the threads or the batch size, which change the last bits at most.
 nlohmann::json CheckpointManifest(const SfmOptions& o, const std::vector<std::string>& paths) {
   uint64_t images = Fnv1a(nullptr, 0);
   for (const std::string& p : paths) {
@@ -95,13 +34,13 @@ nlohmann::json CheckpointManifest(const SfmOptions& o, const std::vector<std::st
   }
   auto digest = [](const std::string& path) { return path.empty() ? std::string() : FileDigest(path); };
   return {{"format", 1},
-          {"weights", {{"network", digest(o.weights)}, {"config", digest(o.config)},
-                       {"descriptors", digest(o.descriptor_weights)}, {"descriptor_config", digest(o.descriptor_config)}}},
-          {"options", {{"network", NetworkName(o.network)},
-                       {"mode", o.mode == image::VggtMode::kCrop ? "crop" : "pad"},
+          {"weights", {{"network", digest(o.network.weights)}, {"config", digest(o.network.config)},
+                       {"descriptors", digest(o.descriptors.weights)}, {"descriptor_config", digest(o.descriptors.config)}}},
+          {"options", {{"network", NetworkName(o.network.kind)},
+                       {"mode", o.network.mode == image::VggtMode::kCrop ? "crop" : "pad"},
                        {"token_selection", o.hunt.ToJson()},
-                       {"descriptors", static_cast<int>(o.descriptors)},
-                       {"bf16", o.bf16},
+                       {"descriptors", static_cast<int>(o.descriptors.kind)},
+                       {"bf16", o.network.bf16},
                        {"point_map", o.model.points == PointSource::kPointMap}}},
           {"images", {{"count", paths.size()}, {"digest", std::to_string(images)}}}};
 }
@@ -139,11 +78,11 @@ void RunSfmRank(const SfmOptions& o, const Processes& ps) {
   std::vector<std::string> paths;
   std::vector<std::array<int, 2>> sizes;
   const std::string checkpoint_dir = UnpackRunDescription(text, &paths, &sizes);
-  const std::unique_ptr<Network> net = LoadNetwork(o.network, o.weights, o.config, o.bf16);
-  const InputFrames frames(paths, sizes, NetworkPreprocessing(o));
+  const std::unique_ptr<Network> net = LoadNetwork(o.network.kind, o.network.weights, o.network.config, o.network.bf16);
+  const InputFrames frames(paths, sizes, o.network.Preprocessing());
   FrameCheckpoint checkpoint(checkpoint_dir, {}, true, /*owner=*/false);
   hunt::GlobalAttentionPlanner planner(o.hunt, Eigen::MatrixXf(), net->global_layers(), net->block_config());
-  NetworkRunOptions run = ForwardOptions(o, frames.geometry);
+  NetworkRunOptions run = ForwardOptions(o.network, o.memory, o.model.points, frames.geometry);
   run.checkpoint = &checkpoint;
   NetworkRunStats stats;
   std::vector<std::string> warnings;
@@ -156,40 +95,44 @@ nlohmann::json RunSfmRoot(const SfmOptions& o, const Processes& ps, std::unique_
   Timer total, t;
   Stages stages;
   RunLog log;
+  const InputChecks checks = InputChecksFor(o);
   // The output folder first (never over an input), then the images, checked before the weights.
-  StagedDirectory out(o.output_dir, o.overwrite,
-                      {o.image_dir, o.weights, o.config, o.descriptor_weights, o.descriptor_config});
+  StagedDirectory out(o.output.dir, o.output.overwrite,
+                      {o.inputs.image_dir, o.network.weights, o.network.config, o.descriptors.weights,
+                       o.descriptors.config});
   auto pixels = std::make_unique<PlacedPixels>(out.path() / ".network_input_pixels");
-  const InputImages inputs = ReadInputs(o, pixels.get(), &log);
+  const InputImages inputs = ReadInputs(o.inputs, checks, pixels.get(), &log);
   stages.Done("decode", &t);
   GTH_USER_CHECK(ps.size() == 1 || inputs.paths.size() >= 2)
-      << o.image_dir << ": an MPI job needs at least two images (one is the anchor)";
-  const fs::path checkpoint_dir = CheckpointDirFor(o.output_dir);
+      << o.inputs.image_dir << ": an MPI job needs at least two images (one is the anchor)";
+  const fs::path checkpoint_dir = CheckpointDirFor(o.output.dir);
   {
     std::string description = PackRunDescription(checkpoint_dir.string(), inputs.paths, inputs.sizes);
     ps.Broadcast(&description);
   }
   // A wrong or truncated weights file stops here, before any compute.
-  const std::unique_ptr<Network> net = LoadNetwork(o.network, o.weights, o.config, o.bf16);
+  const std::unique_ptr<Network> net = LoadNetwork(o.network.kind, o.network.weights, o.network.config, o.network.bf16);
   stages.Done("load_weights", &t);
-  const InputFrames frames(inputs.paths, inputs.sizes, NetworkPreprocessing(o), pixels.get());
+  const InputFrames frames(inputs.paths, inputs.sizes, checks.network_input, pixels.get());
   const MemoryPlan memory = PlanMemory(o, *net, frames.source, inputs.largest_original, &log);
   // Streamed: finished frames are checkpointed beside the output (and read back after a kill).
   if (memory.streams)
-    checkpoint = std::make_unique<FrameCheckpoint>(checkpoint_dir, CheckpointManifest(o, inputs.paths), o.resume, true);
+    checkpoint = std::make_unique<FrameCheckpoint>(checkpoint_dir, CheckpointManifest(o, inputs.paths),
+                                                   o.network.resume, true);
   t.Restart();
-  Descriptors descriptors = ComputeDescriptors(o, inputs.paths);
+  Descriptors descriptors = ComputeDescriptors(o.descriptors, o.hunt.enabled, *pixels);
   if (descriptors.similarity.size()) stages.Done("descriptors", &t);
   hunt::GlobalAttentionPlanner planner(o.hunt, Eigen::MatrixXf(), net->global_layers(), net->block_config());
-  ForwardResult forward = RunForward(o, *net, frames, memory, checkpoint.get(), &planner, &descriptors, &log);
+  ForwardResult forward = RunForward(ForwardOptions(o.network, o.memory, o.model.points, frames.geometry), *net,
+                                     frames, memory, checkpoint.get(), &planner, &descriptors, &log);
   stages.Done("forward", &t);
-  ModelResult model = BuildModel(o, std::move(forward.predictions), frames.geometry, frames.paths, inputs.names,
-                                 descriptors.similarity, &log);
+  ModelResult model = BuildModel(o.model, checks.network_input.load, std::move(forward.predictions),
+                                 frames.geometry, frames.paths, inputs.names, descriptors.similarity, &log);
   stages.Done("build_model", &t);
   pixels.reset();  // the network's input is done with
   nlohmann::json refine;
   if (o.refine) {
-    refine = RefineModel(o, out.path(), &model, &log);
+    refine = RefineModel(o.refine_options, o.inputs.image_dir, o.output.text, out.path(), &model, &log);
     stages.Done("refine", &t);
   }
   nlohmann::json timings = stages.json_;

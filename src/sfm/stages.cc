@@ -57,31 +57,25 @@ PlacedPixels::~PlacedPixels() {
   fs::remove(path_, ec);
 }
 
-void PlacedPixels::Add(const image::PlacedImage& placed) {
-  const char* p = reinterpret_cast<const char*>(placed.pixels.data.data());
-  size_t left = placed.pixels.data.size();
-  int64_t at = end_;
+int64_t PlacedPixels::Write(const std::vector<uint8_t>& bytes) {
+  const char* p = reinterpret_cast<const char*>(bytes.data());
+  size_t left = bytes.size();
+  const int64_t start = end_;
   while (left > 0) {
-    const ssize_t n = ::pwrite(fd_, p, left, at);
+    const ssize_t n = ::pwrite(fd_, p, left, end_);
     if (n < 0 && errno == EINTR) continue;
     GTH_USER_CHECK(n > 0) << path_.string() << ": cannot keep the network's input pixels ("
                           << std::strerror(n < 0 ? errno : ENOSPC) << ")";
     p += n;
-    at += n;
+    end_ += n;
     left -= static_cast<size_t>(n);
   }
-  index_.push_back({end_, placed.geometry});
-  end_ = at;
+  return start;
 }
 
-image::PlacedImage PlacedPixels::Get(int i) const {
-  GTH_CHECK(i >= 0 && i < size()) << "placed pixels: no image " << i;
-  image::PlacedImage out;
-  out.geometry = index_[i].geometry;
-  out.pixels = image::RgbImage(out.geometry.resized_width, out.geometry.visible_height);
-  char* p = reinterpret_cast<char*>(out.pixels.data.data());
-  size_t left = out.pixels.data.size();
-  int64_t at = index_[i].offset;
+void PlacedPixels::Read(int64_t at, std::vector<uint8_t>* bytes) const {
+  char* p = reinterpret_cast<char*>(bytes->data());
+  size_t left = bytes->size();
   while (left > 0) {
     const ssize_t n = ::pread(fd_, p, left, at);
     if (n < 0 && errno == EINTR) continue;
@@ -90,16 +84,37 @@ image::PlacedImage PlacedPixels::Get(int i) const {
     at += n;
     left -= static_cast<size_t>(n);
   }
+}
+
+void PlacedPixels::Add(const image::PlacedImage& placed, const image::RgbImage* megaloc) {
+  Entry e;
+  e.geometry = placed.geometry;
+  e.offset = Write(placed.pixels.data);
+  if (megaloc) {
+    e.megaloc_offset = Write(megaloc->data);
+    e.megaloc_width = megaloc->width;
+    e.megaloc_height = megaloc->height;
+  }
+  index_.push_back(e);
+}
+
+image::PlacedImage PlacedPixels::Get(int i) const {
+  GTH_CHECK(i >= 0 && i < size()) << "placed pixels: no image " << i;
+  image::PlacedImage out;
+  out.geometry = index_[i].geometry;
+  out.pixels = image::RgbImage(out.geometry.resized_width, out.geometry.visible_height);
+  Read(index_[i].offset, &out.pixels.data);
   return out;
 }
 
-image::VggtPreprocessOptions NetworkPreprocessing(const SfmOptions& o) {
-  image::VggtPreprocessOptions pre;
-  pre.mode = o.mode;
-  return pre;
+image::RgbImage PlacedPixels::GetMegaloc(int i) const {
+  GTH_CHECK(i >= 0 && i < size() && index_[i].megaloc_offset >= 0) << "placed pixels: no MegaLoc input " << i;
+  image::RgbImage out(index_[i].megaloc_width, index_[i].megaloc_height);
+  Read(index_[i].megaloc_offset, &out.data);
+  return out;
 }
 
-InputImages ReadInputs(const SfmOptions& o, PlacedPixels* pixels, RunLog* log) {
+InputImages ReadInputs(const InputOptions& o, const InputChecks& checks, PlacedPixels* pixels, RunLog* log) {
   InputImages r;
   std::vector<std::string> paths =
       o.image_paths.empty() ? image::ListImages(o.image_dir, &r.skipped_files) : o.image_paths;
@@ -120,7 +135,7 @@ InputImages ReadInputs(const SfmOptions& o, PlacedPixels* pixels, RunLog* log) {
   std::vector<std::string> non_utf8;
   for (const std::string& p : paths) {
     const std::string name = fs::path(p).filename().string();
-    GTH_USER_CHECK(!o.text || colmap::TextFormatAcceptsName(name))
+    GTH_USER_CHECK(!checks.text_names || colmap::TextFormatAcceptsName(name))
         << p << ": COLMAP's text format cannot hold a name with whitespace (drop --text, or rename the file)";
     if (!IsValidUtf8(name)) non_utf8.push_back(EscapeInvalidUtf8(name));
   }
@@ -128,8 +143,10 @@ InputImages ReadInputs(const SfmOptions& o, PlacedPixels* pixels, RunLog* log) {
     log->Warn(std::to_string(non_utf8.size()) + " file name(s) are not valid UTF-8 (first: " + non_utf8[0] +
               "): kept byte for byte in sparse/0 and database.db, shown with U+FFFD in the reports");
 
-  // Every image decoded once to check it.
-  const image::VggtPreprocessOptions pre = NetworkPreprocessing(o);
+  // Every image decoded once to check it, and placed for the network (and MegaLoc).
+  const image::VggtPreprocessOptions& pre = checks.network_input;
+  image::MegalocPreprocessOptions megaloc;
+  megaloc.load.log_warnings = false;  // heard in the first decode
   std::vector<std::string> rotated;
   Progress progress("decode", static_cast<int64_t>(paths.size()));
   for (size_t i = 0; i < paths.size(); ++i) {
@@ -137,7 +154,16 @@ InputImages ReadInputs(const SfmOptions& o, PlacedPixels* pixels, RunLog* log) {
       const image::LoadedImage im = image::LoadImage(paths[i], pre.load);
       int rw = 0, rh = 0;
       image::VggtResizedSize(im.rgb.width, im.rgb.height, pre, paths[i], &rw, &rh);
-      if (pixels) pixels->Add(image::PlaceVggt(im.rgb, pre, paths[i]));
+      if (pixels && checks.megaloc_input) {
+        // MegaLoc reads the image as PIL's plain convert("RGB") does, dropping alpha: an image
+        // with alpha is decoded once more that way.
+        const bool alpha = im.source_channels == 2 || im.source_channels == 4;
+        const image::RgbImage resized = image::ResizeMegaloc(
+            alpha ? image::LoadImage(paths[i], megaloc.load).rgb : im.rgb, megaloc, paths[i]);
+        pixels->Add(image::PlaceVggt(im.rgb, pre, paths[i]), &resized);
+      } else if (pixels) {
+        pixels->Add(image::PlaceVggt(im.rgb, pre, paths[i]));
+      }
       const std::string name = fs::path(paths[i]).filename().string();
       r.inputs.push_back({{"name", name},
                           {"width", im.rgb.width},
@@ -162,7 +188,7 @@ InputImages ReadInputs(const SfmOptions& o, PlacedPixels* pixels, RunLog* log) {
   }
   progress.Finish();
   GTH_USER_CHECK(!r.paths.empty()) << o.image_dir << ": no readable image";
-  if (o.model.shared_camera)
+  if (checks.one_size)
     for (size_t i = 0; i < r.sizes.size(); ++i)
       GTH_USER_CHECK(r.sizes[i] == r.sizes[0])
           << "--shared-camera needs images of one size, but " << r.names[0] << " is " << r.sizes[0][0] << "x"
@@ -210,63 +236,103 @@ InputFrames::InputFrames(const std::vector<std::string>& p, const std::vector<st
     }
 }
 
+int64_t EstimateSfmPeakBytes(const SfmOptions& o, const Network& net, int frames, int width, int height,
+                             int64_t largest_original_pixels, bool retained_on_disk) {
+  const int64_t p = 5 + static_cast<int64_t>(height / 14) * (width / 14);
+  const int64_t anchors = o.hunt.enabled ? std::min<int64_t>(o.hunt.frames.top_k, frames) : frames;
+  // Model building: the model (about 200 bytes a point of the budget), the candidate pixels (at
+  // most kMaxCandidatesPerPoint per point of the budget, 48 bytes each with their order), 32
+  // frames' maps cached for the tracks, the similarity and the track candidates (8 bytes a frame
+  // pair). Colours: one original decoded at a time (RGB, OpenCV's decode and its orientation
+  // copy, 3 bytes a pixel each).
+  const int64_t budget = o.model.max_points > 0 ? o.model.max_points : int64_t{frames} * height * width;
+  const int64_t candidates = std::min(kMaxCandidatesPerPoint * budget, int64_t{frames} * height * width);
+  const int64_t model_bytes = std::max<int64_t>(budget, 100000) * 200 + candidates * 48 +
+                              std::min(32, frames) * int64_t{6} * height * width * 4 + int64_t{8} * frames * frames;
+  const int64_t original_bytes = 9 * largest_original_pixels;
+  const std::optional<int64_t> streamed =
+      o.network.stream ? net.EstimateStreamedPeakBytes(frames, height, width, o.hunt, o.network.batch) : std::nullopt;
+  return (streamed ? *streamed : net.EstimatePeakBytes(frames, height, width, anchors * p, retained_on_disk)) +
+         model_bytes + original_bytes;
+}
+
+void CheckFreeDisk(const std::string& dir, int64_t bytes, const std::string& what) {
+  std::error_code ec;
+  const fs::space_info space = fs::space(dir, ec);
+  if (ec) return;  // unknown: the write itself will report a full disk
+  // 5% and 100 MB spare for everything else written meanwhile.
+  const int64_t need = bytes + bytes / 20 + (int64_t{100} << 20);
+  GTH_USER_CHECK(static_cast<int64_t>(space.available) >= need)
+      << dir << ": " << what << " need about " << Gb(need) << " of disk but only "
+      << Gb(static_cast<int64_t>(space.available)) << " is free (set TMPDIR to a larger disk, or pass --max-frames)";
+}
+
 MemoryPlan PlanMemory(const SfmOptions& o, const Network& net, const FrameSource& frames, int64_t largest_original,
                       RunLog* log) {
   const int s = static_cast<int>(frames.frames), h = static_cast<int>(frames.height), w = static_cast<int>(frames.width);
   MemoryPlan m;
   m.available = AvailableMemoryBytes() + CurrentRssBytes();
-  if (o.retain == SfmOptions::Retain::kDisk && !net.can_retain_on_disk())
-    log->Warn(std::string("--retain disk has no effect with ") + NetworkName(o.network) +
+  if (o.memory.retain == MemoryOptions::Retain::kDisk && !net.can_retain_on_disk())
+    log->Warn(std::string("--retain disk has no effect with ") + NetworkName(o.network.kind) +
               ": its heads read two decoder layers, held in memory");
   // A streamed pass keeps each batch's layers in memory: --retain concerns the layer-major pass.
-  m.streams = o.stream && net.EstimateStreamedPeakBytes(s, h, w, o.hunt, o.batch).has_value();
-  m.on_disk = o.retain == SfmOptions::Retain::kDisk && net.can_retain_on_disk() && !m.streams;
-  if (o.retain == SfmOptions::Retain::kDisk && m.streams && net.can_retain_on_disk())
+  m.streams = o.network.stream && net.EstimateStreamedPeakBytes(s, h, w, o.hunt, o.network.batch).has_value();
+  m.on_disk = o.memory.retain == MemoryOptions::Retain::kDisk && net.can_retain_on_disk() && !m.streams;
+  if (o.memory.retain == MemoryOptions::Retain::kDisk && m.streams && net.can_retain_on_disk())
     log->Warn("--retain disk has no effect on a streamed pass (each batch's layers stay in memory); --layer-major uses it");
   m.estimate = EstimateSfmPeakBytes(o, net, s, w, h, largest_original, m.on_disk);
-  if (o.retain == SfmOptions::Retain::kAuto && net.can_retain_on_disk() && !m.streams && m.available > 0 &&
-      m.estimate > o.memory_fraction * m.available) {
+  if (o.memory.retain == MemoryOptions::Retain::kAuto && net.can_retain_on_disk() && !m.streams && m.available > 0 &&
+      m.estimate > o.memory.fraction * m.available) {
     m.on_disk = true;  // stream the heads' layers through a temporary file instead
     m.estimate = EstimateSfmPeakBytes(o, net, s, w, h, largest_original, true);
   }
   GTH_LOG(kInfo) << s << " frames at " << w << "x" << h << ", estimated peak memory " << Gb(m.estimate) << " of "
                  << Gb(m.available) << " available"
                  << (m.on_disk ? " (retained layers streamed through a temporary file)" : "");
-  GTH_USER_CHECK(m.available <= 0 || m.estimate <= o.memory_fraction * m.available)
+  GTH_USER_CHECK(m.available <= 0 || m.estimate <= o.memory.fraction * m.available)
       << s << " frames need about " << Gb(m.estimate) << " but only " << Gb(m.available)
       << " is available: pass --max-frames "
-      << std::max(1, static_cast<int>(s * o.memory_fraction * m.available / m.estimate)) << " or --stride 2"
+      << std::max(1, static_cast<int>(s * o.memory.fraction * m.available / m.estimate)) << " or --stride 2"
       << (o.hunt.enabled ? "" : ", or drop --dense (token selection needs far less memory)");
   if (m.on_disk) {
-    const std::string spill = o.spill_dir.empty() ? fs::temp_directory_path().string() : o.spill_dir;
+    const std::string spill = o.memory.spill_dir.empty() ? fs::temp_directory_path().string() : o.memory.spill_dir;
     CheckFreeDisk(spill, net.RetainedBytes(s, h, w), "the retained layers (--retain disk)");
   }
   return m;
 }
 
-Descriptors ComputeDescriptors(const SfmOptions& o, const std::vector<std::string>& paths) {
+Descriptors ComputeDescriptors(const DescriptorOptions& o, bool enabled, const PlacedPixels& pixels) {
   Descriptors d;
-  d.name = o.descriptors == DescriptorKind::kDino
+  d.name = o.kind == DescriptorKind::kDino
                ? "dino_mean_pooled (the network's DINO patch tokens)"
                : "dino_mean_pooled (the network's DINO patch tokens; no MegaLoc weights given)";
-  d.megaloc = o.descriptors == DescriptorKind::kMegaloc ||
-              (o.descriptors == DescriptorKind::kAuto && !o.descriptor_weights.empty());
-  if (d.megaloc && o.hunt.enabled) {
-    const models::MegalocModel ml = models::MegalocModel::Load(o.descriptor_weights, o.descriptor_config);
-    image::MegalocPreprocessOptions pre;
-    pre.load.log_warnings = false;
-    d.similarity = CosineSimilarity(models::MegalocDescriptors(ml, image::PreprocessMegaloc(paths, pre)));
-    d.name = "megaloc (" + o.descriptor_weights + ")";
+  d.megaloc = o.megaloc();
+  if (d.megaloc && enabled) {
+    const models::MegalocModel ml = models::MegalocModel::Load(o.weights, o.config);
+    // A chunk of frames at a time (each frame's descriptor is its own): the network's inputs of
+    // every frame at once would be 1.2 MB a frame.
+    constexpr int kChunk = 16;
+    Eigen::MatrixXf descriptors;
+    for (int f0 = 0; f0 < pixels.size(); f0 += kChunk) {
+      std::vector<image::RgbImage> chunk;
+      for (int f = f0; f < std::min(pixels.size(), f0 + kChunk); ++f) chunk.push_back(pixels.GetMegaloc(f));
+      const Eigen::MatrixXf part = models::MegalocDescriptors(ml, image::NormalizeMegaloc(chunk));
+      if (descriptors.size() == 0) descriptors.resize(pixels.size(), part.cols());
+      descriptors.middleRows(f0, part.rows()) = part;
+    }
+    d.similarity = CosineSimilarity(descriptors);
+    d.name = "megaloc (" + o.weights + ")";
   }
-  if (!o.hunt.enabled) d.name = "none (dense attention)";
+  if (!enabled) d.name = "none (dense attention)";
   GTH_LOG(kInfo) << "frame descriptors: " << d.name;
   return d;
 }
 
-NetworkRunOptions ForwardOptions(const SfmOptions& o, const std::vector<image::ImageGeometry>& geometry) {
+NetworkRunOptions ForwardOptions(const NetworkOptions& o, const MemoryOptions& memory, PointSource points,
+                                 const std::vector<image::ImageGeometry>& geometry) {
   NetworkRunOptions run;
-  run.point_map = o.model.points == PointSource::kPointMap;
-  run.spill_dir = o.spill_dir;
+  run.point_map = points == PointSource::kPointMap;
+  run.spill_dir = memory.spill_dir;
   run.geometry = geometry;
   run.stream = o.stream;
   run.batch = o.batch;
@@ -274,10 +340,9 @@ NetworkRunOptions ForwardOptions(const SfmOptions& o, const std::vector<image::I
   return run;
 }
 
-ForwardResult RunForward(const SfmOptions& o, const Network& net, const InputFrames& frames, const MemoryPlan& memory,
-                         FrameCheckpoint* checkpoint, hunt::GlobalAttentionPlanner* planner, Descriptors* descriptors,
-                         RunLog* log) {
-  NetworkRunOptions run = ForwardOptions(o, frames.geometry);
+ForwardResult RunForward(NetworkRunOptions run, const Network& net, const InputFrames& frames,
+                         const MemoryPlan& memory, FrameCheckpoint* checkpoint, hunt::GlobalAttentionPlanner* planner,
+                         Descriptors* descriptors, RunLog* log) {
   run.retain = memory.on_disk ? models::LayerStore::Backend::kDisk : models::LayerStore::Backend::kMemory;
   run.checkpoint = checkpoint;
   if (descriptors->similarity.size()) planner->SetSimilarity(descriptors->similarity);
@@ -288,7 +353,7 @@ ForwardResult RunForward(const SfmOptions& o, const Network& net, const InputFra
     };
   }
   // Layers done (layer-major), or frames done of the frames to compute (streamed).
-  Progress progress(NetworkName(o.network), net.global_layers());
+  Progress progress(NetworkName(net.kind()), net.global_layers());
   run.progress = [&](int step, int total) { progress.Update(step, total); };
   ResetPeakRss();
   ForwardResult r;
@@ -307,7 +372,7 @@ ForwardResult RunForward(const SfmOptions& o, const Network& net, const InputFra
   return r;
 }
 
-ModelResult BuildModel(const SfmOptions& o, FramePredictions fp, const std::vector<image::ImageGeometry>& geometry,
+ModelResult BuildModel(const BuildModelOptions& o, const image::LoadOptions& colours, FramePredictions fp, const std::vector<image::ImageGeometry>& geometry,
                        const std::vector<std::string>& paths, const std::vector<std::string>& names,
                        const Eigen::MatrixXf& similarity, RunLog* log) {
   const int s = static_cast<int>(paths.size());
@@ -322,11 +387,11 @@ ModelResult BuildModel(const SfmOptions& o, FramePredictions fp, const std::vect
     fp.track_candidates.push_back(others);
   }
   ModelResult r;
-  r.all_points = BuildReconstruction(o.model, fp, geometry, names, &r.stats);
-  image::LoadOptions load = NetworkPreprocessing(o).load;
+  r.all_points = BuildReconstruction(o, fp, geometry, names, &r.stats);
+  image::LoadOptions load = colours;
   load.log_warnings = false;  // heard once, in ReadInputs
   ColourPoints(&r.all_points, [&](int frame) { return image::LoadImage(paths[frame], load).rgb; });
-  if (o.model.max_track_views > 0) {
+  if (o.max_track_views > 0) {
     for (const auto& [id, img] : r.all_points.images) {
       bool shared = false;
       for (const auto& p2 : img.points2D) shared = shared || r.all_points.points3D.at(p2.point3D_id).track.size() > 1;
@@ -336,14 +401,15 @@ ModelResult BuildModel(const SfmOptions& o, FramePredictions fp, const std::vect
                                 "view); COLMAP's point_triangulator needs shared points in every image");
     }
   }
-  r.min_track = o.model.max_track_views > 0 ? o.model.min_track_length : 1;
+  r.min_track = o.max_track_views > 0 ? o.min_track_length : 1;
   r.model = r.min_track > 1 ? DropShortTracks(r.all_points, r.min_track) : r.all_points;
   return r;
 }
 
-nlohmann::json RefineModel(const SfmOptions& o, const fs::path& out, ModelResult* m, RunLog* log) {
+nlohmann::json RefineModel(const refine::RefineOptions& o, const std::string& image_dir, bool text, const fs::path& out,
+                           ModelResult* m, RunLog* log) {
   colmap::Reconstruction refined = m->model;
-  const refine::RefineReport rr = refine::RefineReconstruction(o.refine_options, o.image_dir, &refined);
+  const refine::RefineReport rr = refine::RefineReconstruction(o, image_dir, &refined);
   GTH_LOG(kInfo) << rr.Summary();
   // The dense points follow the cameras (a similarity of the camera centres).
   std::vector<Eigen::Vector3d> before, after;
@@ -356,20 +422,108 @@ nlohmann::json RefineModel(const SfmOptions& o, const fs::path& out, ModelResult
   else
     log->warnings.push_back("points.ply stays in the feed-forward frame (the camera centres do not fix a similarity)");
   colmap::WriteReconstruction((out / "feedforward").string(), m->model,
-                              o.text ? colmap::Format::kText : colmap::Format::kBinary);
+                              text ? colmap::Format::kText : colmap::Format::kBinary);
   m->model = std::move(refined);
   return nlohmann::json::parse(rr.ToJson());
 }
+
+namespace {
+
+// What the run was asked to do (report.json "settings").
+nlohmann::json Settings(const SfmOptions& o, const RunSummary& run) {
+  const BuildModelOptions& m = o.model;
+  nlohmann::json settings = {{"network", NetworkName(o.network.kind)},
+                             {"weights", o.network.weights},
+                             {"config", o.network.config.empty() ? "(the published model's defaults)" : o.network.config},
+                             {"mode", o.network.mode == image::VggtMode::kCrop ? "crop" : "pad"},
+                             {"token_selection", o.hunt.ToJson()},
+                             {"descriptors", run.descriptors.name},
+                             {"camera_model", m.camera_model == CameraModel::kPinhole ? "PINHOLE" : "SIMPLE_PINHOLE"},
+                             {"shared_camera", m.shared_camera},
+                             {"points", m.points == PointSource::kDepth ? "depth" : "pointmap"},
+                             {"conf_threshold", m.conf_threshold},
+                             {"conf_percentile", m.conf_percentile},
+                             {"max_points", m.max_points},
+                             {"subsample", m.subsample == Subsample::kVoxel ? "voxel" : "uniform"},
+                             {"track_views", m.max_track_views},
+                             {"min_track_length", run.model.min_track},
+                             {"bf16", o.network.bf16},
+                             {"threads", NumThreads()}};
+  // No network ran for an import: what the predictions file said replaces the network's settings.
+  if (!run.imported.is_null())
+    for (const char* key : {"weights", "config", "mode", "token_selection", "bf16"}) settings.erase(key);
+  return settings;
+}
+
+// The anchors, their names and coverage, and the layer plan (report.json "anchors").
+nlohmann::json AnchorsJson(const RunSummary& run) {
+  const std::vector<int>& anchors = run.anchors;
+  const Eigen::MatrixXf& similarity = run.descriptors.similarity;
+  nlohmann::json anchor_json = {{"frames", anchors}};
+  std::vector<std::string> anchor_names;
+  for (int a : anchors) anchor_names.push_back(run.inputs.names[a]);
+  anchor_json["names"] = anchor_names;
+  if (!anchors.empty() && similarity.size()) {
+    AnchorCoverage cov = ComputeCoverage(similarity, anchors);
+    anchor_json["coverage_mean"] = cov.mean;
+    anchor_json["coverage_min"] = cov.min;
+    anchor_json["coverage_per_frame"] = cov.per_frame;
+  }
+  anchor_json["layer_plan"] = run.layer_plan;
+  return anchor_json;
+}
+
+nlohmann::json CountsJson(const RunSummary& run) {
+  const colmap::Reconstruction& rec = run.model.all_points;
+  const colmap::Reconstruction& model = run.model.model;
+  const BuildModelStats& build = run.model.stats;
+  return {{"images", rec.images.size()},
+          {"skipped_files", run.inputs.skipped_files.size()},
+          {"skipped_images", run.inputs.listed - run.inputs.paths.size()},
+          {"decoder_warnings", run.inputs.decoder_warnings},
+          {"cameras", rec.cameras.size()},
+          {"points3D", model.points3D.size()},
+          {"points_ply", rec.points3D.size()},
+          {"observations", model.NumObservations()},
+          {"observations_ply", build.observations},
+          {"candidate_pixels", build.candidate_pixels},
+          {"after_confidence_filter", build.after_confidence},
+          {"confidence_cutoff", build.confidence_cutoff}};
+}
+
+// How the forward pass ran and the memory it took (report.json "execution", "memory").
+void ExecutionJson(const RunSummary& run, nlohmann::json* report) {
+  if (!run.forward || !run.memory) {
+    (*report)["memory"] = {{"peak_rss_bytes", PeakRssBytes()}};
+    return;
+  }
+  const NetworkRunStats& st = run.forward->stats;
+  for (const auto& [stage, sec] : st.seconds) (*report)["model_seconds"][stage] = sec;
+  (*report)["execution"] = {{"mode", st.execution},
+                            {"batch", st.batch},
+                            {"ranks", st.ranks},
+                            {"frames_resumed", st.frames_resumed},
+                            {"anchor_cache_bytes", st.anchor_cache_bytes},
+                            {"phase_seconds", st.phase_seconds}};
+  (*report)["memory"] = {{"estimated_peak_bytes", run.memory->estimate},
+                         {"retained_layers", st.execution == "streamed" ? "memory, one batch at a time"
+                                             : run.memory->on_disk      ? "temporary file"
+                                                                        : "memory"},
+                         {"available_bytes", run.memory->available},
+                         {"forward_peak_rss_bytes", run.forward->peak_rss},
+                         {"peak_rss_bytes", PeakRssBytes()}};
+}
+
+}  // namespace
 
 nlohmann::json WriteOutputs(const SfmOptions& o, const fs::path& out, const RunSummary& run, RunLog* log) {
   const colmap::Reconstruction& rec = run.model.all_points;
   const colmap::Reconstruction& model = run.model.model;
   const BuildModelStats& build = run.model.stats;
   const Eigen::MatrixXf& similarity = run.descriptors.similarity;
-  const std::vector<std::string>& names = run.inputs.names;
   const int min_track = run.model.min_track;
   colmap::WritePly((out / "points.ply").string(), rec);
-  WriteSparseModel(out.string(), model, o.text);
+  WriteSparseModel(out.string(), model, o.output.text);
   const size_t model_points = model.points3D.size();
   if (model_points == 0 && !rec.points3D.empty())
     log->warnings.push_back("no point was seen in " + std::to_string(min_track) +
@@ -381,61 +535,20 @@ nlohmann::json WriteOutputs(const SfmOptions& o, const fs::path& out, const RunS
                             "bundle_adjuster) reject points seen by one image");
 
   nlohmann::json report;
-  const std::vector<int>& anchors = run.anchors;
   report["summary"] = std::to_string(rec.images.size()) + " images, " + std::to_string(model_points) +
                       " multi-view points in sparse/0 and " + std::to_string(rec.points3D.size()) +
-                      " in points.ply, from " + o.image_dir;
+                      " in points.ply, from " + o.inputs.image_dir;
   nlohmann::json skipped_json = nlohmann::json::array();
   for (const image::SkippedFile& f : run.inputs.skipped_files)
     skipped_json.push_back({{"name", f.name}, {"reason", f.reason}});
-  report["inputs"] = {{"image_dir", o.image_dir},
+  report["inputs"] = {{"image_dir", o.inputs.image_dir},
                       {"images", run.inputs.inputs},
                       {"network_size", run.network_size},
                       {"skipped_files", skipped_json}};
-  report["settings"] = {{"network", NetworkName(o.network)},
-                        {"weights", o.weights},
-                        {"config", o.config.empty() ? "(the published model's defaults)" : o.config},
-                        {"mode", o.mode == image::VggtMode::kCrop ? "crop" : "pad"},
-                        {"token_selection", o.hunt.ToJson()},
-                        {"descriptors", run.descriptors.name},
-                        {"camera_model", o.model.camera_model == CameraModel::kPinhole ? "PINHOLE" : "SIMPLE_PINHOLE"},
-                        {"shared_camera", o.model.shared_camera},
-                        {"points", o.model.points == PointSource::kDepth ? "depth" : "pointmap"},
-                        {"conf_threshold", o.model.conf_threshold},
-                        {"conf_percentile", o.model.conf_percentile},
-                        {"max_points", o.model.max_points},
-                        {"subsample", o.model.subsample == Subsample::kVoxel ? "voxel" : "uniform"},
-                        {"track_views", o.model.max_track_views},
-                        {"min_track_length", min_track},
-                        {"bf16", o.bf16},
-                        {"threads", NumThreads()}};
-  if (!run.imported.is_null()) {
-    // No network ran here: what the predictions file said replaces the network's settings.
-    for (const char* key : {"weights", "config", "mode", "token_selection", "bf16"}) report["settings"].erase(key);
-    report["import"] = run.imported;
-  }
-  if (run.forward) {
-    const NetworkRunStats& st = run.forward->stats;
-    for (const auto& [stage, sec] : st.seconds) report["model_seconds"][stage] = sec;
-    report["execution"] = {{"mode", st.execution},
-                           {"batch", st.batch},
-                           {"ranks", st.ranks},
-                           {"frames_resumed", st.frames_resumed},
-                           {"anchor_cache_bytes", st.anchor_cache_bytes},
-                           {"phase_seconds", st.phase_seconds}};
-  }
-  nlohmann::json anchor_json = {{"frames", anchors}};
-  std::vector<std::string> anchor_names;
-  for (int a : anchors) anchor_names.push_back(names[a]);
-  anchor_json["names"] = anchor_names;
-  if (!anchors.empty() && similarity.size()) {
-    AnchorCoverage cov = ComputeCoverage(similarity, anchors);
-    anchor_json["coverage_mean"] = cov.mean;
-    anchor_json["coverage_min"] = cov.min;
-    anchor_json["coverage_per_frame"] = cov.per_frame;
-  }
-  anchor_json["layer_plan"] = run.layer_plan;
-  report["anchors"] = anchor_json;
+  report["settings"] = Settings(o, run);
+  if (!run.imported.is_null()) report["import"] = run.imported;
+  ExecutionJson(run, &report);
+  report["anchors"] = AnchorsJson(run);
   std::vector<std::vector<float>> sim_rows;
   for (int i = 0; i < similarity.rows(); ++i) {
     std::vector<float> row(similarity.cols());
@@ -444,35 +557,13 @@ nlohmann::json WriteOutputs(const SfmOptions& o, const fs::path& out, const RunS
   }
   report["similarity"] = sim_rows;
   if (!run.refine.is_null()) report["refine"] = run.refine;
-  report["counts"] = {{"images", rec.images.size()},
-                      {"skipped_files", run.inputs.skipped_files.size()},
-                      {"skipped_images", run.inputs.listed - run.inputs.paths.size()},
-                      {"decoder_warnings", run.inputs.decoder_warnings},
-                      {"cameras", rec.cameras.size()},
-                      {"points3D", model_points},
-                      {"points_ply", rec.points3D.size()},
-                      {"observations", model.NumObservations()},
-                      {"observations_ply", build.observations},
-                      {"candidate_pixels", build.candidate_pixels},
-                      {"after_confidence_filter", build.after_confidence},
-                      {"confidence_cutoff", build.confidence_cutoff}};
-  if (run.forward && run.memory) {
-    const NetworkRunStats& st = run.forward->stats;
-    report["memory"] = {{"estimated_peak_bytes", run.memory->estimate},
-                        {"retained_layers", st.execution == "streamed" ? "memory, one batch at a time"
-                                            : run.memory->on_disk      ? "temporary file"
-                                                                       : "memory"},
-                        {"available_bytes", run.memory->available},
-                        {"forward_peak_rss_bytes", run.forward->peak_rss},
-                        {"peak_rss_bytes", PeakRssBytes()}};
-  } else {
-    report["memory"] = {{"peak_rss_bytes", PeakRssBytes()}};
-  }
+  report["counts"] = CountsJson(run);
   report["warnings"] = log->warnings;
   report["timings"] = run.timings;
   WriteTextFileAtomic((out / "report.json").string(),
                       report.dump(1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
-  ReportData rd{report, similarity, anchors, names, build.confidence_sample, build.confidence_cutoff, &model, &rec};
+  ReportData rd{report, similarity, run.anchors, run.inputs.names, build.confidence_sample, build.confidence_cutoff,
+                &model, &rec};
   WriteTextFileAtomic((out / "report.html").string(), RenderReportHtml(rd));
   return report;
 }

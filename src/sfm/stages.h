@@ -1,6 +1,6 @@
 // The stages of one gth-sfm run, in the order RunSfm (pipeline.h) runs them: each a function of
-// the run's options (SfmOptions, checked once) and of what the stages before it produced,
-// returning a typed result. Messages meant for report.json collect in a RunLog.
+// its part of the run's options (sfm/options.h, checked once) and of what the stages before it
+// produced, returning a typed result. Messages meant for report.json collect in a RunLog.
 //
 //   ReadInputs -> LoadNetwork -> InputFrames -> PlanMemory -> ComputeDescriptors -> RunForward
 //   -> BuildModel -> RefineModel -> WriteOutputs
@@ -22,7 +22,7 @@
 #include "sfm/build_model.h"
 #include "sfm/checkpoint.h"
 #include "sfm/networks.h"
-#include "sfm/pipeline.h"
+#include "sfm/options.h"
 
 namespace gth::sfm {
 
@@ -44,24 +44,29 @@ class Stages {
 std::string Gb(int64_t bytes);
 
 // The network's input pixels of every image (resized and cropped as VGGT's loader does, 8 bits),
-// made while ReadInputs checks the image and kept in a file (in the staging folder), so that the
-// forward pass reads them instead of decoding the image again: each image is decoded twice, for
-// the network and for its colours (and once more for MegaLoc's own resize).
+// and MegaLoc's (its own resize) when it runs, made while ReadInputs checks the image and kept in a
+// file (in the staging folder), so that the forward pass and the descriptors read them instead of
+// decoding the image again: each image is decoded twice, for the network and for its colours.
 class PlacedPixels {
  public:
   explicit PlacedPixels(std::filesystem::path file);  // created empty; removed by the destructor
   ~PlacedPixels();
   PlacedPixels(const PlacedPixels&) = delete;
   PlacedPixels& operator=(const PlacedPixels&) = delete;
-  void Add(const image::PlacedImage& placed);  // a full disk is one line naming the file
+  // A full disk is one line naming the file. `megaloc`: MegaLoc's input of the same image, or null.
+  void Add(const image::PlacedImage& placed, const image::RgbImage* megaloc = nullptr);
   image::PlacedImage Get(int index) const;
+  image::RgbImage GetMegaloc(int index) const;
   int size() const { return static_cast<int>(index_.size()); }
 
  private:
   struct Entry {
-    int64_t offset = 0;
+    int64_t offset = 0, megaloc_offset = -1;
+    int megaloc_width = 0, megaloc_height = 0;
     image::ImageGeometry geometry;
   };
+  int64_t Write(const std::vector<uint8_t>& bytes);
+  void Read(int64_t offset, std::vector<uint8_t>* bytes) const;
   std::filesystem::path path_;
   int fd_ = -1;
   int64_t end_ = 0;
@@ -82,7 +87,7 @@ struct InputImages {
   int64_t largest_original = 0;  // pixels
   int64_t decoder_warnings = 0;
 };
-InputImages ReadInputs(const SfmOptions& o, PlacedPixels* pixels, RunLog* log);
+InputImages ReadInputs(const InputOptions& o, const InputChecks& checks, PlacedPixels* pixels, RunLog* log);
 
 // The network's input: geometry from the sizes alone, frames assembled batch by batch on demand
 // from `pixels`, or decoded and preprocessed (without: the other ranks of an MPI job).
@@ -95,15 +100,23 @@ struct InputFrames {
   const image::VggtPreprocessOptions options;  // padded to the set's size
   FrameSource source;
 };
-image::VggtPreprocessOptions NetworkPreprocessing(const SfmOptions& o);
 
 // 4. Memory (this process's share: a container's or job's cgroup limit counts) and disk: how
-// the pass runs, or a refusal saying what to change.
+// the pass runs, or a refusal saying what to change. It estimates the whole run (the network
+// with its token selection, the model building), so it takes the whole of the options.
 struct MemoryPlan {
   int64_t available = 0, estimate = 0;
   bool streams = false;  // frame-streamed (one shared anchor set)
   bool on_disk = false;  // layer-major with the retained layers in a temporary file
 };
+// Estimated peak memory (bytes) of the run: the network's estimate (with its token selection and
+// batches), the model being built (its point budget), and the largest original image (decoded
+// one at a time for the colours).
+int64_t EstimateSfmPeakBytes(const SfmOptions& options, const Network& network, int frames, int width, int height,
+                             int64_t largest_original_pixels, bool retained_on_disk);
+// Throws gth::Error naming `dir` when its file system has less than `bytes` (plus a margin) free
+// for `what`; an unknown free space passes.
+void CheckFreeDisk(const std::string& dir, int64_t bytes, const std::string& what);
 MemoryPlan PlanMemory(const SfmOptions& o, const Network& net, const FrameSource& frames, int64_t largest_original,
                       RunLog* log);
 
@@ -114,7 +127,9 @@ struct Descriptors {
   std::string name;  // for the report
   bool megaloc = false;
 };
-Descriptors ComputeDescriptors(const SfmOptions& o, const std::vector<std::string>& paths);
+// `enabled`: token selection is on (dense attention needs no descriptors); `pixels` holds MegaLoc's
+// input of every image when it runs (InputChecks::megaloc_input).
+Descriptors ComputeDescriptors(const DescriptorOptions& o, bool enabled, const PlacedPixels& pixels);
 
 // 6. The forward pass (streamed with checkpoints, or layer-major); sets the DINO similarity.
 struct ForwardResult {
@@ -122,10 +137,12 @@ struct ForwardResult {
   NetworkRunStats stats;
   int64_t peak_rss = 0;
 };
-NetworkRunOptions ForwardOptions(const SfmOptions& o, const std::vector<image::ImageGeometry>& geometry);
-ForwardResult RunForward(const SfmOptions& o, const Network& net, const InputFrames& frames, const MemoryPlan& memory,
-                         FrameCheckpoint* checkpoint, hunt::GlobalAttentionPlanner* planner, Descriptors* descriptors,
-                         RunLog* log);
+// The pass's options as every rank of a run uses them (the root adds its memory plan's).
+NetworkRunOptions ForwardOptions(const NetworkOptions& o, const MemoryOptions& memory, PointSource points,
+                                 const std::vector<image::ImageGeometry>& geometry);
+ForwardResult RunForward(NetworkRunOptions run, const Network& net, const InputFrames& frames,
+                         const MemoryPlan& memory, FrameCheckpoint* checkpoint, hunt::GlobalAttentionPlanner* planner,
+                         Descriptors* descriptors, RunLog* log);
 
 // 7. Predictions -> the model in original pixels (`geometry`: where each image sat in the
 // network input), tracks (candidates: the most similar frames, or the nearest in order without a
@@ -136,15 +153,18 @@ struct ModelResult {
   BuildModelStats stats;
   int min_track = 1;
 };
-ModelResult BuildModel(const SfmOptions& o, FramePredictions predictions,
+// `colours`: how the originals are decoded for the points' colours.
+ModelResult BuildModel(const BuildModelOptions& o, const image::LoadOptions& colours, FramePredictions predictions,
                        const std::vector<image::ImageGeometry>& geometry, const std::vector<std::string>& paths,
                        const std::vector<std::string>& names, const Eigen::MatrixXf& similarity, RunLog* log);
 
 // 8. Refinement: bundle adjustment on SIFT tracks; the feed-forward model is written to
 // <out>/feedforward and the dense points follow the cameras. Returns refine_report's JSON.
-nlohmann::json RefineModel(const SfmOptions& o, const std::filesystem::path& out, ModelResult* model, RunLog* log);
+nlohmann::json RefineModel(const refine::RefineOptions& o, const std::string& image_dir, bool text,
+                           const std::filesystem::path& out, ModelResult* model, RunLog* log);
 
-// 9. sparse/0, points.ply, database.db, report.json and report.html into `out`; returns the report.
+// 9. sparse/0, points.ply, database.db, report.json and report.html into `out`; returns the report
+// (which records the run's settings: the whole of the options).
 struct RunSummary {
   const InputImages& inputs;
   std::array<int, 2> network_size;  // W, H of the network input

@@ -129,7 +129,7 @@ TEST(MegalocFull, RealKeyListBindsBothLayouts) {
   ASSERT_EQ(keys.size(), 189u);
   auto source = ShapeOnlySource(keys, "megaloc_keys.txt");
   const MegalocModel m = MegalocModel::Load(*source, config);
-  EXPECT_EQ(m.parameter_count(), 228639553);  // megaloc_arch.md section 0
+  EXPECT_EQ(m.parameter_count(), 228639553);  // docs/megaloc.md §6
   EXPECT_EQ(m.config().feat_dim, 8448);
   EXPECT_EQ(m.config().salad_dim(), 16640);
   EXPECT_EQ(m.config().backbone.img_size, 518);
@@ -199,7 +199,7 @@ TEST(MegalocConfigFile, BadValuesAreNamed) {
   }
 }
 
-// --- MegaLoc's input-size rule (megaloc_arch.md section 1)
+// --- MegaLoc's input-size rule (docs/megaloc.md §2)
 
 TEST(MegalocInputSize, MultiplesOf14AreKeptOthersRoundedHalfToEven) {
   const MegalocConfig c;  // 64 clusters
@@ -344,7 +344,7 @@ TEST(ResizeBilinearAntialias, TwoToOneIsTheOneThreeThreeOneFilter) {
 }
 
 TEST(ResizeBicubicScaleFactor, MapsCoordinatesWithOneOverTheScaleFactor) {
-  // megaloc_arch.md section 2, written out: output i samples src = (i + 0.5) / s - 0.5, i0 =
+  // docs/megaloc.md §3, written out: output i samples src = (i + 0.5) / s - 0.5, i0 =
   // floor(src), t = src - i0, taps i0-1 .. i0+2 clamped to [0, in-1] with the cubic-convolution
   // weights (A = -0.75) of the distances 1 + t, t, 1 - t, 2 - t.
   auto w = [](double d) {

@@ -44,7 +44,7 @@ TEST(Pi3Binding, AcceptsExactlyThePi3Checkpoint) {
   EXPECT_EQ(c.camera_decoder.out_dim, 512);
   EXPECT_EQ(c.camera_head.dim, 512);
   EXPECT_EQ(model.decoder().size(), 36u);
-  // docs/pi3_arch.md §7: 958,696,732 learnable values (+6 buffer values not counted).
+  // docs/pi3.md §6: 958,696,732 learnable values (+6 buffer values not counted).
   EXPECT_EQ(model.parameter_count(), 958696732);
   EXPECT_EQ(LoadError(keys, FullConfig()), "");
 }
@@ -61,7 +61,7 @@ TEST(Pi3Binding, EveryCheckpointTensorIsBound) {
     if (recording.loaded().count(name)) total += ShapeNumel(shape);
   }
   EXPECT_EQ(recording.loaded(), all);
-  // docs/pi3_arch.md §7: 958,696,732 parameters + 6 buffer values.
+  // docs/pi3.md §6: 958,696,732 parameters + 6 buffer values.
   EXPECT_EQ(total, 958696738);
 }
 

@@ -1,5 +1,5 @@
 // Pipeline checks that run before the compute.
-#include "sfm/pipeline.h"
+#include "sfm/stages.h"
 
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-# The descriptor study (README "Frame descriptors"): measurement code in a small library so the
+# The descriptor study (docs/descriptors.md): measurement code in a small library so the
 # ground-truth overlap can be unit-tested on a synthetic scene (tests/tools/descriptor_study_test).
 gth_add_library(NAME gth_descriptor_study
   SRCS covisibility.cc weight_free.cc study.cc

@@ -1,5 +1,5 @@
 // gth-eval: pose, point-cloud and video-depth metrics against ground truth
-// (gotohunt_method.md section 6). Argument parsing and messages only; the work is in gth_eval.
+// (docs/evaluation.md). Argument parsing and messages only; the work is in gth_eval.
 #include <CLI/CLI.hpp>
 #include <cstdio>
 #include <iostream>

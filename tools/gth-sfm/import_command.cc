@@ -28,10 +28,10 @@ void AddImportCommand(CLI::App* app, ImportCommand* cmd) {
       "unless --image-list says otherwise.");
   app->add_option("predictions", io.predictions, "Predictions file (.npz or .safetensors)")
       ->required();
-  app->add_option("--images", o.image_dir,
+  app->add_option("--images", o.inputs.image_dir,
                   "The folder of the images the predictions were made from")
       ->required();
-  app->add_option("-o,--output", o.output_dir,
+  app->add_option("-o,--output", o.output.dir,
                   "Output folder (created; must not exist unless --overwrite)")
       ->required();
   app->add_option("--model", cmd->network,
@@ -62,7 +62,7 @@ int RunImport(ImportCommand& cmd) {
                 : cmd.mode == "resize" ? gth::sfm::ImportLayout::kResize
                                        : gth::sfm::ImportLayout::kAuto;
     gth::sfm::RunImport(io);
-    GTH_LOG(kInfo) << "wrote " << io.sfm.output_dir;
+    GTH_LOG(kInfo) << "wrote " << io.sfm.output.dir;
     return 0;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "%s: error: %s\n", kCommand, e.what());

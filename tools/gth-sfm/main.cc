@@ -81,22 +81,22 @@ int Run(int argc, char** argv) {
   // Not required() for CLI11: a required positional would take a sub-command's name as its value.
   // The callback below requires it (and -o) of the main command.
   CLI::Option* image_dir = app.add_option(
-      "image_dir", o.image_dir,
+      "image_dir", o.inputs.image_dir,
       "Folder of images (JPEG, PNG, TIFF, BMP), taken in natural order; required (a folder named "
       "like a command: ./doctor)");
   CLI::Option* output =
-      app.add_option("-o,--output", o.output_dir,
+      app.add_option("-o,--output", o.output.dir,
                      "Output folder (created; must not exist unless --overwrite); required");
   app.add_option("--model", network, "Network: vggt (VGGT-1B) or pi3 (Pi3; no reference frame, intrinsics fitted to its local points)")
       ->check(CLI::IsMember({"vggt", "pi3"}));
-  app.add_option("--weights", o.weights, "VGGT-1B model.safetensors (default: the weights cache, $GTH_WEIGHTS or ~/.cache/gth-sfm)");
-  app.add_option("--config", o.config, "Model config JSON (the Hugging Face config.json, or one like vggt_1b.json); default VGGT-1B");
+  app.add_option("--weights", o.network.weights, "The network's model.safetensors (default: the weights cache, $GTH_WEIGHTS or ~/.cache/gth-sfm)");
+  app.add_option("--config", o.network.config, "Model config JSON (the Hugging Face config.json, or one like vggt_1b.json); default VGGT-1B");
   shared_flags.AddModel(app, &o);
-  app.add_option("--max-frames", o.max_frames,
+  app.add_option("--max-frames", o.inputs.max_frames,
                  "Use at most this many images (after --stride); 0 = all")
       ->check(gth::tools::kNonNegativeInteger);
-  app.add_option("--stride", o.stride, "Use every N-th image")->check(gth::tools::kPositiveInteger);
-  app.add_flag("--skip-bad-images", o.skip_bad_images, "Skip unreadable images with a warning instead of stopping");
+  app.add_option("--stride", o.inputs.stride, "Use every N-th image")->check(gth::tools::kPositiveInteger);
+  app.add_flag("--skip-bad-images", o.inputs.skip_bad_images, "Skip unreadable images with a warning instead of stopping");
   app.add_option("--mode", mode, "Preprocessing as VGGT's loader: crop (width 518, centre crop) or pad (longer side 518, white padding)")
       ->check(CLI::IsMember({"crop", "pad"}));
   app.add_flag("--dense", dense, "Plain dense global attention (no token selection; memory and time grow as N^2)");
@@ -116,20 +116,20 @@ int Run(int argc, char** argv) {
                                        "-1 (none) or a layer index", ">= -1"));
   app.add_option("--descriptors", descriptors, "Frame descriptors for anchor selection: auto (MegaLoc if its weights are given or cached, else dino), dino (VGGT's own DINO tokens, mean-pooled) or megaloc")
       ->check(CLI::IsMember({"auto", "dino", "megaloc"}));
-  app.add_option("--descriptor-weights", o.descriptor_weights, "MegaLoc model.safetensors (for --descriptors megaloc; default: the weights cache)");
-  app.add_option("--descriptor-config", o.descriptor_config, "MegaLoc config JSON (only for other than the published MegaLoc)");
+  app.add_option("--descriptor-weights", o.descriptors.weights, "MegaLoc model.safetensors (for --descriptors megaloc; default: the weights cache)");
+  app.add_option("--descriptor-config", o.descriptors.config, "MegaLoc config JSON (only for other than the published MegaLoc)");
   std::string retain = "auto";
   app.add_option("--retain", retain, "Keep the layers the heads read in memory, on disk (a temporary file in $TMPDIR), or auto (disk only when memory would not fit)")
       ->check(CLI::IsMember({"auto", "memory", "disk"}));
-  app.add_option("--memory-fraction", o.memory_fraction,
+  app.add_option("--memory-fraction", o.memory.fraction,
                  "Refuse runs whose estimated peak exceeds this fraction of available memory")
       ->check(
           gth::tools::NumberCheck([](double f) { return f > 0 && f <= 1; }, "in (0, 1]", "(0, 1]"));
-  app.add_flag("--bf16", o.bf16,
+  app.add_flag("--bf16", o.network.bf16,
                "bf16 matrix products in the transformer (faster where bf16 outruns float32, e.g. "
-               "Zen 4; warns where it does not; see README for the error)");
+               "Zen 4; warns where it does not; VGGT only; docs/performance.md gives the error)");
   bool layer_major = false;
-  app.add_option("--batch", o.batch,
+  app.add_option("--batch", o.network.batch,
                  "Frames per batch when streaming (the anchors first, then the other frames "
                  "against their cached keys; 0 = all at once)")
       ->check(gth::tools::kNonNegativeInteger);
@@ -143,10 +143,10 @@ int Run(int argc, char** argv) {
     if (!app.get_subcommands().empty()) return;
     for (const CLI::Option* required : {image_dir, output})
       if (required->count() == 0) throw CLI::RequiredError(required->get_name());
-    o.network = network == "pi3" ? gth::sfm::NetworkKind::kPi3 : gth::sfm::NetworkKind::kVggt;
-    // The paper's layer indices count global layers: 24 in VGGT, 18 in Pi3. Whether the layer
-    // bounds fit them and each other is the library's check, and a command-line error.
-    const int global_layers = o.network == gth::sfm::NetworkKind::kPi3 ? 18 : 24;
+    o.network.kind = network == "pi3" ? gth::sfm::NetworkKind::kPi3 : gth::sfm::NetworkKind::kVggt;
+    // The paper's layer indices count global layers. Whether the layer bounds fit them and each
+    // other is the library's check, and a command-line error.
+    const int global_layers = gth::sfm::GlobalLayerCount(o.network.kind);
     try {
       o.hunt =
           dense ? gth::hunt::HuntOptions::Dense()
@@ -160,29 +160,29 @@ int Run(int argc, char** argv) {
   if (*subs.refine)
     return gth::refine::RunRefineCommand(std::move(subs.refine_command), "gth-sfm refine");
   if (*subs.import) return RunImport(subs.import_command);
-  o.stream = !layer_major;
-  o.resume = !no_resume;
+  o.network.stream = !layer_major;
+  o.network.resume = !no_resume;
   shared_flags.Apply(&o);
-  o.mode = mode == "pad" ? gth::image::VggtMode::kPad : gth::image::VggtMode::kCrop;
-  o.descriptors = descriptors == "megaloc" ? gth::sfm::DescriptorKind::kMegaloc
-                  : descriptors == "dino"  ? gth::sfm::DescriptorKind::kDino
-                                           : gth::sfm::DescriptorKind::kAuto;
-  o.retain = retain == "disk" ? gth::sfm::SfmOptions::Retain::kDisk
-             : retain == "memory" ? gth::sfm::SfmOptions::Retain::kMemory
-                                  : gth::sfm::SfmOptions::Retain::kAuto;
-  if (const char* tmp = std::getenv("TMPDIR"); tmp && *tmp) o.spill_dir = tmp;
-  if (o.weights.empty()) o.weights = FindDefaultWeights(o.network);
-  if (o.descriptor_weights.empty() && o.descriptors != gth::sfm::DescriptorKind::kDino && !dense) {
+  o.network.mode = mode == "pad" ? gth::image::VggtMode::kPad : gth::image::VggtMode::kCrop;
+  using gth::sfm::DescriptorKind;
+  o.descriptors.kind = descriptors == "megaloc" ? DescriptorKind::kMegaloc
+                       : descriptors == "dino"  ? DescriptorKind::kDino
+                                                : DescriptorKind::kAuto;
+  using Retain = gth::sfm::MemoryOptions::Retain;
+  o.memory.retain = retain == "disk" ? Retain::kDisk : retain == "memory" ? Retain::kMemory : Retain::kAuto;
+  if (const char* tmp = std::getenv("TMPDIR"); tmp && *tmp) o.memory.spill_dir = tmp;
+  if (o.network.weights.empty()) o.network.weights = FindDefaultWeights(o.network.kind);
+  if (o.descriptors.weights.empty() && o.descriptors.kind != DescriptorKind::kDino && !dense) {
     // MegaLoc from the cache: required for --descriptors megaloc, used when present for auto.
     const gth::sfm::WeightsSetup setup = gth::sfm::DefaultWeightsSetup(GTH_SOURCE_DIR);
     std::error_code ec;
-    if (o.descriptors == gth::sfm::DescriptorKind::kMegaloc ||
+    if (o.descriptors.kind == DescriptorKind::kMegaloc ||
         fs::is_regular_file(setup.cache_dir + "/megaloc/model.safetensors", ec))
-      o.descriptor_weights =
+      o.descriptors.weights =
           gth::sfm::FindCachedWeights(setup, "megaloc", "megaloc/model.safetensors", "MegaLoc");
   }
   gth::sfm::RunSfm(o);
-  if (gth::Processes::World().is_root()) GTH_LOG(kInfo) << "wrote " << o.output_dir;
+  if (gth::Processes::World().is_root()) GTH_LOG(kInfo) << "wrote " << o.output.dir;
   return 0;
 }
 

@@ -7,8 +7,8 @@
 namespace gth::tools {
 
 void SharedFlags::AddModel(CLI::App& app, sfm::SfmOptions* o) {
-  app.add_flag("--overwrite", o->overwrite, "Replace an existing output folder");
-  app.add_flag("--text", o->text, "Write the sparse model as TXT instead of BIN");
+  app.add_flag("--overwrite", o->output.overwrite, "Replace an existing output folder");
+  app.add_flag("--text", o->output.text, "Write the sparse model as TXT instead of BIN");
   app.add_option("--camera-model", camera_model, "COLMAP camera model: PINHOLE or SIMPLE_PINHOLE")
       ->check(CLI::IsMember({"PINHOLE", "SIMPLE_PINHOLE"}));
   app.add_flag("--shared-camera", o->model.shared_camera, "One camera for all images (they must have one size)");

@@ -5,7 +5,7 @@
 #include <CLI/CLI.hpp>
 #include <string>
 
-#include "sfm/pipeline.h"
+#include "sfm/options.h"
 
 namespace gth::tools {
 

@@ -1,0 +1,105 @@
+// The options of one gth-sfm run: one struct per stage (each with a Check() that throws
+// gth::Error naming the option), gathered in SfmOptions. The stages (sfm/stages.h) take the
+// parts they use; what several stages need from more than one part (the network's input, the
+// checks on the images) is derived once per run (InputChecksFor).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "hunt/plan.h"
+#include "image/preprocess.h"
+#include "refine/options.h"
+#include "sfm/build_model.h"
+#include "sfm/networks.h"
+
+namespace gth::sfm {
+
+// The images (ReadInputs).
+struct InputOptions {
+  std::string image_dir;
+  // When set, exactly these files (of image_dir) in this order instead of the folder's listing
+  // (gth-sfm import: the order the predictions were made in).
+  std::vector<std::string> image_paths;
+  int max_frames = 0;            // 0: all
+  int stride = 1;                // every stride-th image
+  bool skip_bad_images = false;  // skip unreadable images with a warning instead of stopping
+  void Check() const;
+};
+
+// The network and its forward pass (LoadNetwork, InputFrames, RunForward).
+struct NetworkOptions {
+  NetworkKind kind = NetworkKind::kVggt;
+  std::string weights;  // the network's model.safetensors
+  std::string config;   // optional config JSON (defaults: VGGT-1B)
+  image::VggtMode mode = image::VggtMode::kCrop;
+  bool bf16 = false;  // bf16 products in the transformer blocks (docs/performance.md: the error)
+  // Frame streaming whenever the plan has one shared anchor set: the anchors first, then the
+  // other frames in batches of `batch` (0: all at once) against their cached keys and values.
+  bool stream = true;
+  int batch = 1;
+  // A streamed pass checkpoints every finished frame beside the output (sfm/checkpoint.h); false:
+  // finished frames of an earlier run of the same output are discarded, not reused.
+  bool resume = true;
+  // The network's input as VGGT's loader makes it (padded to the set's size later, InputFrames).
+  image::VggtPreprocessOptions Preprocessing() const;
+  void Check() const;
+};
+
+// kAuto: MegaLoc when its weights are set, else the DINO fallback.
+enum class DescriptorKind { kAuto, kDino, kMegaloc };
+
+// The frame descriptors that choose the anchors (ComputeDescriptors).
+struct DescriptorOptions {
+  DescriptorKind kind = DescriptorKind::kAuto;
+  std::string weights;  // MegaLoc model.safetensors
+  std::string config;   // optional MegaLoc config JSON (default: the real MegaLoc)
+  bool megaloc() const {
+    return kind == DescriptorKind::kMegaloc || (kind == DescriptorKind::kAuto && !weights.empty());
+  }
+  void Check() const;
+};
+
+// Memory and disk (PlanMemory).
+struct MemoryOptions {
+  // Refuse to run when the estimated peak exceeds this fraction of the available memory.
+  double fraction = 0.9;
+  // Where the layers the heads read are kept: kAuto = memory when it fits, else a temporary file.
+  enum class Retain { kAuto, kMemory, kDisk } retain = Retain::kAuto;
+  std::string spill_dir;  // temporary file location for kDisk (default $TMPDIR or /tmp)
+  void Check() const;
+};
+
+// Where the outputs go (WriteOutputs).
+struct OutputOptions {
+  std::string dir;
+  bool overwrite = false;
+  bool text = false;  // the model as TXT instead of BIN
+  void Check() const;
+};
+
+struct SfmOptions {
+  InputOptions inputs;
+  NetworkOptions network;
+  hunt::HuntOptions hunt = hunt::HuntOptions::Paper();
+  DescriptorOptions descriptors;
+  MemoryOptions memory;
+  BuildModelOptions model;
+  bool refine = false;  // bundle adjustment of the feed-forward model (src/refine)
+  refine::RefineOptions refine_options;
+  OutputOptions output;
+  void Check() const;  // every part, and the combinations
+};
+
+// What ReadInputs checks besides the images themselves, from the other stages' options: the
+// network's input (each image is placed for it while decoded), names COLMAP's text format can
+// hold (--text), one size for one shared camera (--shared-camera), and MegaLoc's own input.
+struct InputChecks {
+  image::VggtPreprocessOptions network_input;
+  bool text_names = false;
+  bool one_size = false;
+  bool megaloc_input = false;
+};
+InputChecks InputChecksFor(const SfmOptions& options);
+
+}  // namespace gth::sfm
