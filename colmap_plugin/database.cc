@@ -541,6 +541,16 @@ void InsertImages(Sqlite& sql, const Database& db) {
   }
 }
 
+// One row of a (key, rows, cols, data) table: keypoints, descriptors, matches.
+void InsertArray(Statement& st, int64_t key, int64_t rows, int64_t cols, const std::string& data,
+                 const std::string& what) {
+  st.BindInt(1, key);
+  st.BindInt(2, rows);
+  st.BindInt(3, cols);
+  st.BindBlob(4, data);
+  st.Insert(what);
+}
+
 // Keypoints as row-major float32 values.
 void InsertKeypoints(Sqlite& sql, const Database& db) {
   Statement st(sql, "INSERT INTO keypoints(image_id, rows, cols, data) VALUES(?, ?, ?, ?)");
@@ -550,11 +560,7 @@ void InsertKeypoints(Sqlite& sql, const Database& db) {
     for (Eigen::Index r = 0; r < kp.rows(); ++r) {
       for (Eigen::Index c = 0; c < kp.cols(); ++c) PutF32(data, kp(r, c));
     }
-    st.BindInt(1, id);
-    st.BindInt(2, kp.rows());
-    st.BindInt(3, kp.cols());
-    st.BindBlob(4, data);
-    st.Insert("keypoints of image " + std::to_string(id));
+    InsertArray(st, id, kp.rows(), kp.cols(), data, "keypoints of image " + std::to_string(id));
   }
 }
 
@@ -563,22 +569,15 @@ void InsertDescriptors(Sqlite& sql, const Database& db) {
   Statement st(sql, "INSERT INTO descriptors(image_id, rows, cols, data) VALUES(?, ?, ?, ?)");
   for (const auto& [id, d] : db.descriptors) {
     std::string data(reinterpret_cast<const char*>(d.data()), static_cast<size_t>(d.size()));
-    st.BindInt(1, id);
-    st.BindInt(2, d.rows());
-    st.BindInt(3, d.cols());
-    st.BindBlob(4, data);
-    st.Insert("descriptors of image " + std::to_string(id));
+    InsertArray(st, id, d.rows(), d.cols(), data, "descriptors of image " + std::to_string(id));
   }
 }
 
 void InsertMatches(Sqlite& sql, const Database& db) {
   Statement st(sql, "INSERT INTO matches(pair_id, rows, cols, data) VALUES(?, ?, ?, ?)");
   for (const auto& [ids, m] : db.matches) {
-    st.BindInt(1, static_cast<int64_t>(ImagePairToPairId(ids.first, ids.second)));
-    st.BindInt(2, static_cast<int64_t>(m.size()));
-    st.BindInt(3, 2);
-    st.BindBlob(4, EncodeMatches(m));
-    st.Insert("matches of " + PairLabel(ids));
+    InsertArray(st, static_cast<int64_t>(ImagePairToPairId(ids.first, ids.second)), static_cast<int64_t>(m.size()),
+                2, EncodeMatches(m), "matches of " + PairLabel(ids));
   }
 }
 

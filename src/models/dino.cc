@@ -11,6 +11,32 @@
 
 namespace gth::models {
 
+void DinoConfig::Read(const ConfigReader& r, const std::string& section) {
+  if (!r.HasSection(section)) return;
+  r.Read(section, "embed_dim", &embed_dim);
+  r.Read(section, "depth", &depth);
+  r.Read(section, "num_heads", &num_heads);
+  r.Read(section, "num_register_tokens", &num_register_tokens);
+  r.Read(section, "layernorm_eps", &eps);
+  mlp_hidden = 4 * embed_dim;
+  r.ReadMlpRatio(section, embed_dim, &mlp_hidden);
+  // VGGT's and Pi3's DINOv2 interpolate the position embedding one way (dino.h).
+  r.RequireIfPresent(section, "interpolate_antialias", true);
+  r.RequireIfPresent(section, "interpolate_offset", 0.0);
+}
+
+void DinoConfig::Resolve(const WeightShapes& w, const std::string& prefix, const std::string& section,
+                         const DinoConfig& declared) {
+  embed_dim = w.Dim(prefix + "cls_token", 3, 2);
+  depth = w.CountBlocks(prefix + "blocks.");
+  mlp_hidden = w.Dim(prefix + "blocks.0.mlp.fc1.weight", 2, 0);
+  num_register_tokens = w.Dim(prefix + "register_tokens", 3, 1);
+  w.Agree(section + ".embed_dim", declared.embed_dim, embed_dim);
+  w.Agree(section + ".depth", declared.depth, depth);
+  w.Agree(section + ".mlp_ratio", declared.mlp_hidden, mlp_hidden);
+  w.Agree(section + ".num_register_tokens", declared.num_register_tokens, num_register_tokens);
+}
+
 DinoWeights BindDino(WeightBinder* b, const std::string& p, const DinoShape& sh) {
   const int64_t dd = sh.dim;
   DinoWeights d;

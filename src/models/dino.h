@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "core/tensor.h"
+#include "models/config_reader.h"
 #include "models/weights.h"
 #include "nn/transformer.h"
 
@@ -43,6 +44,25 @@ struct DinoRunSpec {
   // false is the original DINOv2's (MegaLoc's) scale-factor bicubic, scale (h + offset) / grid.
   double interpolate_offset = 0.0;
   bool interpolate_antialias = true;
+};
+
+// The encoder's hyper-parameters as VGGT's ("dino") and Pi3's ("encoder") config files state them.
+struct DinoConfig {
+  int embed_dim = 1024;
+  int depth = 24;
+  int num_heads = 16;  // not visible in the weights
+  int mlp_hidden = 4096;
+  int num_register_tokens = 4;
+  float eps = 1e-6f;
+  DinoShape Shape(int patch_size, int64_t grid) const {
+    return {embed_dim, mlp_hidden, depth, num_heads, num_register_tokens, patch_size, grid};
+  }
+  // Reads `section` of a config file (its MLP width follows embed_dim x mlp_ratio, 4 by default).
+  void Read(const ConfigReader& r, const std::string& section);
+  // The widths and depths of the encoder under `prefix` in the checkpoint ("<prefix>cls_token",
+  // "<prefix>blocks.N.", ...); a value `declared` stated (under `section`) must agree.
+  void Resolve(const WeightShapes& w, const std::string& prefix, const std::string& section,
+               const DinoConfig& declared);
 };
 
 // images [S, 3, H, W] in [0, 1] -> normalised patch tokens [S, h*w, C] (CLS and registers

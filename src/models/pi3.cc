@@ -25,8 +25,7 @@ Pi3Model Pi3Model::Load(Pi3Config config, const WeightSource& source) {
   const int64_t dim = c.decoder.embed_dim, grid = c.img_size / c.patch_size;
   m.encoder_ =
       BindDino(&b, "encoder.",
-               DinoShape{c.encoder.embed_dim, c.encoder.mlp_hidden, c.encoder.depth,
-                         c.encoder.num_heads, c.encoder.num_register_tokens, c.patch_size, grid});
+               c.encoder.Shape(c.patch_size, grid));
   m.encoder_spec_.num_heads = c.encoder.num_heads;
   m.encoder_spec_.eps = c.encoder.eps;
   // The ImageNet normalisation buffers: constants, so an export without them is accepted; when

@@ -38,17 +38,7 @@ Pi3Config Pi3Config::FromJsonText(const std::string& text, const std::string& la
            "not shape-consistent)";
   r.Read("", "patch_size", &c.patch_size);
   r.Read("", "img_size", &c.img_size);
-  if (r.HasSection("encoder")) {
-    r.Read("encoder", "embed_dim", &c.encoder.embed_dim);
-    r.Read("encoder", "depth", &c.encoder.depth);
-    r.Read("encoder", "num_heads", &c.encoder.num_heads);
-    r.Read("encoder", "num_register_tokens", &c.encoder.num_register_tokens);
-    r.Read("encoder", "layernorm_eps", &c.encoder.eps);
-    c.encoder.mlp_hidden = 4 * c.encoder.embed_dim;
-    r.ReadMlpRatio("encoder", c.encoder.embed_dim, &c.encoder.mlp_hidden);
-    r.RequireIfPresent("encoder", "interpolate_antialias", true);
-    r.RequireIfPresent("encoder", "interpolate_offset", 0.0);
-  }
+  c.encoder.Read(r, "encoder");
   if (r.HasSection("decoder")) {
     r.Read("decoder", "embed_dim", &c.decoder.embed_dim);
     r.Read("decoder", "depth", &c.decoder.depth);
@@ -86,11 +76,8 @@ void Pi3Config::ResolveFromWeights(const WeightSource& source) {
   if (source.synthetic()) return;
   const Pi3Config d = *this;  // the values the file declared
   const WeightShapes w(source, d.declared);
-  encoder.embed_dim = w.Dim("encoder.cls_token", 3, 2);
+  encoder.Resolve(w, "encoder.", "encoder", d.encoder);
   patch_size = w.Dim("encoder.patch_embed.proj.weight", 4, 2);
-  encoder.depth = w.CountBlocks("encoder.blocks.");
-  encoder.mlp_hidden = w.Dim("encoder.blocks.0.mlp.fc1.weight", 2, 0);
-  encoder.num_register_tokens = w.Dim("encoder.register_tokens", 3, 1);
   img_size = w.PosEmbedGrid("encoder.pos_embed") * patch_size;
   decoder.num_register_tokens = w.Dim("register_token", 4, 2);
   decoder.embed_dim = w.Dim("register_token", 4, 3);

@@ -4,9 +4,10 @@
 #include <set>
 #include <string>
 
+#include "models/dino.h"
+
 namespace gth::models {
 
-class WeightSource;
 
 // Pi3 hyper-parameters. Defaults are the released Pi3's (pi3_full.json). Read from a JSON file
 // shaped like fixtures/pi3_full.json ("encoder", "decoder", "point_decoder", "conf_decoder",
@@ -16,14 +17,7 @@ struct Pi3Config {
   int patch_size = 14;
   int img_size = 518;  // sizes the encoder's position-embedding grid (img_size / patch_size)^2
 
-  struct Encoder {
-    int embed_dim = 1024;
-    int depth = 24;
-    int num_heads = 16;
-    int mlp_hidden = 4096;
-    int num_register_tokens = 4;
-    float eps = 1e-6f;
-  } encoder;
+  DinoConfig encoder;
 
   struct Decoder {
     int embed_dim = 1024;

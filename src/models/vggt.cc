@@ -45,8 +45,7 @@ VggtModel VggtModel::Load(VggtConfig config, const WeightSource& source, bool bf
   };
   // DINO encoder
   m.dino_ = BindDino(&b, "aggregator.patch_embed.",
-                     DinoShape{c.dino.embed_dim, c.dino.mlp_hidden, c.dino.depth, c.dino.num_heads,
-                               c.dino.num_register_tokens, c.patch_size, grid});
+                     c.dino.Shape(c.patch_size, grid));
   for (nn::BlockWeights& w : m.dino_.blocks) to_bf16(&w);
   m.camera_token_ = b.Require("aggregator.camera_token", {1, 2, 1, dim});
   m.register_token_ = b.Require("aggregator.register_token", {1, 2, c.aggregator.num_register_tokens, dim});

@@ -26,16 +26,7 @@ VggtConfig VggtConfig::FromJsonText(const std::string& text, const std::string& 
   r.Read("", "enable_camera", &c.enable_camera);
   r.Read("", "enable_depth", &c.enable_depth);
   r.Read("", "enable_point", &c.enable_point);
-  if (r.HasSection("dino")) {
-    r.Read("dino", "embed_dim", &c.dino.embed_dim);
-    r.Read("dino", "depth", &c.dino.depth);
-    r.Read("dino", "num_heads", &c.dino.num_heads);
-    r.Read("dino", "num_register_tokens", &c.dino.num_register_tokens);
-    r.Read("dino", "layernorm_eps", &c.dino.eps);
-    r.ReadMlpRatio("dino", c.dino.embed_dim, &c.dino.mlp_hidden);
-    r.RequireIfPresent("dino", "interpolate_antialias", true);
-    r.RequireIfPresent("dino", "interpolate_offset", 0.0);
-  }
+  c.dino.Read(r, "dino");
   if (r.HasSection("aggregator")) {
     r.Read("aggregator", "embed_dim", &c.aggregator.embed_dim);
     r.Read("aggregator", "depth", &c.aggregator.depth);
@@ -71,11 +62,8 @@ void VggtConfig::ResolveFromWeights(const WeightSource& source) {
   if (source.synthetic()) return;
   const VggtConfig d = *this;  // the values the file declared
   const WeightShapes w(source, d.declared);
-  dino.embed_dim = w.Dim("aggregator.patch_embed.cls_token", 3, 2);
+  dino.Resolve(w, "aggregator.patch_embed.", "dino", d.dino);
   patch_size = w.Dim("aggregator.patch_embed.patch_embed.proj.weight", 4, 2);
-  dino.depth = w.CountBlocks("aggregator.patch_embed.blocks.");
-  dino.mlp_hidden = w.Dim("aggregator.patch_embed.blocks.0.mlp.fc1.weight", 2, 0);
-  dino.num_register_tokens = w.Dim("aggregator.patch_embed.register_tokens", 3, 1);
   aggregator.embed_dim = w.Dim("aggregator.camera_token", 4, 3);
   aggregator.num_register_tokens = w.Dim("aggregator.register_token", 4, 2);
   aggregator.depth = w.CountBlocks("aggregator.frame_blocks.");
@@ -101,10 +89,6 @@ void VggtConfig::ResolveFromWeights(const WeightSource& source) {
   if (enable_point) point_head.output_dim = w.Dim("point_head.scratch.output_conv2.2.weight", 4, 0);
   w.Agree("patch_size", d.patch_size, patch_size);
   w.Agree("embed_dim", d.aggregator.embed_dim, aggregator.embed_dim);
-  w.Agree("dino.embed_dim", d.dino.embed_dim, dino.embed_dim);
-  w.Agree("dino.depth", d.dino.depth, dino.depth);
-  w.Agree("dino.mlp_ratio", d.dino.mlp_hidden, dino.mlp_hidden);
-  w.Agree("dino.num_register_tokens", d.dino.num_register_tokens, dino.num_register_tokens);
   w.Agree("aggregator.embed_dim", d.aggregator.embed_dim, aggregator.embed_dim);
   w.Agree("aggregator.depth", d.aggregator.depth, aggregator.depth);
   w.Agree("aggregator.mlp_ratio", d.aggregator.mlp_hidden, aggregator.mlp_hidden);

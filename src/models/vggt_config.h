@@ -9,22 +9,16 @@
 #include <set>
 #include <string>
 
+#include "models/dino.h"
+
 namespace gth::models {
 
-class WeightSource;
 
 struct VggtConfig {
   int patch_size = 14;
   int img_size = 518;  // sizes DINO's position-embedding grid (img_size / patch_size)^2
 
-  struct Dino {
-    int embed_dim = 1024;
-    int depth = 24;
-    int num_heads = 16;
-    int mlp_hidden = 4096;
-    int num_register_tokens = 4;
-    float eps = 1e-6f;
-  } dino;
+  DinoConfig dino;
 
   struct Aggregator {
     int embed_dim = 1024;
