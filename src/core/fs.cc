@@ -4,6 +4,7 @@
 #include <signal.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdlib>
 #include <cstring>
@@ -77,25 +78,94 @@ bool IsSameOrAncestor(const fs::path& a, const fs::path& b) {
   return true;
 }
 
-// Names the staging folders of earlier runs for the same output (".<name>.tmp-<pid>[.old]").
-void WarnAboutStaleStaging(const fs::path& parent, const std::string& name) {
+// Single quotes for a POSIX shell, whatever the path holds (a ' becomes '\'').
+std::string ShellQuoted(const std::string& s) {
+  std::string out = "'";
+  for (char c : s) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return out + "'";
+}
+
+// The pid in a staging folder's name, ".<name>.tmp-<pid>" (or with ".old" after it when `old`),
+// as StagedDirectory writes it; 0 for any other name, which is never touched.
+long StagingPid(const std::string& entry, const std::string& prefix, bool old) {
+  if (entry.size() <= prefix.size() || entry.compare(0, prefix.size(), prefix) != 0) return 0;
+  std::string digits = entry.substr(prefix.size());
+  if (old) {
+    if (digits.size() <= 4 || digits.compare(digits.size() - 4, 4, ".old") != 0) return 0;
+    digits.resize(digits.size() - 4);
+  }
+  // std::to_string's spelling only: no sign, no leading zero, within a pid_t.
+  if (digits.empty() || digits.size() > 9 || digits[0] == '0') return 0;
+  for (char c : digits)
+    if (c < '0' || c > '9') return 0;
+  return std::stol(digits);
+}
+
+bool ProcessAlive(long pid) { return ::kill(static_cast<pid_t>(pid), 0) == 0 || errno == EPERM; }
+
+// "a, b, c, ..." of the first three names.
+std::string FirstNames(const std::vector<fs::path>& paths) {
+  std::string list;
+  for (size_t i = 0; i < paths.size() && i < 3; ++i)
+    list += (i ? ", " : "") + paths[i].filename().string();
+  return list + (paths.size() > 3 ? ", ..." : "");
+}
+
+// The staging folders that earlier runs for the same output left (".<name>.tmp-<pid>[.old]"):
+// those of live processes are named; those of killed ones are named in one line with the command
+// that removes them, or removed when `overwrite` (the user asked to replace this output). A
+// ".old" folder may be the only copy of a previous output: only ever named.
+void HandleStaleStaging(const fs::path& parent,
+                        const fs::path& final_path,
+                        const std::string& name,
+                        bool overwrite) {
   const std::string prefix = "." + name + ".tmp-";
+  std::vector<std::pair<long, fs::path>> dead;
   std::error_code ec;
   for (fs::directory_iterator it(parent, ec), end; !ec && it != end; it.increment(ec)) {
     const std::string entry = it->path().filename().string();
-    if (entry.compare(0, prefix.size(), prefix) != 0) continue;
-    const long pid = std::strtol(entry.c_str() + prefix.size(), nullptr, 10);
-    if (pid <= 0 || pid == ::getpid()) continue;
-    const bool alive = ::kill(static_cast<pid_t>(pid), 0) == 0 || errno == EPERM;
-    if (alive)
-      GTH_LOG(kWarning) << it->path().string() << ": another process (pid " << pid
+    std::error_code type_ec;
+    if (it->symlink_status(type_ec).type() != fs::file_type::directory) continue;
+    const long pid = StagingPid(entry, prefix, false), old_pid = StagingPid(entry, prefix, true);
+    if (pid == ::getpid() || old_pid == ::getpid() || (pid == 0 && old_pid == 0)) continue;
+    if (ProcessAlive(pid ? pid : old_pid))
+      GTH_LOG(kWarning) << it->path().string() << ": another process (pid " << (pid ? pid : old_pid)
                         << ") is writing the same output folder now";
-    else if (entry.size() > 4 && entry.compare(entry.size() - 4, 4, ".old") == 0)
-      GTH_LOG(kWarning) << it->path().string() << ": the previous output folder, which an earlier run (process " << pid
-                        << ", now gone) was replacing when it was killed; move it back or remove it";
+    else if (old_pid)
+      GTH_LOG(kWarning)
+          << it->path().string() << ": the previous output folder, which an earlier run (process "
+          << old_pid << ", now gone) was replacing when it was killed; move it back or remove it";
     else
-      GTH_LOG(kWarning) << it->path().string() << ": unfinished output of an earlier run that was killed (process "
-                        << pid << " is gone); it is not used: remove it with rm -r '" << it->path().string() << "'";
+      dead.emplace_back(pid, it->path());
+  }
+  std::sort(dead.begin(), dead.end());  // by pid: the order the runs started, mostly
+  std::vector<fs::path> removed, kept;
+  for (const auto& [dead_pid, p] : dead) {
+    // Killed between Commit()'s two renames: this one is the finished output, beside ".old".
+    if (fs::exists(p.string() + ".old", ec)) {
+      GTH_LOG(kWarning) << p.string() << ": the finished output of an earlier run that was killed "
+                        << "while it replaced " << final_path.string() << " (the previous one is "
+                        << p.filename().string() << ".old beside it); move one of them to "
+                        << final_path.string();
+      continue;
+    }
+    std::error_code remove_ec;
+    if (overwrite) fs::remove_all(p, remove_ec);
+    (overwrite && !remove_ec ? removed : kept).push_back(p);
+  }
+  const auto folders = [](size_t n) {
+    return std::to_string(n) + (n == 1 ? " folder" : " folders");
+  };
+  if (!removed.empty())
+    GTH_LOG(kWarning) << final_path.string() << ": removed " << folders(removed.size())
+                      << " of unfinished output left by earlier runs that were killed: "
+                      << FirstNames(removed);
+  if (!kept.empty()) {
+    std::string command = "rm -r";
+    for (const fs::path& p : kept) command += " " + ShellQuoted(p.string());
+    GTH_LOG(kWarning) << final_path.string() << ": " << folders(kept.size())
+                      << " of unfinished output left by earlier runs that were killed (their "
+                      << "processes are gone), not used: remove them with " << command;
   }
 }
 
@@ -133,7 +203,7 @@ StagedDirectory::StagedDirectory(const fs::path& final_path, bool overwrite, con
     GTH_USER_CHECK(!ec) << parent.string() << ": cannot create (" << ec.message() << ")";
   }
   const std::string name = final_.filename().string();
-  WarnAboutStaleStaging(parent, name);
+  HandleStaleStaging(parent, final_, name, overwrite);
   staging_ = parent / ("." + name + ".tmp-" + std::to_string(::getpid()));
   RemoveOnInterrupt(staging_);
   fs::remove_all(staging_, ec);

@@ -22,7 +22,10 @@ void RefuseOutputOverInputs(const std::filesystem::path& output, const std::vect
 // A directory that appears at `final_path` only when Commit() is called. Until then everything is
 // written under a hidden sibling `.<name>.tmp-<pid>`; the destructor removes it if not committed
 // (an error or an exception leaves nothing behind), and so does an interrupt (core/interrupt.h).
-// A staging folder left by a killed run is named in a warning (never reused or deleted).
+// The staging folders that killed runs left for the same output are never reused: named in one
+// warning line with the command that removes them, or removed when `overwrite` (the user asked to
+// replace this output). Those of live processes and a ".old" previous output are only named; no
+// other name is touched.
 class StagedDirectory {
  public:
   // `overwrite`: an existing final_path is replaced at commit; otherwise it is an error (checked

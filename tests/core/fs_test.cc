@@ -1,7 +1,11 @@
 #include "core/fs.h"
 
 #include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
+#include <algorithm>
+#include <cstdlib>
 #include <fstream>
 
 #include "core/check.h"
@@ -93,18 +97,134 @@ TEST(RefuseOutputOverInputs, TheInputItselfAndEveryAncestorAreRefused) {
   EXPECT_TRUE(fs::is_regular_file(images / "a.png"));
 }
 
-TEST(StagedDirectory, NamesTheStagingFolderOfAKilledRun) {
-  TempDirectory tmp;
-  const fs::path stale = tmp.path() / ".out.tmp-999999999";  // no such process
-  fs::create_directories(stale);
+// The pid of a process that has surely ended: a child that exited and was waited for.
+long DeadPid() {
+  const pid_t pid = ::fork();
+  if (pid == 0) ::_exit(0);
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  return pid;
+}
+
+// What constructing (and dropping) a StagedDirectory for `out` logs at warning level.
+std::string StagingWarnings(const fs::path& out, bool overwrite) {
   ::testing::internal::CaptureStderr();
   const LogLevel level = GetLogLevel();
   SetLogLevel(LogLevel::kWarning);
-  { StagedDirectory staged(tmp.path() / "out", false); }
+  { StagedDirectory staged(out, overwrite); }
   SetLogLevel(level);
-  const std::string err = ::testing::internal::GetCapturedStderr();
-  EXPECT_NE(err.find(stale.string() + ": unfinished output of an earlier run that was killed"), std::string::npos) << err;
-  EXPECT_TRUE(fs::exists(stale));
+  return ::testing::internal::GetCapturedStderr();
+}
+
+int Lines(const std::string& text) {
+  return static_cast<int>(std::count(text.begin(), text.end(), '\n'));
+}
+
+// Killed runs' staging folders for the same output: one line with the command that removes them
+// all; --overwrite removes them. A live process's folder, a ".old" previous output and every
+// other name stay as they are.
+TEST(StagedDirectory, KilledRunsFoldersAreNamedInOneLineAndRemovedByOverwrite) {
+  TempDirectory tmp;
+  const fs::path out = tmp.path() / "out";
+  const long a = DeadPid(), b = DeadPid(), c = DeadPid(), d = DeadPid();
+  const auto staging = [&](const std::string& suffix) {
+    return tmp.path() / (".out.tmp-" + suffix);
+  };
+  const fs::path dead_a = staging(std::to_string(std::min(a, b))),
+                 dead_b = staging(std::to_string(std::max(a, b)));
+  const fs::path alive = staging(std::to_string(::getppid())),
+                 old = staging(std::to_string(c) + ".old");
+  const std::vector<fs::path> untouched = {alive,
+                                           old,
+                                           staging(std::to_string(c) + "x"),
+                                           staging("0" + std::to_string(c)),
+                                           staging(""),
+                                           staging(std::to_string(c) + ".old2"),
+                                           tmp.path() / (".outx.tmp-" + std::to_string(c)),
+                                           tmp.path() / (".ou.tmp-" + std::to_string(c))};
+  for (const fs::path& p : {dead_a, dead_b}) fs::create_directories(p / "sparse");
+  for (const fs::path& p : untouched) fs::create_directories(p / "sparse");
+  // Not folders: a file, and a link to a folder the user keeps elsewhere.
+  std::ofstream(staging(std::to_string(d))) << "x";
+  fs::create_directories(tmp.path() / "elsewhere" / "kept");
+  fs::create_directory_symlink(tmp.path() / "elsewhere", staging(std::to_string(DeadPid())));
+
+  const std::string named = StagingWarnings(out, false);
+  EXPECT_EQ(Lines(named), 3) << named;
+  EXPECT_NE(named.find(out.string() +
+                       ": 2 folders of unfinished output left by earlier runs that were killed " +
+                       "(their processes are gone), not used: remove them with rm -r '" +
+                       dead_a.string() + "' '" + dead_b.string() + "'\n"),
+            std::string::npos)
+      << named;
+  EXPECT_NE(
+      named.find(alive.string() + ": another process (pid " + std::to_string(::getppid()) + ")"),
+      std::string::npos)
+      << named;
+  EXPECT_NE(named.find(old.string() + ": the previous output folder"), std::string::npos) << named;
+  EXPECT_TRUE(fs::exists(dead_a) && fs::exists(dead_b));
+
+  const std::string removed = StagingWarnings(out, true);
+  EXPECT_EQ(Lines(removed), 3) << removed;
+  EXPECT_NE(removed.find(
+                out.string() +
+                ": removed 2 folders of unfinished output left by earlier runs that were " +
+                "killed: " + dead_a.filename().string() + ", " + dead_b.filename().string() + "\n"),
+            std::string::npos)
+      << removed;
+  EXPECT_EQ(removed.find("rm -r"), std::string::npos) << removed;
+  EXPECT_FALSE(fs::exists(dead_a));
+  EXPECT_FALSE(fs::exists(dead_b));
+  for (const fs::path& p : untouched) EXPECT_TRUE(fs::is_directory(p / "sparse")) << p;
+  EXPECT_TRUE(fs::is_regular_file(staging(std::to_string(d))));
+  EXPECT_TRUE(fs::is_directory(tmp.path() / "elsewhere" / "kept"));
+  EXPECT_FALSE(fs::exists(out));  // nothing committed
+
+  // Once removed, nothing more is said about them.
+  const std::string again = StagingWarnings(out, false);
+  EXPECT_EQ(again.find("unfinished output"), std::string::npos) << again;
+}
+
+// The command is quoted for the shell whatever the name holds, and removes exactly those folders.
+TEST(StagedDirectory, TheRemoveCommandIsQuotedForTheShell) {
+  TempDirectory tmp;
+  const std::string name = "it's a $HOME \"b\"";
+  const fs::path out = tmp.path() / name;
+  const fs::path dead = tmp.path() / ("." + name + ".tmp-" + std::to_string(DeadPid()));
+  fs::create_directories(dead / "sparse");
+  fs::create_directories(tmp.path() / "keep");
+  const std::string named = StagingWarnings(out, false);
+  EXPECT_EQ(Lines(named), 1) << named;
+  const size_t at = named.find("rm -r ");
+  ASSERT_NE(at, std::string::npos) << named;
+  EXPECT_NE(named.find("it'\\''s a $HOME \"b\".tmp-"), std::string::npos) << named;
+  // Run inside the temporary folder, so that even a badly quoted word could only name a file there.
+  const std::string command =
+      "cd " + tmp.path().string() + " && " + named.substr(at, named.size() - at - 1);
+  EXPECT_EQ(std::system(command.c_str()), 0) << command;
+  EXPECT_FALSE(fs::exists(dead));
+  EXPECT_TRUE(fs::is_directory(tmp.path() / "keep"));
+}
+
+// A run killed between the two renames that replace the output left the previous output as
+// ".old" and the finished new one beside it: neither is removed, even by --overwrite.
+TEST(StagedDirectory, AKilledReplacementIsNeverRemoved) {
+  TempDirectory tmp;
+  const fs::path out = tmp.path() / "out";
+  const fs::path finished = tmp.path() / (".out.tmp-" + std::to_string(DeadPid()));
+  const fs::path old = finished.string() + ".old";
+  fs::create_directories(finished / "sparse");
+  fs::create_directories(old / "sparse");
+  const std::string said = StagingWarnings(out, true);
+  EXPECT_EQ(Lines(said), 2) << said;
+  EXPECT_NE(said.find(finished.string() +
+                      ": the finished output of an earlier run that was killed while it replaced " +
+                      out.string()),
+            std::string::npos)
+      << said;
+  EXPECT_NE(said.find(old.string() + ": the previous output folder"), std::string::npos) << said;
+  EXPECT_TRUE(fs::is_directory(finished / "sparse"));
+  EXPECT_TRUE(fs::is_directory(old / "sparse"));
 }
 
 TEST(WriteFileAtomic, WritesAndReplaces) {

@@ -4,12 +4,14 @@
 #include <signal.h>
 #include <sys/types.h>
 
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <sstream>
 #include <thread>
 
 #include "colmap_plugin/reconstruction_io.h"
@@ -415,7 +417,11 @@ TEST_F(GthSfm, InterruptsLeaveNothingAndKillsAreNamedNextTime) {
   ASSERT_TRUE(fs::exists(staging));
   std::string next;
   ASSERT_EQ(Sfm(Images(1).string() + " -o " + out.string() + TinyModel() + " --max-points 100", &next), 0) << next;
-  EXPECT_NE(next.find(staging.string() + ": unfinished output of an earlier run that was killed"), std::string::npos)
+  EXPECT_NE(
+      next.find(": 1 folder of unfinished output left by earlier runs that were killed (their "
+                "processes are gone), not used: remove them with rm -r '" +
+                staging.string() + "'\n"),
+      std::string::npos)
       << next;
   EXPECT_TRUE(fs::exists(staging));  // named, never deleted behind the user's back
   EXPECT_TRUE(fs::is_regular_file(out / "report.json"));
@@ -692,6 +698,183 @@ TEST_F(GthSfm, KilledRunResumesToTheSameModel) {
     const nlohmann::json r = nlohmann::json::parse(ReadTextFile((other / "report.json").string()));
     EXPECT_EQ(r["execution"]["frames_resumed"].get<int>(), 0);
   }
+}
+
+// Runs `args -o out` in the background and SIGKILLs it (stopped first) once `at_least` frame files
+// are finished, trying again from scratch while a run got past its frame pass (`frames` in all).
+// Returns the finished frames; the killed runs' pids go to *killed.
+int KillMidPass(const fs::path& tmp,
+                const std::string& args,
+                const fs::path& out,
+                int at_least,
+                int frames,
+                std::vector<pid_t>* killed) {
+  const fs::path checkpoint = out.parent_path() / ("." + out.filename().string() + ".checkpoint");
+  int finished = 0;
+  for (int attempt = 0; attempt < 5 && (finished < at_least || finished >= frames); ++attempt) {
+    fs::remove_all(out);
+    fs::remove_all(checkpoint);  // each try from the start, so that it can stop mid-pass
+    const fs::path rc = tmp / ("kill-rc" + std::to_string(attempt)), log = tmp / "kill.log";
+    const pid_t pid = StartSfm(args + " -o " + out.string(), log, rc);
+    for (int i = 0; i < 60000 && CountFrameFiles(checkpoint) < at_least && !fs::exists(rc); ++i)
+      std::this_thread::sleep_for(std::chrono::microseconds(200));
+    ::kill(pid, SIGSTOP);
+    ::kill(pid, SIGKILL);
+    if (WaitForExit(rc) == 128 + SIGKILL) killed->push_back(pid);  // its staging folder is left
+    finished = CountFrameFiles(checkpoint);
+  }
+  fs::remove_all(out);
+  return finished;
+}
+
+// frame_%06d.bin's frame numbers, sorted.
+std::vector<int> FrameFiles(const fs::path& dir) {
+  std::vector<int> frames;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    const std::string name = e.path().filename().string();
+    if (name.rfind("frame_", 0) == 0 && e.path().extension() == ".bin")
+      frames.push_back(std::stoi(name.substr(6)));
+  }
+  std::sort(frames.begin(), frames.end());
+  return frames;
+}
+
+std::string FrameFile(int frame) {
+  char name[32];
+  std::snprintf(name, sizeof(name), "frame_%06d.bin", frame);
+  return name;
+}
+
+// The lines of `text` that contain `what`.
+std::vector<std::string> LinesWith(const std::string& text, const std::string& what) {
+  std::vector<std::string> lines;
+  std::istringstream in(text);
+  for (std::string line; std::getline(in, line);)
+    if (line.find(what) != std::string::npos) lines.push_back(line);
+  return lines;
+}
+
+// What a crash of the storage leaves: one finished frame file with 64 bytes of its data flipped,
+// another cut to half, an anchor's file gone. The same command finds them, says so in one line,
+// computes those frames again and writes the uninterrupted run's model; the staging folders of the
+// killed runs are named in one line, and removed by a run with --overwrite.
+TEST_F(GthSfm, DamagedCheckpointIsComputedAgain) {
+  const int n = 8;
+  const std::string args = Images(n).string() + TinyModel() + " --k 2 --max-points 20000";
+  const fs::path reference = tmp_.path() / "reference";
+  std::string log;
+  ASSERT_EQ(Sfm(args + " -o " + reference.string(), &log), 0) << log;
+  const nlohmann::json reference_report =
+      nlohmann::json::parse(ReadTextFile((reference / "report.json").string()));
+  const std::vector<int> anchors = reference_report["anchors"]["frames"].get<std::vector<int>>();
+  ASSERT_EQ(anchors.size(), 2u);
+  ASSERT_NE(std::find(anchors.begin(), anchors.end(), 0), anchors.end())
+      << "VGGT's reference frame is an anchor";
+
+  const fs::path out = tmp_.path() / "resumed", checkpoint = tmp_.path() / ".resumed.checkpoint";
+  std::vector<pid_t> killed;
+  const int finished = KillMidPass(tmp_.path(), args, out, 5, n, &killed);
+  ASSERT_GE(finished, 5);
+  ASSERT_LT(finished, n) << "every run finished before it could be killed";
+  std::vector<int> others;
+  for (int f : FrameFiles(checkpoint))
+    if (std::find(anchors.begin(), anchors.end(), f) == anchors.end()) others.push_back(f);
+  ASSERT_GE(others.size(), 3u);
+  const fs::path flipped = checkpoint / FrameFile(others[0]),
+                 halved = checkpoint / FrameFile(others[1]);
+  {
+    std::string bytes = ReadTextFile(flipped.string());
+    for (size_t i = bytes.size() / 2; i < bytes.size() / 2 + 64; ++i)
+      bytes[i] = static_cast<char>(~bytes[i]);
+    std::ofstream(flipped, std::ios::binary) << bytes;
+  }
+  fs::resize_file(halved, fs::file_size(halved) / 2);
+  ASSERT_TRUE(fs::remove(checkpoint / FrameFile(0)));
+
+  ASSERT_EQ(Sfm(args + " -o " + out.string(), &log), 0) << log;
+  const std::vector<std::string> damaged = LinesWith(log, "damaged since they were written");
+  ASSERT_EQ(damaged.size(), 1u) << log;
+  EXPECT_NE(
+      damaged[0].find("warning: " + checkpoint.string() + ": 2 finished frame file(s) damaged"),
+      std::string::npos)
+      << damaged[0];
+  EXPECT_NE(damaged[0].find(flipped.filename().string() + " (checksum mismatch"), std::string::npos)
+      << damaged[0];
+  EXPECT_NE(damaged[0].find(halved.filename().string() + " (cut short ("), std::string::npos)
+      << damaged[0];
+  EXPECT_EQ(damaged[0].find(FrameFile(0)), std::string::npos)
+      << "a missing anchor is no damage: " << damaged[0];
+  const nlohmann::json report = nlohmann::json::parse(ReadTextFile((out / "report.json").string()));
+  EXPECT_EQ(report["execution"]["frames_resumed"].get<int>(), static_cast<int>(others.size()) - 2)
+      << log;
+  ExpectSameModelFiles(out, reference);
+  EXPECT_FALSE(fs::exists(checkpoint));
+
+  // Every killed run's staging folder, in one line with the command that removes them; kept.
+  const std::vector<std::string> staging =
+      LinesWith(log, "of unfinished output left by earlier runs");
+  ASSERT_EQ(staging.size(), 1u) << log;
+  for (pid_t pid : killed) {
+    const fs::path p = tmp_.path() / (".resumed.tmp-" + std::to_string(pid));
+    EXPECT_NE(staging[0].find(" '" + p.string() + "'"), std::string::npos) << staging[0];
+    EXPECT_TRUE(fs::is_directory(p)) << p;
+  }
+  const std::string folders =
+      std::to_string(killed.size()) + (killed.size() == 1 ? " folder" : " folders");
+  EXPECT_NE(staging[0].find(": " + folders + " of unfinished output"), std::string::npos)
+      << staging[0];
+  // --overwrite replaces this output: the dead runs' folders go, said in one line.
+  ASSERT_EQ(Sfm(Images(1).string() + " -o " + out.string() + TinyModel() +
+                    " --max-points 100 --overwrite",
+                &log),
+            0)
+      << log;
+  EXPECT_EQ(
+      LinesWith(log, "removed " + folders + " of unfinished output left by earlier runs").size(),
+      1u)
+      << log;
+  for (auto& e : fs::directory_iterator(tmp_.path()))
+    EXPECT_EQ(e.path().filename().string().find(".resumed.tmp-"), std::string::npos) << e.path();
+}
+
+// Images changed while the run was down: no finished frame is reused, whatever the frames the
+// change touched; the model is the one of the changed images.
+TEST_F(GthSfm, ChangedImagesAreNotResumed) {
+  const int n = 8;
+  const fs::path images = Images(n);
+  const std::string args = images.string() + TinyModel() + " --k 2 --max-points 20000";
+  const fs::path out = tmp_.path() / "resumed", checkpoint = tmp_.path() / ".resumed.checkpoint";
+  std::vector<pid_t> killed;
+  const int finished = KillMidPass(tmp_.path(), args, out, 3, n, &killed);
+  ASSERT_GE(finished, 3);
+  ASSERT_LT(finished, n) << "every run finished before it could be killed";
+  // A finished frame that is no anchor: reusing it would change the model.
+  const nlohmann::json manifest =
+      nlohmann::json::parse(ReadTextFile((checkpoint / "manifest.json").string()));
+  int changed = -1;
+  for (int f : FrameFiles(checkpoint))
+    if (changed < 0 && !manifest["anchors"].is_null() &&
+        std::find(manifest["anchors"].begin(), manifest["anchors"].end(), f) ==
+            manifest["anchors"].end())
+      changed = f;
+  ASSERT_GE(changed, 0) << manifest.dump();
+  const fs::path image = images / fs::path(TempleImage(changed + 1)).filename();
+  cv::Mat pixels = cv::imread(image.string());
+  cv::rectangle(pixels, cv::Rect(200, 150, 240, 180), cv::Scalar(0, 200, 255), cv::FILLED);
+  ASSERT_TRUE(cv::imwrite(image.string(), pixels));
+
+  std::string log;
+  ASSERT_EQ(Sfm(args + " -o " + out.string(), &log), 0) << log;
+  EXPECT_EQ(LinesWith(log, "not resuming").size(), 1u) << log;
+  EXPECT_NE(log.find(checkpoint.string() + ": not resuming " + std::to_string(finished) +
+                     " finished frame(s): the images changed; computing every frame again"),
+            std::string::npos)
+      << log;
+  const nlohmann::json report = nlohmann::json::parse(ReadTextFile((out / "report.json").string()));
+  EXPECT_EQ(report["execution"]["frames_resumed"].get<int>(), 0);
+  const fs::path reference = tmp_.path() / "reference";
+  ASSERT_EQ(Sfm(args + " -o " + reference.string(), &log), 0) << log;
+  ExpectSameModelFiles(out, reference);
 }
 
 // `mpirun -np 2`: rank 0 runs the anchors and sends their cache, both ranks share the frame pass,
