@@ -2,6 +2,7 @@
 
 #include <sys/wait.h>
 
+#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <random>
@@ -90,7 +91,8 @@ int RunCommand(const std::string& command, std::string* output) {
   return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
 }
 
-bool RenderInChromium(const std::string& url, const std::string& png, std::string* dom, int width, int height) {
+bool RenderInChromium(const std::string& url, const std::string& png, std::string* dom, int width, int height,
+                      double* screenshot_seconds) {
   std::string chromium;
   for (const char* p : {"/usr/bin/chromium", "chromium", "chromium-browser"})
     if (RunCommand(std::string(p) + " --version > /dev/null 2>&1") == 0) {
@@ -104,7 +106,10 @@ bool RenderInChromium(const std::string& url, const std::string& png, std::strin
   const std::string flags = " --headless --no-sandbox --disable-gpu --hide-scrollbars --window-size=" +
                             std::to_string(width) + "," + std::to_string(height) + " --user-data-dir=" + profile;
   std::string out;
+  const auto start = std::chrono::steady_clock::now();
   EXPECT_EQ(RunCommand(chromium + flags + " --screenshot=" + png + " '" + url + "'", &out), 0) << out;
+  if (screenshot_seconds)
+    *screenshot_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   EXPECT_EQ(RunCommand(chromium + flags + " --dump-dom '" + url + "' 2> /dev/null", dom), 0);
   RunCommand("rm -rf '" + profile + "'");
   return true;

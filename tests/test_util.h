@@ -53,9 +53,10 @@ double TimeScale();
 int RunCommand(const std::string& command, std::string* output = nullptr);
 
 // Renders `url` in Debian's headless Chromium at width x height: a screenshot into `png` and, in
-// *dom, the document after its scripts ran. Returns false (and renders nothing) when no chromium
-// is installed; a failing render is a test failure.
+// *dom, the document after its scripts ran; the screenshot's wall time (Chromium's start
+// included) in *screenshot_seconds when given. Returns false (and renders nothing) when no
+// chromium is installed; a failing render is a test failure.
 bool RenderInChromium(const std::string& url, const std::string& png, std::string* dom, int width = 900,
-                      int height = 700);
+                      int height = 700, double* screenshot_seconds = nullptr);
 
 }  // namespace gth::testing

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cstdio>
+#include <map>
 #include <mutex>
 
 namespace gth {
@@ -23,6 +24,38 @@ void LogMessage(LogLevel level, const std::string& text) {
   std::lock_guard<std::mutex> lock(g_mutex);
   const char* prefix = level == LogLevel::kWarning ? "warning: " : "";
   std::fprintf(stderr, "%s%s\n", prefix, text.c_str());
+}
+
+std::vector<std::vector<Notice>> GroupByKind(const std::vector<Notice>& notices) {
+  std::vector<std::vector<Notice>> groups;
+  std::map<std::string, size_t> group_of;
+  for (const Notice& n : notices) {
+    const auto [it, added] = group_of.emplace(n.kind, groups.size());
+    if (added) groups.emplace_back();
+    groups[it->second].push_back(n);
+  }
+  return groups;
+}
+
+std::string GroupLine(const std::vector<Notice>& group, const std::string& where) {
+  if (group.size() == 1) return group[0].text;
+  constexpr size_t kNamed = 5;
+  std::string named;
+  size_t shown = 0;
+  for (const Notice& n : group) {
+    if (n.subject.empty()) continue;
+    if (shown == kNamed) {
+      named += ", ...";
+      break;
+    }
+    named += (shown++ ? ", " : "") + n.subject;
+  }
+  return group[0].kind + ": " + std::to_string(group.size()) + (named.empty() ? " times" : " (" + named + ")") +
+         ", each in " + where;
+}
+
+void LogGrouped(LogLevel level, const std::vector<Notice>& notices, const std::string& where) {
+  for (const std::vector<Notice>& group : GroupByKind(notices)) LogMessage(level, GroupLine(group, where));
 }
 
 std::string CaptureStderr(const std::function<void()>& fn) {
@@ -70,6 +103,10 @@ void Progress::Update(int64_t done) {
   auto now = std::chrono::steady_clock::now();
   double since = std::chrono::duration<double>(now - last_print_).count();
   if (since < (tty_ ? 0.25 : 5.0)) return;
+  // Off a terminal the last tenth is Finish's line.
+  const int64_t tenths = total_ > 0 ? 10 * done_ / total_ : 0;
+  if (!tty_ && (tenths <= tenths_printed_ || tenths >= 10)) return;
+  tenths_printed_ = tenths;
   last_print_ = now;
   Print(false);
 }

@@ -6,6 +6,7 @@
 #include <functional>
 #include <sstream>
 #include <string>
+#include <vector>
 
 namespace gth {
 
@@ -19,6 +20,24 @@ void LogMessage(LogLevel level, const std::string& text);
 // logger) are heard through our log instead, with the file they were about. Our own log lines
 // from other threads wait meanwhile (one lock); concurrent captures run one at a time.
 std::string CaptureStderr(const std::function<void()>& fn);
+
+// A message that can come once per frame or file (a field of view clamped, an image sharing no
+// point with another): `kind` is what all of them say, as a plural noun phrase ("frames whose
+// predicted field of view ..."), `subject` the frame or file ("frame 12", "a.png"; empty for a
+// one-off), `text` the whole message. Grouped by kind, a thousand of them read as one line.
+struct Notice {
+  std::string kind, subject, text;
+};
+
+// Notices grouped by kind: the groups in the order of their first notice, each in its order.
+std::vector<std::vector<Notice>> GroupByKind(const std::vector<Notice>& notices);
+
+// One line for a group of one kind: a lone notice's text; otherwise the kind, the count and the
+// first few subjects, and `where` every one is listed ("report.json").
+std::string GroupLine(const std::vector<Notice>& group, const std::string& where);
+
+// Logs `notices` at `level`, one line per kind (GroupLine).
+void LogGrouped(LogLevel level, const std::vector<Notice>& notices, const std::string& where);
 
 namespace internal {
 class LogLine {
@@ -42,8 +61,9 @@ class LogLine {
   for (bool gth_log_once = ::gth::GetLogLevel() >= ::gth::LogLevel::level; gth_log_once; gth_log_once = false) \
   ::gth::internal::LogLine(::gth::LogLevel::level)
 
-// Progress of one stage: "[stage] 12/40 (30%) elapsed 3.1s, ETA 7.2s". Updates are rate-limited
-// and printed on one line when stderr is a terminal, as separate lines otherwise.
+// Progress of one stage: "[stage] 12/40 (30%) elapsed 3.1s, ETA 7.2s". On a terminal one line
+// rewritten at most four times a second; otherwise (a log file, a pipe) a line at each new tenth
+// of the total at least 5 s after the last, so a stage of any length writes at most ten.
 class Progress {
  public:
   Progress(std::string stage, int64_t total);
@@ -61,6 +81,7 @@ class Progress {
   std::string stage_;
   int64_t total_;
   int64_t done_ = 0;
+  int64_t tenths_printed_ = 0;  // off a terminal: the last tenth of the total printed
   bool finished_ = false;
   bool tty_;
   std::chrono::steady_clock::time_point start_, last_print_;

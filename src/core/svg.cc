@@ -3,8 +3,11 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <limits>
 #include <sstream>
+
+#include "core/check.h"
 
 namespace gth::svg {
 
@@ -238,32 +241,31 @@ std::string Histogram(const std::vector<double>& values, int bins, const PlotOpt
   return s.str();
 }
 
-std::string Heatmap(const std::vector<std::vector<double>>& values, const PlotOptions& o,
-                    const std::vector<std::string>& labels) {
-  const size_t rows = values.size(), cols = rows ? values[0].size() : 0;
-  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
-  for (const auto& r : values) Range(r, &lo, &hi);
-  Pad(&lo, &hi);
-  lo = o.y_min.value_or(lo);
-  hi = o.y_max.value_or(hi);
+std::array<uint8_t, 3> HeatColour(double v, double lo, double hi) {
+  // Dark blue -> yellow (viridis-like endpoints), linear in value.
+  const double t = hi > lo ? std::clamp((v - lo) / (hi - lo), 0.0, 1.0) : 0.0;
+  return {static_cast<uint8_t>(68 + t * (253 - 68)), static_cast<uint8_t>(1 + t * (231 - 1)),
+          static_cast<uint8_t>(84 + t * (37 - 84))};
+}
+
+namespace {
+
+std::string HexColour(const std::array<uint8_t, 3>& c) {
+  char buf[8];
+  std::snprintf(buf, sizeof(buf), "#%02x%02x%02x", c[0], c[1], c[2]);
+  return buf;
+}
+
+// A heat map of a rows x rows matrix over [lo, hi]: the title, the cells (`cells` draws them in
+// a square of `size` pixels at (kLeft, kTop)), the tick labels and the colour bar.
+std::string HeatmapChart(size_t rows, double lo, double hi, const PlotOptions& o,
+                         const std::vector<std::string>& labels,
+                         const std::function<void(std::ostringstream&, int size)>& cells) {
   std::ostringstream s;
   Header(s, o);
   const int size = std::min(o.width - kLeft - kRight - 60, o.height - kTop - kBottom);
-  const double cell = rows && cols ? static_cast<double>(size) / std::max(rows, cols) : 0;
-  auto color = [&](double v) {
-    // Dark blue -> yellow (viridis-like endpoints), linear in value.
-    double t = std::clamp((v - lo) / (hi - lo), 0.0, 1.0);
-    const int r = static_cast<int>(68 + t * (253 - 68)), g = static_cast<int>(1 + t * (231 - 1)),
-              b = static_cast<int>(84 + t * (37 - 84));
-    char buf[16];
-    std::snprintf(buf, sizeof(buf), "#%02x%02x%02x", r, g, b);
-    return std::string(buf);
-  };
-  for (size_t i = 0; i < rows; ++i)
-    for (size_t j = 0; j < cols; ++j)
-      s << "<rect x=\"" << Num(kLeft + j * cell) << "\" y=\"" << Num(kTop + i * cell) << "\" width=\"" << Num(cell + 0.3)
-        << "\" height=\"" << Num(cell + 0.3) << "\" fill=\"" << color(values[i][j]) << "\"><title>" << i << "," << j
-        << ": " << values[i][j] << "</title></rect>";
+  const double cell = rows ? static_cast<double>(size) / rows : 0;
+  cells(s, size);
   const size_t step = std::max<size_t>(1, rows / 12);
   for (size_t i = 0; i < rows && i < labels.size(); i += step) {
     s << "<text x=\"" << kLeft - 4 << "\" y=\"" << Num(kTop + (i + 0.5) * cell + 4) << "\" text-anchor=\"end\" font-size=\"9\">"
@@ -275,7 +277,8 @@ std::string Heatmap(const std::vector<std::vector<double>>& values, const PlotOp
   const int bx = kLeft + size + 16;
   for (int k = 0; k < 50; ++k)
     s << "<rect x=\"" << bx << "\" y=\"" << Num(kTop + size * (1 - (k + 1) / 50.0)) << "\" width=\"12\" height=\""
-      << Num(size / 50.0 + 0.5) << "\" fill=\"" << color(lo + (hi - lo) * (k + 0.5) / 50) << "\"/>";
+      << Num(size / 50.0 + 0.5) << "\" fill=\"" << HexColour(HeatColour(lo + (hi - lo) * (k + 0.5) / 50, lo, hi))
+      << "\"/>";
   s << "<text x=\"" << bx + 16 << "\" y=\"" << kTop + 8 << "\">" << TickText(hi, hi - lo) << "</text>"
     << "<text x=\"" << bx + 16 << "\" y=\"" << kTop + size << "\">" << TickText(lo, hi - lo) << "</text>";
   if (!o.x_label.empty())
@@ -283,6 +286,35 @@ std::string Heatmap(const std::vector<std::vector<double>>& values, const PlotOp
       << Escape(o.x_label) << "</text>";
   s << "</svg>";
   return s.str();
+}
+
+}  // namespace
+
+std::string Heatmap(const std::vector<std::vector<double>>& values, const PlotOptions& o,
+                    const std::vector<std::string>& labels) {
+  const size_t rows = values.size(), cols = rows ? values[0].size() : 0;
+  double lo = std::numeric_limits<double>::infinity(), hi = -lo;
+  for (const auto& r : values) Range(r, &lo, &hi);
+  Pad(&lo, &hi);
+  lo = o.y_min.value_or(lo);
+  hi = o.y_max.value_or(hi);
+  return HeatmapChart(std::max(rows, cols), lo, hi, o, labels, [&](std::ostringstream& s, int size) {
+    const double cell = rows && cols ? static_cast<double>(size) / std::max(rows, cols) : 0;
+    for (size_t i = 0; i < rows; ++i)
+      for (size_t j = 0; j < cols; ++j)
+        s << "<rect x=\"" << Num(kLeft + j * cell) << "\" y=\"" << Num(kTop + i * cell) << "\" width=\"" << Num(cell + 0.3)
+          << "\" height=\"" << Num(cell + 0.3) << "\" fill=\"" << HexColour(HeatColour(values[i][j], lo, hi))
+          << "\"><title>" << i << "," << j << ": " << values[i][j] << "</title></rect>";
+  });
+}
+
+std::string HeatmapOfImage(const std::string& href, size_t rows, const PlotOptions& o,
+                           const std::vector<std::string>& labels) {
+  GTH_CHECK(o.y_min && o.y_max) << "a heat map drawn from an image needs its value range";
+  return HeatmapChart(rows, *o.y_min, *o.y_max, o, labels, [&](std::ostringstream& s, int size) {
+    s << "<image x=\"" << kLeft << "\" y=\"" << kTop << "\" width=\"" << size << "\" height=\"" << size
+      << "\" preserveAspectRatio=\"none\" style=\"image-rendering:pixelated\" href=\"" << Escape(href) << "\"/>";
+  });
 }
 
 }  // namespace gth::svg

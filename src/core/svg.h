@@ -2,6 +2,8 @@
 // bar charts, histograms and heat maps. Output is a standalone <svg> element string.
 #pragma once
 
+#include <array>
+#include <cstdint>
 #include <optional>
 #include <string>
 #include <utility>
@@ -47,9 +49,18 @@ std::string BarChart(const std::vector<std::string>& categories, const std::vect
 
 std::string Histogram(const std::vector<double>& values, int bins, const PlotOptions& options);
 
-// values[row][col], coloured from low (dark) to high (bright); optional row/column tick labels.
+// values[row][col], one rectangle a cell (with its value as a tooltip), coloured by HeatColour
+// over their range (or [y_min, y_max] when set); optional row/column tick labels.
 std::string Heatmap(const std::vector<std::vector<double>>& values, const PlotOptions& options,
                     const std::vector<std::string>& labels = {});
+
+// The same chart of a rows x rows matrix too large for a rectangle a cell: `href` (a data: URL)
+// is an image of it coloured by HeatColour over [options.y_min, options.y_max] (both set).
+std::string HeatmapOfImage(const std::string& href, size_t rows, const PlotOptions& options,
+                           const std::vector<std::string>& labels = {});
+
+// A heat map's colour (R, G, B) of v in [lo, hi]: dark blue (low) to yellow (high).
+std::array<uint8_t, 3> HeatColour(double v, double lo, double hi);
 
 // Escapes &, <, >, " for text and attributes.
 std::string Escape(const std::string& text);

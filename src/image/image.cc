@@ -379,4 +379,15 @@ LoadedImage LoadImage(const std::string& path, const LoadOptions& options) {
   return DecodeImage(bytes.data(), bytes.size(), path, options);
 }
 
+std::vector<uint8_t> EncodePng(const RgbImage& image) {
+  GTH_CHECK(!image.empty()) << "EncodePng: empty image";
+  cv::Mat bgr;
+  cv::cvtColor(cv::Mat(image.height, image.width, CV_8UC3, const_cast<uint8_t*>(image.data.data())),
+               bgr, cv::COLOR_RGB2BGR);
+  std::vector<uint8_t> png;
+  GTH_CHECK(cv::imencode(".png", bgr, png))
+      << "EncodePng: OpenCV could not encode " << image.width << "x" << image.height;
+  return png;
+}
+
 }  // namespace gth::image

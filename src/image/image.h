@@ -72,7 +72,7 @@ struct LoadOptions {
   bool apply_exif_orientation = false;
   AlphaMode alpha = AlphaMode::kCompositeOnWhite;
   // Log the decoding libraries' messages (off for a file decoded again, whose messages were
-  // already heard).
+  // already heard, and where the caller logs LoadedImage::warnings itself).
   bool log_warnings = true;
 };
 
@@ -98,5 +98,8 @@ LoadedImage DecodeImage(const uint8_t* data,
                         size_t size,
                         const std::string& label,
                         const LoadOptions& options = {});
+
+// The PNG file of `image` (8-bit RGB, compressed), for pictures embedded in the reports.
+std::vector<uint8_t> EncodePng(const RgbImage& image);
 
 }  // namespace gth::image

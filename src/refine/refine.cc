@@ -666,6 +666,7 @@ void Summarize(const AcceptanceOptions& options,
   report.num_observations = final_stats.num_observations;
   report.num_points = static_cast<int>(rec.points3D.size());
   std::vector<double> changes;
+  std::vector<Notice> held;  // logged grouped by status: one line for many frames
   const std::map<image_t, int> anchored_counts = AnchoredObservations(rec);
   for (auto& [id, frame] : run->frames) {
     frame->num_anchored_observations = anchored_counts.count(id) ? anchored_counts.at(id) : 0;
@@ -679,11 +680,13 @@ void Summarize(const AcceptanceOptions& options,
     if (frame->status == FrameStatus::kOk) changes.push_back(rotation);
     report.num_frames_ok += frame->status == FrameStatus::kOk;
     if (frame->status != FrameStatus::kOk) {
-      GTH_LOG(kWarning) << "refine: image " << id << " '" << frame->name
-                        << "': " << FrameStatusName(frame->status) << " (" << frame->reason
-                        << "); it keeps its prior pose";
+      const std::string status = FrameStatusName(frame->status);
+      held.push_back({"refine: images that keep their prior pose (" + status + ")", frame->name,
+                      "refine: image " + std::to_string(id) + " '" + frame->name + "': " + status +
+                          " (" + frame->reason + "); it keeps its prior pose"});
     }
   }
+  LogGrouped(LogLevel::kWarning, held, "the refinement report's frames");
   report.median_rotation_change_deg = UpperMedian(changes);
   if (report.median_rotation_change_deg > options.warn_rotation_change_deg) {
     std::ostringstream w;

@@ -120,7 +120,8 @@ struct RefineReport {
 
   // The whole report as pretty-printed JSON (what refine_report.json holds).
   std::string ToJson() const;
-  // A few human-readable lines (counts, RMS, iterations, time, frames not refined).
+  // A few human-readable lines (counts, RMS, iterations, time, model-level warnings); the frames
+  // not refined were logged, grouped, as RefineReconstruction held them.
   std::string Summary() const;
 };
 

@@ -174,11 +174,6 @@ std::string RefineReport::Summary() const {
       << seconds.features << ", matching " << seconds.matching << ", verification "
       << seconds.verification << ", triangulation " << seconds.triangulation
       << ", bundle adjustment " << seconds.bundle_adjustment << ")\n";
-  for (const FrameReport& f : frames) {
-    if (f.status == FrameStatus::kOk) continue;
-    out << "refine: image " << f.image_id << " '" << f.name << "': " << FrameStatusName(f.status)
-        << " (" << f.reason << "), holds its prior pose\n";
-  }
   for (const std::string& w : warnings) out << "refine: warning: " << w << "\n";
   return out.str();
 }

@@ -8,7 +8,7 @@
 namespace gth::sfm {
 
 std::vector<NetworkCamera> DecodePoseEncoding(const Tensor& pose_enc, int width, int height,
-                                              std::vector<std::string>* warnings) {
+                                              std::vector<Notice>* warnings) {
   GTH_CHECK(pose_enc.ndim() == 2 && pose_enc.dim(1) == 9) << ShapeToString(pose_enc.shape());
   std::vector<NetworkCamera> cams(pose_enc.dim(0));
   for (int64_t f = 0; f < pose_enc.dim(0); ++f) {
@@ -25,12 +25,17 @@ std::vector<NetworkCamera> DecodePoseEncoding(const Tensor& pose_enc, int width,
     c.cam_from_world.rotation = Eigen::Quaterniond(r).normalized();
     c.cam_from_world.translation = Eigen::Vector3d(e[0], e[1], e[2]);
     double fov[2] = {e[7], e[8]};  // vertical, horizontal
-    for (double& v : fov) {
+    std::string clamped;  // both fields of view in one notice: one per frame
+    for (int k = 0; k < 2; ++k) {
+      double& v = fov[k];
       if (v >= kMinFov && v <= kMaxFov) continue;
-      if (warnings)
-        warnings->push_back("frame " + std::to_string(f) + ": predicted field of view " + std::to_string(v) +
-                            " rad is outside [1, 179] degrees; clamped");
+      clamped += (clamped.empty() ? "" : " and ") + std::to_string(v) + (k == 0 ? " rad vertical" : " rad horizontal");
       v = std::isfinite(v) ? std::clamp(v, kMinFov, kMaxFov) : kMaxFov / 2;
+    }
+    if (warnings && !clamped.empty()) {
+      const std::string frame = "frame " + std::to_string(f);
+      warnings->push_back({"frames whose predicted field of view is outside [1, 179] degrees (clamped)", frame,
+                           frame + ": predicted field of view " + clamped + " is outside [1, 179] degrees; clamped"});
     }
     const double fov_h = fov[0], fov_w = fov[1];
     c.fx = (width / 2.0) / std::tan(fov_w / 2.0);

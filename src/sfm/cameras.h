@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "colmap_plugin/reconstruction.h"
+#include "core/log.h"
 #include "core/tensor.h"
 #include "image/preprocess.h"
 
@@ -27,12 +28,12 @@ struct NetworkCamera {
 
 // pose_enc [S, 9] at network size (width, height) -> one camera per frame. The quaternion is
 // normalised as the reference's conversion does (R from s = 2 / |q|^2). A field of view outside
-// [kMinFov, kMaxFov] (an untrained or failing network) is clamped into it, with a message per frame
-// appended to *warnings (may be null).
+// [kMinFov, kMaxFov] (an untrained or failing network) is clamped into it, with one notice per
+// such frame appended to *warnings (may be null).
 constexpr double kMinFov = 0.0175;           // 1 degree
 constexpr double kMaxFov = 3.14159265 - kMinFov;  // 179 degrees
 std::vector<NetworkCamera> DecodePoseEncoding(const Tensor& pose_enc, int width, int height,
-                                              std::vector<std::string>* warnings = nullptr);
+                                              std::vector<Notice>* warnings = nullptr);
 
 // COLMAP PINHOLE parameters (fx, fy, cx, cy) in ORIGINAL image pixels for a network camera.
 Eigen::Vector4d PinholeInOriginal(const NetworkCamera& camera, const image::ImageGeometry& geometry);

@@ -232,18 +232,6 @@ colmap::Rigid3d RigidOf(const float* m, const std::string& label) {
   return out;
 }
 
-// The conversion's per-frame warnings: all in the report, the first few in the log.
-void WarnAll(const std::vector<std::string>& warnings, RunLog* log) {
-  constexpr size_t kLogged = 5;
-  for (size_t i = 0; i < warnings.size(); ++i) {
-    if (i < kLogged)
-      GTH_LOG(kWarning) << warnings[i];
-    else if (i == kLogged)
-      GTH_LOG(kWarning) << "... and " << warnings.size() - kLogged << " more such warnings (all in report.json)";
-    log->warnings.push_back(warnings[i]);
-  }
-}
-
 ImportedPredictions ReadPredictions(const PredictionArrays& a, const ImportPlan& p,
                                     const std::vector<image::ImageGeometry>& geometry, bool tracks, RunLog* log) {
   ImportedPredictions r;
@@ -257,9 +245,9 @@ ImportedPredictions ReadPredictions(const PredictionArrays& a, const ImportPlan&
   if (p.network == ImportNetwork::kPi3) {
     Pi3ConversionOptions conv;
     conv.content = geometry;
-    std::vector<std::string> warnings;
+    std::vector<Notice> warnings;
     fp = Pi3ToFramePredictions(t["local_points"], t["points"], t["conf"], t["camera_poses"], conv, &warnings);
-    WarnAll(warnings, log);
+    for (Notice& n : warnings) log->Warn(std::move(n));
     r.cameras_from = "camera_poses, intrinsics fitted to local_points";
     return r;
   }
@@ -283,9 +271,9 @@ ImportedPredictions ReadPredictions(const PredictionArrays& a, const ImportPlan&
     }
     r.cameras_from = "extrinsic, intrinsic";
   } else {
-    std::vector<std::string> warnings;
+    std::vector<Notice> warnings;
     fp.cameras = DecodePoseEncoding(t["pose_enc"], w, h, &warnings);
-    WarnAll(warnings, log);
+    for (Notice& n : warnings) log->Warn(std::move(n));
     r.cameras_from = "pose_enc";
   }
   if (t.count("depth")) fp.depth = t["depth"];
@@ -495,9 +483,9 @@ std::vector<image::ImageGeometry> ImportGeometry(const std::vector<std::array<in
 nlohmann::json RunImport(const ImportOptions& io) {
   io.Check();
   Timer total, t;
-  Stages stages;
   SfmOptions o = io.sfm;
   RunLog log;
+  Stages stages(&log);
   // Keys and shapes first (headers only), then the images, then the arrays' data.
   const PredictionArrays arrays(io.predictions);
   const ImportPlan plan = PlanImport(arrays, io);

@@ -134,7 +134,7 @@ class VggtNetwork : public Network {
         .total;
   }
   FramePredictions Run(const FrameSource& src, hunt::GlobalAttentionPlanner* planner, const NetworkRunOptions& o,
-                       NetworkRunStats* stats, std::vector<std::string>* warnings) const override {
+                       NetworkRunStats* stats, std::vector<Notice>* warnings) const override {
     const Processes single;
     const Processes& ps = o.processes ? *o.processes : single;
     const std::optional<hunt::StreamPlan> plan =
@@ -166,7 +166,7 @@ class VggtNetwork : public Network {
   }
 
  private:
-  FramePredictions Predictions(const FrameSource& src, const Tensor& pose_enc, std::vector<std::string>* warnings) const {
+  FramePredictions Predictions(const FrameSource& src, const Tensor& pose_enc, std::vector<Notice>* warnings) const {
     FramePredictions fp;
     fp.width = static_cast<int>(src.width);
     fp.height = static_cast<int>(src.height);
@@ -179,7 +179,7 @@ class VggtNetwork : public Network {
   // a time while the model is built.
   FramePredictions RunStreamed(const FrameSource& src, const hunt::StreamPlan& plan,
                                hunt::GlobalAttentionPlanner* planner, const NetworkRunOptions& o, const Processes& ps,
-                               NetworkRunStats* stats, std::vector<std::string>* warnings) const {
+                               NetworkRunStats* stats, std::vector<Notice>* warnings) const {
     const int s = static_cast<int>(src.frames);
     models::VggtStreamOptions so;
     so.run_point = o.point_map;
@@ -256,7 +256,7 @@ class Pi3Network : public Network {
     return models::EstimateVggtMemory(models::VggtConfig(), s, h, w, kv_rows, 0, parameter_count() * 4, false).total;
   }
   FramePredictions Run(const FrameSource& src, hunt::GlobalAttentionPlanner* planner, const NetworkRunOptions& o,
-                       NetworkRunStats* stats, std::vector<std::string>* warnings) const override {
+                       NetworkRunStats* stats, std::vector<Notice>* warnings) const override {
     const Processes single;
     const Processes& ps = o.processes ? *o.processes : single;
     const std::optional<hunt::StreamPlan> plan =
@@ -291,7 +291,7 @@ class Pi3Network : public Network {
   // converts each frame's outputs (its intrinsics fit) as the model builder reads them.
   FramePredictions RunStreamed(const FrameSource& src, const hunt::StreamPlan& plan,
                                hunt::GlobalAttentionPlanner* planner, const NetworkRunOptions& o, const Processes& ps,
-                               NetworkRunStats* stats, std::vector<std::string>* warnings) const {
+                               NetworkRunStats* stats, std::vector<Notice>* warnings) const {
     const int s = static_cast<int>(src.frames);
     models::Pi3Streamer streamer(model_, plan, src.height, src.width, {});
     RunFramePass(src, plan, &streamer, o, ps, stats);
@@ -302,7 +302,7 @@ class Pi3Network : public Network {
     const FrameCheckpoint& checkpoint = *o.checkpoint;
     const std::vector<image::ImageGeometry> geometry = o.geometry;
     // Frame f alone through the conversion (sfm/pi3_predictions.h).
-    auto convert = [&checkpoint, geometry, h, w](int f, std::vector<std::string>* messages) {
+    auto convert = [&checkpoint, geometry, h, w](int f, std::vector<Notice>* messages) {
       FrameRecord r = LoadChecked(checkpoint, f, {{"local_points", 3 * h * w}, {"points", 3 * h * w},
                                                   {"conf", h * w}, {"camera_pose", 16}});
       Pi3ConversionOptions conversion;

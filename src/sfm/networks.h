@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "core/log.h"
 #include "core/processes.h"
 #include "core/tensor.h"
 #include "hunt/plan.h"
@@ -91,7 +92,7 @@ class Network {
                                                            const hunt::HuntOptions& options, int batch) const = 0;
   // `planner` chooses each global layer's attention.
   virtual FramePredictions Run(const FrameSource& frames, hunt::GlobalAttentionPlanner* planner, const NetworkRunOptions& options,
-                               NetworkRunStats* stats, std::vector<std::string>* warnings) const = 0;
+                               NetworkRunStats* stats, std::vector<Notice>* warnings) const = 0;
 };
 
 // Binds the weights (throws gth::Error naming the file and the tensors on any mismatch).

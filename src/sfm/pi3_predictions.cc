@@ -123,7 +123,7 @@ FramePredictions Pi3ToFramePredictions(const Tensor& local_points,
                                        const Tensor& conf_logits,
                                        const Tensor& camera_poses,
                                        const Pi3ConversionOptions& options,
-                                       std::vector<std::string>* warnings,
+                                       std::vector<Notice>* warnings,
                                        std::vector<Pi3IntrinsicsFit>* fits) {
   options.Check();
   GTH_USER_CHECK(options.content.empty() || static_cast<int64_t>(options.content.size()) == local_points.dim(0))
@@ -174,11 +174,15 @@ FramePredictions Pi3ToFramePredictions(const Tensor& local_points,
     Pi3IntrinsicsFit fit;
     NetworkCamera cam = FitPi3Intrinsics(lp, fp.width, fp.height, options.intrinsics,
                                          mask.empty() ? nullptr : &mask, &fit);
-    if (fit.clamped && warnings)
-      warnings->push_back("frame " + std::to_string(options.first_frame + f) +
-                          ": the focal length fitted to Pi3's local points lies outside "
-                          "a [1, 179] degree field of view; clamped to fx " +
-                          std::to_string(cam.fx) + ", fy " + std::to_string(cam.fy));
+    if (fit.clamped && warnings) {
+      const std::string frame = "frame " + std::to_string(options.first_frame + f);
+      warnings->push_back({"frames whose focal length fitted to Pi3's local points lies outside a [1, 179] "
+                           "degree field of view (clamped)",
+                           frame,
+                           frame + ": the focal length fitted to Pi3's local points lies outside a [1, 179] "
+                                   "degree field of view; clamped to fx " +
+                               std::to_string(cam.fx) + ", fy " + std::to_string(cam.fy)});
+    }
     cam.cam_from_world = CamFromWorldOfPose(camera_poses.data() + 16 * f);
     fp.cameras.push_back(cam);
     if (fits) fits->push_back(fit);
@@ -188,7 +192,7 @@ FramePredictions Pi3ToFramePredictions(const Tensor& local_points,
 
 FramePredictions Pi3ToFramePredictions(const models::Pi3Outputs& o,
                                        const Pi3ConversionOptions& options,
-                                       std::vector<std::string>* warnings,
+                                       std::vector<Notice>* warnings,
                                        std::vector<Pi3IntrinsicsFit>* fits) {
   GTH_USER_CHECK(o.local_points.numel() && o.points.numel() && o.conf.numel() &&
                  o.camera_poses.numel())

@@ -53,19 +53,19 @@ struct Pi3IntrinsicsFit {
 };
 
 // local_points [S, H, W, 3], points [S, H, W, 3], conf logits [S, H, W] or [S, H, W, 1],
-// camera_poses [S, 4, 4] camera-to-world. Messages for clamped focal lengths are appended to
+// camera_poses [S, 4, 4] camera-to-world. A notice for each clamped focal length is appended to
 // *warnings; per-frame fit quality to *fits (both may be null). Throws gth::Error on bad shapes.
 FramePredictions Pi3ToFramePredictions(const Tensor& local_points,
                                        const Tensor& points,
                                        const Tensor& conf_logits,
                                        const Tensor& camera_poses,
                                        const Pi3ConversionOptions& options,
-                                       std::vector<std::string>* warnings = nullptr,
+                                       std::vector<Notice>* warnings = nullptr,
                                        std::vector<Pi3IntrinsicsFit>* fits = nullptr);
 // The same from a forward pass (needs the point, confidence and camera heads).
 FramePredictions Pi3ToFramePredictions(const models::Pi3Outputs& outputs,
                                        const Pi3ConversionOptions& options,
-                                       std::vector<std::string>* warnings = nullptr,
+                                       std::vector<Notice>* warnings = nullptr,
                                        std::vector<Pi3IntrinsicsFit>* fits = nullptr);
 
 // Pieces exposed for tests.

@@ -85,7 +85,7 @@ void RunSfmRank(const SfmOptions& o, const Processes& ps) {
   NetworkRunOptions run = ForwardOptions(o.network, o.memory, o.model.points, frames.geometry);
   run.checkpoint = &checkpoint;
   NetworkRunStats stats;
-  std::vector<std::string> warnings;
+  std::vector<Notice> warnings;
   net->Run(frames.source, &planner, run, &stats, &warnings);
 }
 
@@ -93,8 +93,8 @@ void RunSfmRank(const SfmOptions& o, const Processes& ps) {
 // the streamed pass's folder is held, so that the caller can say what a failure kept.
 nlohmann::json RunSfmRoot(const SfmOptions& o, const Processes& ps, std::unique_ptr<FrameCheckpoint>& checkpoint) {
   Timer total, t;
-  Stages stages;
   RunLog log;
+  Stages stages(&log);
   const InputChecks checks = InputChecksFor(o);
   // The output folder first (never over an input), then the images, checked before the weights.
   StagedDirectory out(o.output.dir, o.output.overwrite,

@@ -2,9 +2,12 @@
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
+#include <iomanip>
+#include <map>
 #include <sstream>
 
 #include "core/svg.h"
+#include "image/image.h"
 #include "sfm/viewer.h"
 
 namespace gth::sfm {
@@ -29,19 +32,118 @@ Eigen::MatrixX2d TopViewCoordinates(const std::vector<Eigen::Vector3d>& points,
 
 namespace {
 
-std::string Table(const nlohmann::json& obj) {
+// A value as a table cell shows it: a string as it is, anything else as JSON.
+std::string Text(const nlohmann::json& v) {
+  return v.is_string() ? v.get<std::string>()
+                       : v.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+}
+
+std::string Number(double v) {
   std::ostringstream s;
-  s << "<table>";
-  for (auto it = obj.begin(); it != obj.end(); ++it) {
-    s << "<tr><th>" << svg::Escape(it.key()) << "</th><td>";
-    if (it.value().is_string())
-      s << svg::Escape(it.value().get<std::string>());
-    else
-      s << svg::Escape(it.value().dump(-1, ' ', false, nlohmann::json::error_handler_t::replace));
-    s << "</td></tr>";
+  s << std::setprecision(4) << v;
+  return s.str();
+}
+
+// A list longer than this (one entry a frame) is summarised in its cell; report.json has it whole.
+constexpr size_t kListedInFull = 50;
+
+// How many entries, and what they hold: numbers' range and median; for objects (one a frame), each
+// field's values with their counts, or its first and last value where most differ.
+std::string ListSummary(const nlohmann::json& list) {
+  const std::string n = std::to_string(list.size());
+  const auto all = [&](auto is) { return std::all_of(list.begin(), list.end(), is); };
+  if (all([](const nlohmann::json& v) { return v.is_number(); })) {
+    std::vector<double> x;
+    for (const nlohmann::json& v : list) x.push_back(v.get<double>());
+    std::sort(x.begin(), x.end());
+    return n + " values: min " + Number(x.front()) + ", median " + Number(x[x.size() / 2]) +
+           ", max " + Number(x.back());
   }
+  if (!all([](const nlohmann::json& v) { return v.is_object(); }))
+    return n + " entries: " + Text(list[0]) + ", " + Text(list[1]) + ", ..., " + Text(list.back());
+  constexpr size_t kValuesNamed = 5;
+  std::map<std::string, std::map<std::string, int>> counts;  // field -> value -> entries
+  for (const nlohmann::json& entry : list)
+    for (auto it = entry.begin(); it != entry.end(); ++it) ++counts[it.key()][Text(it.value())];
+  std::string out = n + " entries";
+  for (const auto& [field, values] : counts) {
+    out += "; " + field + ": ";
+    if (values.size() > kValuesNamed) {
+      out += std::to_string(values.size()) + " different (" +
+             Text(list.front().value(field, nlohmann::json())) + " ... " +
+             Text(list.back().value(field, nlohmann::json())) + ")";
+      continue;
+    }
+    std::string named;
+    for (const auto& [value, count] : values)
+      named += (named.empty() ? "" : ", ") + value + " (" + std::to_string(count) + ")";
+    out += named;
+  }
+  return out;
+}
+
+// Words for a table's keys, in the order they are shown.
+using Labels = std::vector<std::pair<std::string, std::string>>;
+
+// `obj`'s keys and values as rows: first those with words in `labels`, showing them (the key as
+// their tooltip), then the others by key.
+std::string Table(const nlohmann::json& obj, const Labels& labels = {}) {
+  std::ostringstream s;
+  const auto row = [&](const std::string& th, const nlohmann::json& v) {
+    s << "<tr>" << th << "<td>"
+      << svg::Escape(v.is_array() && v.size() > kListedInFull
+                         ? ListSummary(v) + " (each in report.json)"
+                         : Text(v))
+      << "</td></tr>";
+  };
+  s << "<table>";
+  for (const auto& [key, words] : labels)
+    if (obj.contains(key))
+      row("<th title=\"" + svg::Escape(key) + "\">" + svg::Escape(words) + "</th>", obj[key]);
+  for (auto it = obj.begin(); it != obj.end(); ++it)
+    if (std::none_of(labels.begin(), labels.end(),
+                     [&](const auto& l) { return l.first == it.key(); }))
+      row("<th>" + svg::Escape(it.key()) + "</th>", it.value());
   s << "</table>";
   return s.str();
+}
+
+// report.json "counts" in words (sfm/stages.cc CountsJson).
+const Labels& CountLabels() {
+  static const Labels labels = {
+      {"images", "Images in the model"},
+      {"cameras", "Cameras"},
+      {"points3D", "Points in sparse/0 (seen in enough views)"},
+      {"observations", "Observations in sparse/0 (a point seen in an image)"},
+      {"points_ply", "Points in points.ply (every kept point)"},
+      {"observations_ply", "Observations of points.ply's points"},
+      {"candidate_pixels", "Pixels with a predicted depth (on the images)"},
+      {"after_confidence_filter", "Pixels confident enough to be kept"},
+      {"confidence_cutoff", "Confidence cut-off"},
+      {"skipped_files", "Other entries of the folder (not used)"},
+      {"skipped_images", "Unreadable images skipped"},
+      {"decoder_warnings", "Warnings of the image decoders"}};
+  return labels;
+}
+
+// The warnings grouped by kind: a lone one as it is, many of one kind as one line (GroupLine)
+// with their whole list behind a disclosure.
+std::string WarningsSection(const std::vector<Notice>& warnings) {
+  if (warnings.empty()) return "";
+  std::ostringstream h;
+  h << "<h2>Warnings</h2><ul>";
+  for (const std::vector<Notice>& group : GroupByKind(warnings)) {
+    if (group.size() == 1) {
+      h << "<li>" << svg::Escape(group[0].text) << "</li>";
+      continue;
+    }
+    h << "<li><details><summary>" << svg::Escape(GroupLine(group, "report.json and in this list"))
+      << "</summary><ul>";
+    for (const Notice& n : group) h << "<li>" << svg::Escape(n.text) << "</li>";
+    h << "</ul></details></li>";
+  }
+  h << "</ul>";
+  return h.str();
 }
 
 // The page's head: its title and style sheet.
@@ -120,9 +222,11 @@ std::string TopViewPlots(const colmap::Reconstruction& rec, const std::vector<in
   std::vector<Eigen::Vector3d> centres;
   std::vector<std::string> labels;
   std::vector<bool> is_anchor;
+  // About 50 frame numbers at most: more would cover the path.
+  const size_t label_step = std::max<size_t>(1, (rec.images.size() + 49) / 50);
   for (const auto& [id, img] : rec.images) {
     centres.push_back(img.ProjectionCenter());
-    labels.push_back(std::to_string(id - 1));
+    labels.push_back((id - 1) % label_step == 0 ? std::to_string(id - 1) : "");
     is_anchor.push_back(std::find(anchors.begin(), anchors.end(), static_cast<int>(id) - 1) !=
                         anchors.end());
   }
@@ -130,7 +234,8 @@ std::string TopViewPlots(const colmap::Reconstruction& rec, const std::vector<in
   svg::PlotOptions po;
   po.width = 520;
   po.height = 460;
-  po.title = "Camera positions from above (frame numbers; red = anchors)";
+  po.title = std::string("Camera positions from above (") + (label_step > 1 ? "some " : "") +
+             "frame numbers; red = anchors)";
   po.x_label = "principal direction 1";
   po.y_label = "principal direction 2";
   po.equal_aspect = true;
@@ -150,19 +255,41 @@ std::string ConfidenceHistogramSvg(const std::vector<double>& sample, double cut
   return svg::Histogram(sample, 40, po);
 }
 
-// The frames' descriptor similarity matrix as a heat map, frames labelled by number.
+// The frames' descriptor similarity matrix as a heat map, frames labelled by number: a rectangle
+// (and tooltip) a pair up to kMaxCells frames, above that an image (a pixel a pair, or the mean of
+// a block of pairs beyond kMaxPixels frames): a rectangle a pair of 1,000 frames would be 100 MB.
 std::string SimilarityHeatmapSvg(const Eigen::MatrixXf& similarity) {
-  std::vector<std::vector<double>> m(similarity.rows(), std::vector<double>(similarity.cols()));
-  for (int i = 0; i < similarity.rows(); ++i)
-    for (int c = 0; c < similarity.cols(); ++c) m[i][c] = similarity(i, c);
+  constexpr int kMaxCells = 48, kMaxPixels = 500;
+  const int n = static_cast<int>(similarity.rows());
   std::vector<std::string> labels;
-  for (int i = 0; i < similarity.rows(); ++i) labels.push_back(std::to_string(i));
+  for (int i = 0; i < n; ++i) labels.push_back(std::to_string(i));
   svg::PlotOptions po;
   po.width = 520;
   po.height = 480;
   po.title = "Frame descriptor similarity (cosine)";
   po.x_label = "frame";
-  return svg::Heatmap(m, po, labels);
+  if (n <= kMaxCells) {
+    std::vector<std::vector<double>> m(n, std::vector<double>(n));
+    for (int i = 0; i < n; ++i)
+      for (int c = 0; c < n; ++c) m[i][c] = similarity(i, c);
+    return svg::Heatmap(m, po, labels);
+  }
+  const int pool = (n + kMaxPixels - 1) / kMaxPixels, pixels = (n + pool - 1) / pool;
+  po.y_min = similarity.minCoeff();
+  po.y_max = similarity.maxCoeff();
+  image::RgbImage picture(pixels, pixels);
+  for (int y = 0; y < pixels; ++y)
+    for (int x = 0; x < pixels; ++x) {
+      const int rows = std::min(pool, n - y * pool), cols = std::min(pool, n - x * pool);
+      const double mean = similarity.block(y * pool, x * pool, rows, cols).cast<double>().mean();
+      const std::array<uint8_t, 3> c = svg::HeatColour(mean, *po.y_min, *po.y_max);
+      std::copy(c.begin(), c.end(), picture.Pixel(x, y));
+    }
+  if (pool > 1)
+    po.title += ", a pixel per " + std::to_string(pool) + " x " + std::to_string(pool) + " frames";
+  const std::vector<uint8_t> png = image::EncodePng(picture);
+  return svg::HeatmapOfImage("data:image/png;base64," + Base64(png.data(), png.size()), n, po,
+                             labels);
 }
 
 // The "Timings" section: seconds per stage as bars (the total left out), then the table.
@@ -190,12 +317,8 @@ std::string RenderReportHtml(const ReportData& d) {
   const nlohmann::json& j = d.json;
   h << "<h1>gth-sfm reconstruction</h1><p>" << svg::Escape(j.value("summary", std::string()))
     << "</p>";
-  if (j.contains("counts")) h << "<h2>Result</h2>" << Table(j["counts"]);
-  if (j.contains("warnings") && !j["warnings"].empty()) {
-    h << "<h2>Warnings</h2><ul>";
-    for (const auto& w : j["warnings"]) h << "<li>" << svg::Escape(w.get<std::string>()) << "</li>";
-    h << "</ul>";
-  }
+  if (j.contains("counts")) h << "<h2>Result</h2>" << Table(j["counts"], CountLabels());
+  h << WarningsSection(d.warnings);
   if (d.reconstruction)
     h << "<h2>3D view</h2>"
       << PointCloudViewerHtml(*d.reconstruction, d.dense ? *d.dense : *d.reconstruction, d.anchors);

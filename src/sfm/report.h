@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "colmap_plugin/reconstruction.h"
+#include "core/log.h"
 
 namespace gth::sfm {
 
@@ -22,6 +23,7 @@ struct ReportData {
   double confidence_cutoff = 0;
   const colmap::Reconstruction* reconstruction = nullptr;  // sparse/0
   const colmap::Reconstruction* dense = nullptr;           // points.ply's points (the 3D view; may be null)
+  std::vector<Notice> warnings;  // the run's (the HTML groups them by kind)
 };
 
 std::string RenderReportHtml(const ReportData& data);

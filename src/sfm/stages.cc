@@ -26,12 +26,47 @@ namespace fs = std::filesystem;
 
 namespace gth::sfm {
 
-void RunLog::Warn(const std::string& message) {
-  GTH_LOG(kWarning) << message;
-  warnings.push_back(message);
+RunLog::~RunLog() {
+  try {
+    Flush();
+  } catch (...) {  // nothing may leave a destructor; the run's own error is what counts
+  }
+}
+
+void RunLog::Warn(const std::string& text) {
+  GTH_LOG(kWarning) << text;
+  warnings_.push_back({text, "", text});
+}
+
+void RunLog::Warn(Notice notice) {
+  warnings_.push_back(notice);
+  pending_.push_back(std::move(notice));
+}
+
+void RunLog::Flush() {
+  LogGrouped(LogLevel::kWarning, pending_, "report.json");
+  pending_.clear();
+}
+
+nlohmann::json RunLog::TextsJson() const {
+  nlohmann::json texts = nlohmann::json::array();
+  for (const Notice& n : warnings_) texts.push_back(n.text);
+  return texts;
+}
+
+nlohmann::json RunLog::GroupsJson() const {
+  nlohmann::json groups = nlohmann::json::array();
+  for (const std::vector<Notice>& group : GroupByKind(warnings_)) {
+    if (group[0].subject.empty()) continue;  // one-off warnings
+    nlohmann::json subjects = nlohmann::json::array();
+    for (const Notice& n : group) subjects.push_back(n.subject);
+    groups.push_back({{"kind", group[0].kind}, {"count", group.size()}, {"subjects", subjects}});
+  }
+  return groups;
 }
 
 void Stages::Done(const std::string& name, Timer* t) {
+  log_->Flush();
   json_[name] = t->Seconds();
   GTH_LOG(kInfo) << "[" << name << "] " << t->Seconds() << " s";
   t->Restart();
@@ -118,13 +153,16 @@ InputImages ReadInputs(const InputOptions& o, const InputChecks& checks, PlacedP
   InputImages r;
   std::vector<std::string> paths =
       o.image_paths.empty() ? image::ListImages(o.image_dir, &r.skipped_files) : o.image_paths;
+  // Grouped by reason (a folder of images and their sidecar files is one line); each in the report.
+  std::vector<Notice> unused, suspicious;
   for (const image::SkippedFile& f : r.skipped_files) {
-    const std::string line = EscapeInvalidUtf8(f.name) + ": not used (" + f.reason + ")";
-    if (f.suspicious)
-      GTH_LOG(kWarning) << o.image_dir << "/" << line;
-    else
-      GTH_LOG(kInfo) << o.image_dir << "/" << line;
+    const std::string name = EscapeInvalidUtf8(f.name);
+    (f.suspicious ? suspicious : unused)
+        .push_back({o.image_dir + ": entries not used (" + f.reason + ")", name,
+                    o.image_dir + "/" + name + ": not used (" + f.reason + ")"});
   }
+  LogGrouped(LogLevel::kInfo, unused, "report.json");
+  LogGrouped(LogLevel::kWarning, suspicious, "report.json");
   {
     std::vector<std::string> kept;
     for (size_t i = 0; i < paths.size(); i += o.stride) kept.push_back(paths[i]);
@@ -145,13 +183,15 @@ InputImages ReadInputs(const InputOptions& o, const InputChecks& checks, PlacedP
 
   // Every image decoded once to check it, and placed for the network (and MegaLoc).
   const image::VggtPreprocessOptions& pre = checks.network_input;
+  image::LoadOptions load = pre.load;
+  load.log_warnings = false;  // heard through the run's log, grouped
   image::MegalocPreprocessOptions megaloc;
-  megaloc.load.log_warnings = false;  // heard in the first decode
+  megaloc.load.log_warnings = false;
   std::vector<std::string> rotated;
   Progress progress("decode", static_cast<int64_t>(paths.size()));
   for (size_t i = 0; i < paths.size(); ++i) {
     try {
-      const image::LoadedImage im = image::LoadImage(paths[i], pre.load);
+      const image::LoadedImage im = image::LoadImage(paths[i], load);
       int rw = 0, rh = 0;
       image::VggtResizedSize(im.rgb.width, im.rgb.height, pre, paths[i], &rw, &rh);
       if (pixels && checks.megaloc_input) {
@@ -172,8 +212,8 @@ InputImages ReadInputs(const InputOptions& o, const InputChecks& checks, PlacedP
                           {"bit_depth", im.source_bit_depth},
                           {"exif_orientation", im.exif_orientation}});
       if (im.exif_orientation != 1) rotated.push_back(name);
-      // Already logged by the decoder, one line each; counted for the report.
-      for (const std::string& n : im.warnings) log->warnings.push_back(paths[i] + ": " + n);
+      for (const std::string& n : im.warnings)
+        log->Warn({"images the decoder warned about (" + n + ")", name, paths[i] + ": " + n});
       r.decoder_warnings += static_cast<int64_t>(im.warnings.size());
       r.largest_original = std::max<int64_t>(r.largest_original, int64_t{im.rgb.width} * im.rgb.height);
       r.paths.push_back(paths[i]);
@@ -181,8 +221,8 @@ InputImages ReadInputs(const InputOptions& o, const InputChecks& checks, PlacedP
       r.sizes.push_back({im.rgb.width, im.rgb.height});
     } catch (const Error& e) {
       if (!o.skip_bad_images) throw Error(std::string(e.what()) + " (pass --skip-bad-images to skip it)");
-      GTH_LOG(kWarning) << "skipping " << e.what();
-      log->warnings.push_back(std::string("skipped ") + e.what());
+      log->Warn({"unreadable images skipped (--skip-bad-images)", EscapeInvalidUtf8(fs::path(paths[i]).filename().string()),
+                 std::string("skipped ") + e.what()});
     }
     progress.Update(static_cast<int64_t>(i + 1));
   }
@@ -357,8 +397,8 @@ ForwardResult RunForward(NetworkRunOptions run, const Network& net, const InputF
   run.progress = [&](int step, int total) { progress.Update(step, total); };
   ResetPeakRss();
   ForwardResult r;
-  const size_t warnings_before = log->warnings.size();
-  r.predictions = net.Run(frames.source, planner, run, &r.stats, &log->warnings);
+  std::vector<Notice> warnings;
+  r.predictions = net.Run(frames.source, planner, run, &r.stats, &warnings);
   progress.Finish();
   r.peak_rss = PeakRssBytes();
   const NetworkRunStats& st = r.stats;
@@ -368,7 +408,7 @@ ForwardResult RunForward(NetworkRunOptions run, const Network& net, const InputF
                                Gb(st.anchor_cache_bytes) + ", " + std::to_string(st.ranks) + " process(es), " +
                                std::to_string(st.frames_resumed) + " frame(s) resumed)"
                          : std::string());
-  for (size_t i = warnings_before; i < log->warnings.size(); ++i) GTH_LOG(kWarning) << log->warnings[i];
+  for (Notice& n : warnings) log->Warn(std::move(n));
   return r;
 }
 
@@ -396,9 +436,12 @@ ModelResult BuildModel(const BuildModelOptions& o, const image::LoadOptions& col
       bool shared = false;
       for (const auto& p2 : img.points2D) shared = shared || r.all_points.points3D.at(p2.point3D_id).track.size() > 1;
       if (!shared)
-        log->warnings.push_back(img.name +
-                                ": shares no point with another image (its predicted depth agrees with no other "
-                                "view); COLMAP's point_triangulator needs shared points in every image");
+        log->Warn({"images that share no point with another image (COLMAP's point_triangulator needs shared "
+                   "points in every image)",
+                   EscapeInvalidUtf8(img.name),
+                   img.name +
+                       ": shares no point with another image (its predicted depth agrees with no other view); "
+                       "COLMAP's point_triangulator needs shared points in every image"});
     }
   }
   r.min_track = o.max_track_views > 0 ? o.min_track_length : 1;
@@ -420,7 +463,7 @@ nlohmann::json RefineModel(const refine::RefineOptions& o, const std::string& im
   if (const std::optional<Sim3d> sim = EstimateSim3Umeyama(before, after))
     for (auto& [id, pt] : m->all_points.points3D) pt.xyz = *sim * pt.xyz;
   else
-    log->warnings.push_back("points.ply stays in the feed-forward frame (the camera centres do not fix a similarity)");
+    log->Warn("points.ply stays in the feed-forward frame (the camera centres do not fix a similarity)");
   colmap::WriteReconstruction((out / "feedforward").string(), m->model,
                               text ? colmap::Format::kText : colmap::Format::kBinary);
   m->model = std::move(refined);
@@ -526,13 +569,12 @@ nlohmann::json WriteOutputs(const SfmOptions& o, const fs::path& out, const RunS
   WriteSparseModel(out.string(), model, o.output.text);
   const size_t model_points = model.points3D.size();
   if (model_points == 0 && !rec.points3D.empty())
-    log->warnings.push_back("no point was seen in " + std::to_string(min_track) +
-                            " views: sparse/0 has cameras and poses only (points.ply has all " +
-                            std::to_string(rec.points3D.size()) +
-                            " points; --min-track-length 1 keeps single-view points)");
+    log->Warn("no point was seen in " + std::to_string(min_track) +
+              " views: sparse/0 has cameras and poses only (points.ply has all " +
+              std::to_string(rec.points3D.size()) + " points; --min-track-length 1 keeps single-view points)");
   if (min_track < 2)
-    log->warnings.push_back("single-view points are in sparse/0: COLMAP's bundle adjusters (point_triangulator, "
-                            "bundle_adjuster) reject points seen by one image");
+    log->Warn("single-view points are in sparse/0: COLMAP's bundle adjusters (point_triangulator, "
+              "bundle_adjuster) reject points seen by one image");
 
   nlohmann::json report;
   report["summary"] = std::to_string(rec.images.size()) + " images, " + std::to_string(model_points) +
@@ -558,12 +600,13 @@ nlohmann::json WriteOutputs(const SfmOptions& o, const fs::path& out, const RunS
   report["similarity"] = sim_rows;
   if (!run.refine.is_null()) report["refine"] = run.refine;
   report["counts"] = CountsJson(run);
-  report["warnings"] = log->warnings;
+  report["warnings"] = log->TextsJson();
+  report["warning_groups"] = log->GroupsJson();
   report["timings"] = run.timings;
   WriteTextFileAtomic((out / "report.json").string(),
                       report.dump(1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
   ReportData rd{report, similarity, run.anchors, run.inputs.names, build.confidence_sample, build.confidence_cutoff,
-                &model, &rec};
+                &model, &rec, log->warnings()};
   WriteTextFileAtomic((out / "report.html").string(), RenderReportHtml(rd));
   return report;
 }

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "colmap_plugin/reconstruction.h"
+#include "core/log.h"
 #include "core/timer.h"
 #include "hunt/plan.h"
 #include "image/list.h"
@@ -26,18 +27,40 @@
 
 namespace gth::sfm {
 
-// Warnings for report.json; Warn also logs them.
-struct RunLog {
-  std::vector<std::string> warnings;
-  void Warn(const std::string& message);
+// The run's warnings, every one kept for the reports. On stderr a one-off warning is logged at
+// once; one that can come per frame or file (a Notice) waits for the end of its stage (Flush) and
+// is logged grouped by kind, so that a thousand frames with one problem are one line.
+class RunLog {
+ public:
+  RunLog() = default;
+  RunLog(const RunLog&) = delete;
+  RunLog& operator=(const RunLog&) = delete;
+  ~RunLog();  // flushes: a run that fails still shows what it was warned about
+  void Warn(const std::string& text);
+  void Warn(Notice notice);
+  // Logs the notices since the last flush, one line per kind (core/log.h GroupLine).
+  void Flush();
+  const std::vector<Notice>& warnings() const { return warnings_; }
+  // report.json's "warnings" (every text, in order) and "warning_groups" (per kind: the count
+  // and the subjects).
+  nlohmann::json TextsJson() const;
+  nlohmann::json GroupsJson() const;
+
+ private:
+  std::vector<Notice> warnings_, pending_;
 };
 
 // Stage timings in order of execution, for the log and the report.
 class Stages {
  public:
-  // Records and logs `name`'s seconds on *t, then restarts it for the next stage.
+  explicit Stages(RunLog* log) : log_(log) {}
+  // Flushes the stage's warnings, records and logs `name`'s seconds on *t, then restarts it for
+  // the next stage.
   void Done(const std::string& name, Timer* t);
   nlohmann::json json_ = nlohmann::json::object();
+
+ private:
+  RunLog* log_;
 };
 
 // Sizes in the log: GB, or MB below 0.1 GB (so a small anchor cache does not read "0.0 GB").

@@ -3,6 +3,7 @@ gth_add_test(NAME core/safetensors_test SRCS safetensors_test.cc LIBS gth_core n
 gth_add_test(NAME core/fs_test SRCS fs_test.cc LIBS gth_core)
 gth_add_test(NAME core/parallel_test SRCS parallel_test.cc LIBS gth_core)
 gth_add_test(NAME core/svg_test SRCS svg_test.cc LIBS gth_core)
+gth_add_test(NAME core/log_test SRCS log_test.cc LIBS gth_core)
 gth_add_test(NAME core/memory_test SRCS memory_test.cc LIBS gth_core)
 gth_add_test(NAME core/utf8_test SRCS utf8_test.cc LIBS gth_core)
 gth_add_test(NAME core/npy_test SRCS npy_test.cc LIBS gth_core)

@@ -55,5 +55,22 @@ TEST(Histogram, CountsFallInTheirBins) {
   EXPECT_NEAR(h[1] / h[0], 1.5, 0.02);
 }
 
+// Both forms of a heat map share the colour scale: a cell's rectangle has the colour an image of
+// the same matrix would give its pixel.
+TEST(Heatmap, CellsAndTheImageFormShareTheColours) {
+  EXPECT_EQ(HeatColour(0, 0, 1), (std::array<uint8_t, 3>{68, 1, 84}));
+  EXPECT_EQ(HeatColour(1, 0, 1), (std::array<uint8_t, 3>{253, 231, 37}));
+  EXPECT_EQ(HeatColour(5, 2, 2), HeatColour(0, 0, 1));  // an empty range: the low end
+  PlotOptions o;
+  o.y_min = 0;
+  o.y_max = 1;
+  const std::string cells = Heatmap({{0, 1}, {1, 0}}, o);
+  EXPECT_NE(cells.find("fill=\"#fde725\"><title>0,1: 1</title>"), std::string::npos) << cells;
+  const std::string image = HeatmapOfImage("data:image/png;base64,AAAA", 2, o, {"0", "1"});
+  EXPECT_NE(image.find("href=\"data:image/png;base64,AAAA\""), std::string::npos) << image;
+  EXPECT_EQ(image.find("<title>"), std::string::npos);
+  EXPECT_NE(image.find(">1</text>"), std::string::npos);  // the tick labels
+}
+
 }  // namespace
 }  // namespace gth::svg

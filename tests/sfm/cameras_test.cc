@@ -36,10 +36,13 @@ TEST(DecodePoseEncoding, QuaternionTranslationAndFov) {
 TEST(DecodePoseEncoding, ClampsDegenerateFieldOfView) {
   Tensor e({1, 9});
   e[6] = 1;  // identity rotation, fov 0
-  std::vector<std::string> warnings;
+  std::vector<Notice> warnings;
   std::vector<NetworkCamera> c = DecodePoseEncoding(e, 100, 100, &warnings);
   EXPECT_TRUE(std::isfinite(c[0].fx));
-  EXPECT_EQ(warnings.size(), 2u);
+  // Both fields of view in one notice: one a frame, so that the frames can be counted.
+  ASSERT_EQ(warnings.size(), 1u);
+  EXPECT_EQ(warnings[0].subject, "frame 0");
+  EXPECT_NE(warnings[0].text.find("rad vertical and "), std::string::npos) << warnings[0].text;
 }
 
 // Hand-computed: 640x480 in crop mode -> 518x392 (no crop), so x = (u + 0.5) * 640 / 518.

@@ -66,7 +66,7 @@ struct Scene {
 
 TEST(Pi3Predictions, CentredModelRecoversTheIntrinsicsExactly) {
   Scene sc(/*centred=*/true);
-  std::vector<std::string> warnings;
+  std::vector<Notice> warnings;
   std::vector<Pi3IntrinsicsFit> fits;
   const FramePredictions fp = Pi3ToFramePredictions(sc.local, sc.points, sc.conf, sc.poses,
                                                     Pi3ConversionOptions(), &warnings, &fits);
@@ -200,12 +200,13 @@ TEST(Pi3Predictions, DegenerateFocalIsClampedWithAWarning) {
   Scene sc(/*centred=*/true);
   for (int64_t px = 0; px < kH * kW; ++px)
     sc.local[3 * px] = -sc.local[3 * px];  // frame 0 mirrored: fx < 0
-  std::vector<std::string> warnings;
+  std::vector<Notice> warnings;
   std::vector<Pi3IntrinsicsFit> fits;
   const FramePredictions fp = Pi3ToFramePredictions(sc.local, sc.points, sc.conf, sc.poses,
                                                     Pi3ConversionOptions(), &warnings, &fits);
   ASSERT_EQ(warnings.size(), 1u);
-  EXPECT_NE(warnings[0].find("frame 0"), std::string::npos) << warnings[0];
+  EXPECT_EQ(warnings[0].subject, "frame 0");
+  EXPECT_NE(warnings[0].text.find("frame 0: "), std::string::npos) << warnings[0].text;
   EXPECT_TRUE(fits[0].clamped);
   EXPECT_GT(fp.cameras[0].fx, 0);
   EXPECT_NEAR(fp.cameras[1].fx, sc.cams[1].fx, 1e-4 * sc.cams[1].fx);

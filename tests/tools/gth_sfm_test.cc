@@ -43,6 +43,15 @@ std::string TempleImage(int i) {
 
 bool HaveColmap() { return RunCommand("colmap -h > /dev/null") == 0; }
 
+// The lines of `text` that contain `what`.
+std::vector<std::string> LinesWith(const std::string& text, const std::string& what) {
+  std::vector<std::string> lines;
+  std::istringstream in(text);
+  for (std::string line; std::getline(in, line);)
+    if (line.find(what) != std::string::npos) lines.push_back(line);
+  return lines;
+}
+
 // The same images, poses and focal lengths in two models, within `tol` (relative).
 void ExpectSameCameras(const colmap::Reconstruction& a, const colmap::Reconstruction& b, double tol) {
   ASSERT_EQ(a.images.size(), b.images.size());
@@ -155,6 +164,80 @@ TEST_F(GthSfm, ReportThreeDViewMarksTheAnchors) {
   EXPECT_GT(red, 100) << "anchor frusta";
   EXPECT_GT(blue, 100) << "other frusta";
   EXPECT_GT(points, int64_t{img.rows} * img.cols / 100) << "points";
+}
+
+// A run of many frames as a user makes it (here 64; tools/bench-logs.sh measures 1,000), at the
+// default verbosity with stderr in a pipe: the tiny model's field of view is out of range in every
+// frame, which stderr says in one line with the count and the first frames, report.json keeps
+// every instance, and report.html groups them behind a disclosure, names its counts in words (the
+// JSON key as the tooltip), draws the similarity matrix as an image and renders headless quickly.
+TEST_F(GthSfm, ManyFramesWarnOnceAndTheReportStaysSmall) {
+  constexpr int kFrames = 64;
+  const fs::path images = tmp_.path() / "many", out = tmp_.path() / "many_out";
+  fs::create_directories(images);
+  for (int i = 0; i < kFrames; ++i)
+    fs::copy_file(TempleImage(1 + i % 16), images / ("copy" + std::to_string(i) + ".png"));
+  std::string log;
+  ASSERT_EQ(RunCommand("GTH_WEIGHTS=" + (tmp_.path() / "empty-cache").string() + " " + BinPath("gth-sfm") + " " +
+                           images.string() + " -o " + out.string() + TinyModel() + " --k 4 --max-points 5000 --threads 2",
+                       &log),
+            0)
+      << log;
+  const std::vector<std::string> fov = LinesWith(log, "field of view");
+  ASSERT_EQ(fov.size(), 1u) << log;
+  EXPECT_NE(fov[0].find("warning: frames whose predicted field of view is outside [1, 179] degrees (clamped): 64 "
+                        "(frame 0, frame 1, frame 2, frame 3, frame 4, ...), each in report.json"),
+            std::string::npos)
+      << fov[0];
+  EXPECT_LE(std::count(log.begin(), log.end(), '\n'), 60) << log;
+
+  const nlohmann::json report = nlohmann::json::parse(ReadTextFile((out / "report.json").string()));
+  int instances = 0;
+  for (const auto& w : report["warnings"]) instances += w.get<std::string>().find(": predicted field of view ") != std::string::npos;
+  EXPECT_EQ(instances, kFrames);
+  bool grouped = false;
+  for (const auto& g : report["warning_groups"])
+    if (g["kind"].get<std::string>().find("predicted field of view") != std::string::npos) {
+      grouped = true;
+      EXPECT_EQ(g["count"], kFrames);
+      EXPECT_EQ(g["subjects"].size(), static_cast<size_t>(kFrames));
+      EXPECT_EQ(g["subjects"][63], "frame 63");
+    }
+  EXPECT_TRUE(grouped) << report["warning_groups"].dump();
+
+  const std::string html = ReadTextFile((out / "report.html").string());
+  EXPECT_NE(html.find("<details><summary>frames whose predicted field of view is outside [1, 179] degrees (clamped): 64 "),
+            std::string::npos);
+  size_t listed = 0;
+  for (size_t at = html.find("<li>frame "); at != std::string::npos; at = html.find("<li>frame ", at + 1)) ++listed;
+  EXPECT_EQ(listed, static_cast<size_t>(kFrames));
+  // Every count in words, its key as the tooltip.
+  const size_t result = html.find("<h2>Result</h2>");
+  ASSERT_NE(result, std::string::npos);
+  const std::string table = html.substr(result, html.find("</table>", result) - result);
+  for (auto it = report["counts"].begin(); it != report["counts"].end(); ++it) {
+    EXPECT_NE(table.find("<th title=\"" + it.key() + "\">"), std::string::npos) << it.key();
+    EXPECT_EQ(table.find("<th>" + it.key() + "</th>"), std::string::npos) << it.key();
+  }
+  EXPECT_NE(table.find("<th title=\"points3D\">Points in sparse/0"), std::string::npos) << table;
+  EXPECT_NE(html.find("href=\"data:image/png;base64,"), std::string::npos) << "the similarity matrix as an image";
+  EXPECT_LT(fs::file_size(out / "report.html"), 2u << 20);
+
+  // The render's time less Chromium's start: an empty page's screenshot, just before.
+  const fs::path png = tmp_.path() / "many.png", blank = tmp_.path() / "blank.html";
+  std::ofstream(blank) << "<!DOCTYPE html><html><body></body></html>\n";
+  std::string dom;
+  double empty_seconds = 0, seconds = 0;
+  if (!testing::RenderInChromium("file://" + blank.string(), png.string(), &dom, 1200, 900, &empty_seconds))
+    GTEST_SKIP() << "chromium not found (apt install chromium)";
+  testing::RenderInChromium("file://" + fs::absolute(out / "report.html").string(), png.string(), &dom, 1200, 900,
+                            &seconds);
+  EXPECT_NE(dom.find("data-drawn-cameras=\"64\""), std::string::npos) << "the 3D view ran";
+  EXPECT_FALSE(cv::imread(png.string()).empty());
+  // 1.3 s over the empty page on the 2-core build VM with other jobs running: a bound for CI.
+  EXPECT_LT(seconds - empty_seconds, 5 * testing::TimeScale()) << seconds << " s, an empty page " << empty_seconds;
+  std::printf("report.html: %.0f KB, screenshot in %.1f s (an empty page: %.1f s)\n",
+              fs::file_size(out / "report.html") / 1e3, seconds, empty_seconds);
 }
 
 TEST_F(GthSfm, SingleImageTextAndPadMode) {
@@ -548,7 +631,8 @@ TEST_F(GthSfm, CorruptJpegsAndOddFilesAreNamed) {
   ASSERT_EQ(Sfm(dir.string() + " -o " + out.string() + TinyModel() + " --skip-bad-images --max-points 100", &log), 0)
       << log;
   EXPECT_NE(log.find("dangling.png: not used (broken symbolic link"), std::string::npos) << log;
-  EXPECT_NE(log.find("loop1.png: not used (symbolic link loop)"), std::string::npos) << log;
+  // The two loops, one reason: one line.
+  EXPECT_NE(log.find("entries not used (symbolic link loop): 2 (loop1.png, loop2.png)"), std::string::npos) << log;
   EXPECT_EQ(log.find("Corrupt JPEG data: "), log.find("b.jpg: corrupt JPEG data (libjpeg: Corrupt JPEG data") +
                                                  std::string("b.jpg: corrupt JPEG data (libjpeg: ").size())
       << "libjpeg printed on its own: " << log;
@@ -743,15 +827,6 @@ std::string FrameFile(int frame) {
   char name[32];
   std::snprintf(name, sizeof(name), "frame_%06d.bin", frame);
   return name;
-}
-
-// The lines of `text` that contain `what`.
-std::vector<std::string> LinesWith(const std::string& text, const std::string& what) {
-  std::vector<std::string> lines;
-  std::istringstream in(text);
-  for (std::string line; std::getline(in, line);)
-    if (line.find(what) != std::string::npos) lines.push_back(line);
-  return lines;
 }
 
 // What a crash of the storage leaves: one finished frame file with 64 bytes of its data flipped,
