@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <cstring>
+#include <fstream>
 #include <limits>
 #include <memory>
 
@@ -396,6 +397,28 @@ Tensor NpyArrays::GetFloat(const std::string& name) const {
   const std::string member = label_ + ":" + name + ".npy";
   ZipStream in(static_cast<zip_t*>(zip_), m.index, member);
   return ReadData(&in, h);
+}
+
+void WriteNpyFloat32(const std::string& path, const float* data, const Shape& shape) {
+  std::string dims;  // Python's tuple: "()", "(5,)", "(2, 3)"
+  for (size_t i = 0; i < shape.size(); ++i) dims += (i ? ", " : "") + std::to_string(shape[i]);
+  if (shape.size() == 1) dims += ",";
+  std::string header = "{'descr': '<f4', 'fortran_order': False, 'shape': (" + dims + "), }";
+  // Padded with spaces and a newline so that the data starts on a 64-byte boundary.
+  const size_t unpadded = kMagicBytes + 4 + header.size() + 1;
+  header.append((64 - unpadded % 64) % 64, ' ');
+  header += '\n';
+  GTH_CHECK_LE(header.size(), 0xffffu);
+  const uint8_t preamble[4] = {1, 0, static_cast<uint8_t>(header.size() & 0xff),
+                               static_cast<uint8_t>(header.size() >> 8)};
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  out.write(kMagic, kMagicBytes);
+  out.write(reinterpret_cast<const char*>(preamble), sizeof(preamble));
+  out << header;
+  out.write(reinterpret_cast<const char*>(data),
+            static_cast<std::streamsize>(ShapeNumel(shape) * sizeof(float)));
+  out.close();
+  GTH_USER_CHECK(out) << path << ": write failed";
 }
 
 }  // namespace gth

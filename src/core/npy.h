@@ -1,5 +1,5 @@
 // Reader for NumPy's array files: `.npy` (one array) and `.npz` (a zip archive of `.npy` files,
-// stored or deflated, as numpy.savez / savez_compressed write them).
+// stored or deflated, as numpy.savez / savez_compressed write them), and a float32 `.npy` writer.
 //
 // .npy layout (NumPy's format spec, versions 1.0, 2.0 and 3.0):
 //   "\x93NUMPY" major minor, header length (u16 LE in 1.0, u32 LE in 2.0/3.0), the header: a
@@ -68,5 +68,10 @@ class NpyArrays {
   std::string npy_path_;  // a single .npy
   std::map<std::string, Member> members_;
 };
+
+// Writes `data` (float32, C order, ShapeNumel(shape) values) as a format 1.0 `.npy`, as
+// numpy.save does. Plain writes, no fsync or rename: meant for the many files of a
+// StagedDirectory (core/fs.h). Throws gth::Error naming `path`.
+void WriteNpyFloat32(const std::string& path, const float* data, const Shape& shape);
 
 }  // namespace gth

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "core/check.h"
+#include "core/fs.h"
 #include "test_util.h"
 
 namespace gth {
@@ -66,6 +67,26 @@ TEST(Npz, SingleNpyFilesOfBothVersions) {
     const Tensor a = f.GetFloat(key);
     ASSERT_EQ(a.shape(), (Shape{2, 3, 4}));
     EXPECT_EQ(a[23], 23 * 0.5f - 3);
+  }
+}
+
+TEST(NpyWriter, WritesWhatNumpySaveWrites) {
+  // numpy.save's own file, written again from its array: the same bytes.
+  const std::string reference = DataPath("npy/single.npy");
+  const Tensor a = NpyArrays::Open(reference).GetFloat("single");
+  TempDirectory dir("npy_write");
+  const std::string path = (dir.path() / "a.npy").string();
+  WriteNpyFloat32(path, a.data(), a.shape());
+  EXPECT_EQ(ReadTextFile(path), ReadTextFile(reference));
+  // One axis ("(5,)") and none ("()"), read back, the data 64-byte aligned as NumPy's.
+  const float values[5] = {1, 2, 3, 4, 5};
+  for (const Shape& shape : {Shape{5}, Shape{}}) {
+    WriteNpyFloat32(path, values, shape);
+    const NpyArrays back = NpyArrays::Open(path);
+    EXPECT_EQ(back.Info("a").shape, shape);
+    EXPECT_EQ(back.Info("a").data_offset % 64, 0u);
+    const Tensor t = back.GetFloat("a");
+    for (int64_t i = 0; i < t.numel(); ++i) EXPECT_EQ(t[i], values[i]);
   }
 }
 

@@ -1,7 +1,7 @@
-# Synthetic scenes (known geometry) shared by the refinement tests.
+# The refinement tests' helpers around gth_synth's scenes (known geometry).
 add_library(gth_refine_test_util STATIC synthetic_scene.cc)
 target_include_directories(gth_refine_test_util PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} PRIVATE ${PROJECT_SOURCE_DIR}/tests)
-target_link_libraries(gth_refine_test_util PUBLIC gth_refine gth_colmap PRIVATE ${OpenCV_LIBS})
+target_link_libraries(gth_refine_test_util PUBLIC gth_synth gth_refine gth_colmap)
 
 gth_add_test(NAME refine/camera_models_test SRCS camera_models_test.cc
   LIBS gth_refine Ceres::ceres)

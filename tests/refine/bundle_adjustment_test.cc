@@ -20,10 +20,10 @@
 namespace gth::refine {
 namespace {
 
+using synth::MakeRing;
+using synth::RingOptions;
 using testing::ComparePoses;
-using testing::MakeRing;
 using testing::PerturbPoses;
-using testing::RingOptions;
 
 // Perturbs every point by Gaussian noise of `sigma` (world units).
 void PerturbPoints(double sigma, uint64_t seed, colmap::Reconstruction* rec) {

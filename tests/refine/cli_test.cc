@@ -19,15 +19,15 @@ class RefineCli : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     dir_ = new TempDirectory("refine_cli");
-    testing::RingOptions ring;
+    synth::RingOptions ring;
     ring.num_images = 6;
     ring.arc_deg = 60;
     ring.width = 480;
     ring.height_px = 360;
     ring.focal = 320;
-    colmap::Reconstruction rec = testing::MakeRing(ring);
-    testing::RenderTexturedScene(testing::MakeTexturedScene(6), rec,
-                                 (dir_->path() / "images").string());
+    colmap::Reconstruction rec = synth::MakeRing(ring);
+    synth::RenderTexturedScene(synth::MakeTexturedScene(6), rec,
+                               (dir_->path() / "images").string());
     testing::PerturbPoses(2.0, 0.05, 7, &rec);
     colmap::WriteReconstruction((dir_->path() / "model").string(), rec, colmap::Format::kText);
   }

@@ -277,9 +277,9 @@ TEST(Triangulation, DltIsExactForExactObservations) {
 }
 
 TEST(Triangulation, TracksFromExactPosesReproduceThePointsAndRejectBadObservations) {
-  testing::RingOptions ring;
+  synth::RingOptions ring;
   ring.num_images = 8;
-  colmap::Reconstruction gt = testing::MakeRing(ring);
+  colmap::Reconstruction gt = synth::MakeRing(ring);
   testing::AddProjectedPoints(200, 1.0, 0.0, 7, &gt);
   // Tracks from the model's own tracks; corrupt one observation of the first 20 points by 50 px.
   std::vector<Track> tracks;
@@ -313,9 +313,9 @@ TEST(Triangulation, TracksFromExactPosesReproduceThePointsAndRejectBadObservatio
 }
 
 TEST(Triangulation, CoLocatedCamerasGiveNoPoints) {
-  testing::RingOptions ring;
+  synth::RingOptions ring;
   ring.num_images = 5;
-  colmap::Reconstruction rec = testing::MakeRing(ring);
+  colmap::Reconstruction rec = synth::MakeRing(ring);
   for (auto& [id, image] : rec.images) {
     image.cam_from_world.translation = -(image.cam_from_world.rotation * Eigen::Vector3d(0, 0, 2));
   }

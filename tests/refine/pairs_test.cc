@@ -25,11 +25,11 @@ std::set<std::pair<image_t, image_t>> AsSet(const std::vector<ImagePair>& pairs)
 }
 
 TEST(SelectPairs, RingNeighboursByPose) {
-  testing::RingOptions ring;
+  synth::RingOptions ring;
   ring.num_images = 12;
   ring.target_jitter = 0;
   ring.height_jitter = 0;
-  const colmap::Reconstruction rec = testing::MakeRing(ring);
+  const colmap::Reconstruction rec = synth::MakeRing(ring);
   PairSelectionOptions options;
   options.num_pose_neighbors = 2;
   options.num_similar_images = 0;
@@ -44,7 +44,7 @@ TEST(SelectPairs, RingNeighboursByPose) {
 
 TEST(SelectPairs, ViewingAngleExcludesCamerasFacingAway) {
   // Camera 2 sits next to camera 1 but looks the other way; camera 3 is farther but parallel.
-  colmap::Reconstruction rec = testing::MakeRing(testing::RingOptions());
+  colmap::Reconstruction rec = synth::MakeRing(synth::RingOptions());
   colmap::Reconstruction three;
   three.cameras = rec.cameras;
   for (image_t id : {1u, 2u, 3u}) three.images[id] = rec.images.at(1);
@@ -72,7 +72,7 @@ TEST(SelectPairs, ViewingAngleExcludesCamerasFacingAway) {
 
 TEST(SelectPairs, CoLocatedCamerasAreRankedByViewingAngle) {
   // All centres at one point (a rotating camera): distances are all zero.
-  colmap::Reconstruction rec = testing::MakeRing(testing::RingOptions());
+  colmap::Reconstruction rec = synth::MakeRing(synth::RingOptions());
   colmap::Reconstruction spin;
   spin.cameras = rec.cameras;
   for (image_t id = 1; id <= 8; ++id) {
@@ -97,7 +97,7 @@ TEST(SelectPairs, CoLocatedCamerasAreRankedByViewingAngle) {
 
 TEST(SelectPairs, SimilarDescriptorsArePaired) {
   // Pose neighbours off; images 1 and 4 share their descriptors, 2 and 3 are unrelated noise.
-  colmap::Reconstruction rec = testing::MakeRing(testing::RingOptions());
+  colmap::Reconstruction rec = synth::MakeRing(synth::RingOptions());
   while (rec.images.size() > 4) rec.images.erase(std::prev(rec.images.end()));
   std::mt19937_64 rng(3);
   std::uniform_real_distribution<float> u(0, 1);
@@ -137,7 +137,7 @@ TEST(SelectPairs, SimilarDescriptorsArePaired) {
 
 TEST(SelectPairs, EmptyInputsGiveNoPairs) {
   EXPECT_TRUE(SelectPairs(PairSelectionOptions(), colmap::Reconstruction(), {}).empty());
-  colmap::Reconstruction one = testing::MakeRing(testing::RingOptions());
+  colmap::Reconstruction one = synth::MakeRing(synth::RingOptions());
   while (one.images.size() > 1) one.images.erase(std::prev(one.images.end()));
   EXPECT_TRUE(SelectPairs(PairSelectionOptions(), one, {}).empty());
   PairSelectionOptions bad;

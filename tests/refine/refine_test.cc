@@ -36,11 +36,11 @@ class RingScene : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     dir_ = new TempDirectory("refine_ring");
-    testing::RingOptions ring;
+    synth::RingOptions ring;
     ring.shared_camera = true;
-    gt_ = new colmap::Reconstruction(testing::MakeRing(ring));
-    scene_ = new testing::TexturedScene(testing::MakeTexturedScene(3));
-    testing::RenderTexturedScene(*scene_, *gt_, dir_->path().string());
+    gt_ = new colmap::Reconstruction(synth::MakeRing(ring));
+    scene_ = new synth::TexturedScene(synth::MakeTexturedScene(3));
+    synth::RenderTexturedScene(*scene_, *gt_, dir_->path().string());
   }
   static void TearDownTestSuite() {
     delete scene_;
@@ -71,11 +71,11 @@ class RingScene : public ::testing::Test {
   }
   static TempDirectory* dir_;
   static colmap::Reconstruction* gt_;
-  static testing::TexturedScene* scene_;
+  static synth::TexturedScene* scene_;
 };
 TempDirectory* RingScene::dir_ = nullptr;
 colmap::Reconstruction* RingScene::gt_ = nullptr;
-testing::TexturedScene* RingScene::scene_ = nullptr;
+synth::TexturedScene* RingScene::scene_ = nullptr;
 
 TEST_F(RingScene, RecoversPosesFromThreeDegreesAndTenPercentOfTheBaseline) {
   colmap::Reconstruction rec = *gt_;
@@ -156,8 +156,8 @@ std::pair<int, int> RingScene::TrueMatches(const std::vector<VerifiedPair>& veri
     const colmap::Camera& camera = gt_->cameras.at(1);
     for (const FeatureMatch& m : v.inliers) {
       Eigen::Vector3d x;
-      if (!testing::RayCast(*scene_, camera, im1.cam_from_world,
-                            features.at(v.pair.image_id1).keypoints[m.idx1], &x)) {
+      if (!synth::RayCast(*scene_, camera, im1.cam_from_world,
+                          features.at(v.pair.image_id1).keypoints[m.idx1], &x)) {
         continue;
       }
       Eigen::Vector2d projected;
@@ -298,16 +298,16 @@ TEST(RefineRadial, TheRuleAddsDistortionWhenTheImagesHaveIt) {
   // feed-forward model's. RingScene's main test checks the other half: undistorted images get
   // no radial term.
   TempDirectory dir("refine_radial");
-  testing::RingOptions ring;
+  synth::RingOptions ring;
   ring.num_images = 12;
   ring.width = 480;
   ring.height_px = 360;
   ring.focal = 320;
   ring.shared_camera = true;
   ring.model = colmap::CameraModelId::kSimpleRadial;
-  colmap::Reconstruction gt = testing::MakeRing(ring);
+  colmap::Reconstruction gt = synth::MakeRing(ring);
   gt.cameras.at(1).params[3] = -0.12;
-  testing::RenderTexturedScene(testing::MakeTexturedScene(6), gt, dir.path().string());
+  synth::RenderTexturedScene(synth::MakeTexturedScene(6), gt, dir.path().string());
   colmap::Reconstruction rec = gt;
   rec.cameras.at(1).model_id = colmap::CameraModelId::kPinhole;
   rec.cameras.at(1).params = {320, 320, 240, 180};
@@ -328,14 +328,14 @@ struct SmallScene {
   TempDirectory dir{"refine_small"};
   colmap::Reconstruction gt;
   SmallScene() {
-    testing::RingOptions ring;
+    synth::RingOptions ring;
     ring.num_images = 6;
     ring.arc_deg = 50;
     ring.width = 480;
     ring.height_px = 360;
     ring.focal = 320;
-    gt = testing::MakeRing(ring);
-    testing::RenderTexturedScene(testing::MakeTexturedScene(4), gt, dir.path().string());
+    gt = synth::MakeRing(ring);
+    synth::RenderTexturedScene(synth::MakeTexturedScene(4), gt, dir.path().string());
   }
 };
 
@@ -411,12 +411,12 @@ TEST(RefineDegenerate, TooFewMatchesAreReportedPerFrame) {
 TEST(RefineDegenerate, AllCamerasAtOnePointTriangulateNothingAndKeepTheirPoses) {
   // A camera turning on the spot (a panorama): the images match, but no ray pair has an angle.
   TempDirectory dir("refine_spin");
-  testing::RingOptions ring;
+  synth::RingOptions ring;
   ring.num_images = 5;
   ring.width = 480;
   ring.height_px = 360;
   ring.focal = 320;
-  colmap::Reconstruction rec = testing::MakeRing(ring);
+  colmap::Reconstruction rec = synth::MakeRing(ring);
   const Eigen::Vector3d center(2.8, 0, 1.8);
   int k = 0;
   for (auto& [id, image] : rec.images) {
@@ -426,7 +426,7 @@ TEST(RefineDegenerate, AllCamerasAtOnePointTriangulateNothingAndKeepTheirPoses) 
     image.cam_from_world.rotation = q;
     image.cam_from_world.translation = -(q * center);
   }
-  testing::RenderTexturedScene(testing::MakeTexturedScene(5), rec, dir.path().string());
+  synth::RenderTexturedScene(synth::MakeTexturedScene(5), rec, dir.path().string());
   const colmap::Reconstruction initial = rec;
   const RefineReport report = RefineReconstruction(RefineOptions(), dir.path().string(), &rec);
   EXPECT_EQ(report.num_points, 0);
@@ -446,9 +446,9 @@ TEST(RefineDegenerate, BadInputIsAnErrorNamingTheProblem) {
     TempDirectory dir{"refine_bad"};
     colmap::Reconstruction gt;
   } s;
-  testing::RingOptions ring;
+  synth::RingOptions ring;
   ring.num_images = 3;
-  s.gt = testing::MakeRing(ring);
+  s.gt = synth::MakeRing(ring);
   for (const auto& [id, image] : s.gt.images) {
     cv::imwrite((s.dir.path() / image.name).string(), cv::Mat(48, 64, CV_8UC3, cv::Scalar::all(0)));
   }
@@ -495,9 +495,9 @@ TEST(RefineDegenerate, BadInputIsAnErrorNamingTheProblem) {
 }
 
 TEST(RefinePreparation, SharedIntrinsicsAndRadialUpgrade) {
-  testing::RingOptions ring;
+  synth::RingOptions ring;
   ring.num_images = 4;
-  colmap::Reconstruction rec = testing::MakeRing(ring);  // one PINHOLE camera per image
+  colmap::Reconstruction rec = synth::MakeRing(ring);  // one PINHOLE camera per image
   rec.cameras.at(2).params[0] = 440;
   rec.cameras.at(2).params[1] = 440;
   // Image 4 has another EXIF camera: it keeps its own.

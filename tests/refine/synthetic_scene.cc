@@ -1,21 +1,15 @@
 #include "synthetic_scene.h"
 
 #include <algorithm>
-#include <array>
 #include <cmath>
-#include <filesystem>
+#include <cstdlib>
 #include <limits>
 #include <map>
 #include <optional>
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
-#include <cstdlib>
 #include <random>
 #include <sstream>
 
-#include "core/check.h"
 #include "core/geometry.h"
-#include "core/parallel.h"
 #include "refine/camera_models.h"
 #include "test_util.h"
 
@@ -23,152 +17,13 @@ namespace gth::refine::testing {
 
 namespace {
 
-colmap::Rigid3d LookAt(const Eigen::Vector3d& center, const Eigen::Vector3d& target) {
-  const Eigen::Vector3d z = (target - center).normalized();
-  Eigen::Vector3d x = z.cross(Eigen::Vector3d::UnitZ());
-  if (x.norm() < 1e-9) x = Eigen::Vector3d::UnitX();
-  x.normalize();
-  const Eigen::Vector3d y = z.cross(x);
-  Eigen::Matrix3d world_from_cam;
-  world_from_cam << x, y, z;
-  colmap::Rigid3d pose;
-  pose.rotation = Eigen::Quaterniond(world_from_cam.transpose());
-  pose.translation = -(world_from_cam.transpose() * center);
-  return pose;
-}
-
 Eigen::Vector3d RandomUnit(std::mt19937_64& rng) {
   std::normal_distribution<double> n(0, 1);
   Eigen::Vector3d v = gth::testing::Draw3([&] { return n(rng); }, [&] { return n(rng); }, [&] { return n(rng); });
   return v.normalized();
 }
 
-// A random multi-scale texture: blobs and bars of log-uniform size (mostly small, so that most
-// SIFT keypoints are small-scale and their positions barely drift under perspective) over a
-// smooth random background, lightly blurred.
-cv::Mat RandomTexture(int size, cv::RNG& rng) {
-  cv::Mat tex(size, size, CV_8UC3);
-  rng.fill(tex, cv::RNG::UNIFORM, cv::Scalar::all(40), cv::Scalar::all(215));
-  cv::GaussianBlur(tex, tex, cv::Size(0, 0), size / 80.0);
-  const int num_marks = size * size / 300;
-  for (int i = 0; i < num_marks; ++i) {
-    const cv::Point c(rng.uniform(0, size), rng.uniform(0, size));
-    const cv::Scalar color(rng.uniform(0, 256), rng.uniform(0, 256), rng.uniform(0, 256));
-    const int r = static_cast<int>(std::exp(rng.uniform(std::log(2.0), std::log(size / 24.0))));
-    if (i % 3 == 0) {
-      cv::rectangle(tex, cv::Rect(c.x, c.y, r, r * rng.uniform(1, 3)), color, cv::FILLED);
-    } else {
-      cv::circle(tex, c, r, color, i % 5 == 0 ? 2 : cv::FILLED, cv::LINE_AA);
-    }
-  }
-  cv::GaussianBlur(tex, tex, cv::Size(0, 0), 0.8);
-  return tex;
-}
-
-const cv::Mat& Texture(const TexturedRectangle& r) {
-  return *static_cast<const cv::Mat*>(r.texture.get());
-}
-
-TexturedRectangle MakeRectangle(const Eigen::Vector3d& origin,
-                                const Eigen::Vector3d& u,
-                                const Eigen::Vector3d& v,
-                                int texture_size,
-                                cv::RNG& rng) {
-  TexturedRectangle r;
-  r.origin = origin;
-  r.u = u;
-  r.v = v;
-  r.normal = u.cross(v).normalized();
-  r.texture = std::make_shared<cv::Mat>(RandomTexture(texture_size, rng));
-  return r;
-}
-
-void AddBox(const Eigen::Vector3d& lo,
-            const Eigen::Vector3d& hi,
-            cv::RNG& rng,
-            std::vector<TexturedRectangle>* out) {
-  const Eigen::Vector3d d = hi - lo;
-  const Eigen::Vector3d ex(d.x(), 0, 0), ey(0, d.y(), 0), ez(0, 0, d.z());
-  const std::vector<std::array<Eigen::Vector3d, 3>> faces = {
-      {lo, ex, ez}, {lo + ey, ex, ez}, {lo, ey, ez}, {lo + ex, ey, ez}, {lo + ez, ex, ey}};
-  for (const auto& f : faces) out->push_back(MakeRectangle(f[0], f[1], f[2], 512, rng));
-}
-
-// Nearest hit along center + t ray, t > 0.
-const TexturedRectangle* Intersect(const TexturedScene& scene,
-                                   const Eigen::Vector3d& center,
-                                   const Eigen::Vector3d& ray,
-                                   double* t_hit,
-                                   double* a_hit,
-                                   double* b_hit) {
-  double best = 1e30;
-  const TexturedRectangle* hit = nullptr;
-  for (const TexturedRectangle& rect : scene.rectangles) {
-    const double denom = rect.normal.dot(ray);
-    if (std::abs(denom) < 1e-12) continue;
-    const double t = rect.normal.dot(rect.origin - center) / denom;
-    if (t <= 0 || t >= best) continue;
-    const Eigen::Vector3d q = center + t * ray - rect.origin;
-    const double a = q.dot(rect.u) / rect.u.squaredNorm();
-    const double b = q.dot(rect.v) / rect.v.squaredNorm();
-    if (a < 0 || a > 1 || b < 0 || b > 1) continue;
-    best = t;
-    hit = &rect;
-    *a_hit = a;
-    *b_hit = b;
-  }
-  *t_hit = best;
-  return hit;
-}
-
 }  // namespace
-
-colmap::Reconstruction MakeRing(const RingOptions& options) {
-  colmap::Reconstruction rec;
-  std::mt19937_64 rng(options.seed);
-  std::uniform_real_distribution<double> jitter(-1, 1);
-  for (int i = 0; i < options.num_images; ++i) {
-    const colmap::camera_t camera_id = options.shared_camera ? 1 : i + 1;
-    if (!rec.cameras.count(camera_id)) {
-      colmap::Camera camera;
-      camera.camera_id = camera_id;
-      camera.model_id = options.model;
-      camera.width = options.width;
-      camera.height = options.height_px;
-      const double cx = options.width / 2.0, cy = options.height_px / 2.0;
-      switch (options.model) {
-        case colmap::CameraModelId::kSimplePinhole:
-          camera.params = {options.focal, cx, cy};
-          break;
-        case colmap::CameraModelId::kSimpleRadial:
-          camera.params = {options.focal, cx, cy, 0};
-          break;
-        default:
-          camera.params = {options.focal, options.focal, cx, cy};
-          break;
-      }
-      rec.cameras[camera_id] = camera;
-    }
-    const double step = options.arc_deg >= 360
-                            ? options.arc_deg / options.num_images
-                            : options.arc_deg / std::max(1, options.num_images - 1);
-    const double angle = (i * step) * M_PI / 180.0;
-    const Eigen::Vector3d center(options.radius * std::cos(angle), options.radius * std::sin(angle),
-                                 options.height + options.height_jitter * jitter(rng));
-    const Eigen::Vector3d target =
-        options.target +
-        options.target_jitter * gth::testing::Draw3([&] { return jitter(rng); }, [&] { return jitter(rng); }, [&] { return 0.5 * jitter(rng); });
-    colmap::Image image;
-    image.image_id = i + 1;
-    image.camera_id = camera_id;
-    char name[32];
-    std::snprintf(name, sizeof(name), "img_%03d.png", i);
-    image.name = name;
-    image.cam_from_world = LookAt(center, target);
-    rec.images[image.image_id] = image;
-  }
-  return rec;
-}
 
 void AddProjectedPoints(
     int num_points, double extent, double noise_px, uint64_t seed, colmap::Reconstruction* rec) {
@@ -198,78 +53,6 @@ void AddProjectedPoints(
       image.points2D.push_back(p2);
     }
     rec->points3D[next_id++] = point;
-  }
-}
-
-TexturedScene MakeTexturedScene(uint64_t seed) {
-  cv::RNG rng(seed);
-  TexturedScene scene;
-  scene.rectangles.push_back(MakeRectangle(Eigen::Vector3d(-2.5, -2.5, 0), Eigen::Vector3d(5, 0, 0),
-                                           Eigen::Vector3d(0, 5, 0), 2048, rng));
-  AddBox({-1.2, -0.9, 0}, {-0.2, 0.3, 0.9}, rng, &scene.rectangles);
-  AddBox({0.3, -0.2, 0}, {1.1, 0.9, 1.3}, rng, &scene.rectangles);
-  AddBox({-0.4, 0.6, 0}, {0.2, 1.4, 0.5}, rng, &scene.rectangles);
-  return scene;
-}
-
-bool RayCast(const TexturedScene& scene,
-             const colmap::Camera& camera,
-             const colmap::Rigid3d& cam_from_world,
-             const Eigen::Vector2d& pixel,
-             Eigen::Vector3d* point_in_world) {
-  const Eigen::Vector2d n = PixelToNormalized(camera, pixel);
-  const Eigen::Vector3d ray =
-      cam_from_world.rotation.conjugate() * Eigen::Vector3d(n.x(), n.y(), 1);
-  const Eigen::Vector3d center = CameraCenter(cam_from_world);
-  double t, a, b;
-  if (!Intersect(scene, center, ray, &t, &a, &b)) return false;
-  *point_in_world = center + t * ray;
-  return true;
-}
-
-void RenderTexturedScene(const TexturedScene& scene,
-                         const colmap::Reconstruction& rec,
-                         const std::string& dir) {
-  std::filesystem::create_directories(dir);
-  for (const auto& [id, image] : rec.images) {
-    const colmap::Camera& camera = rec.cameras.at(image.camera_id);
-    const int w = static_cast<int>(camera.width), h = static_cast<int>(camera.height);
-    // 2x supersampling, then an area downscale (anti-aliasing).
-    constexpr int kSuper = 2;
-    cv::Mat big(h * kSuper, w * kSuper, CV_8UC3, cv::Scalar(20, 20, 20));
-    const Eigen::Vector3d center = CameraCenter(image.cam_from_world);
-    const Eigen::Quaterniond world_from_cam = image.cam_from_world.rotation.conjugate();
-    ParallelFor(big.rows, 16, [&](int64_t row_begin, int64_t row_end) {
-      for (int r = static_cast<int>(row_begin); r < row_end; ++r) {
-        for (int c = 0; c < big.cols; ++c) {
-          const Eigen::Vector2d pixel((c + 0.5) / kSuper, (r + 0.5) / kSuper);
-          const Eigen::Vector2d n = PixelToNormalized(camera, pixel);
-          const Eigen::Vector3d ray = world_from_cam * Eigen::Vector3d(n.x(), n.y(), 1);
-          double t, a, b;
-          const TexturedRectangle* hit = Intersect(scene, center, ray, &t, &a, &b);
-          if (!hit) continue;
-          // Bilinear texture lookup (texel centres at integer positions).
-          const cv::Mat& tex = Texture(*hit);
-          const double tx = a * (tex.cols - 1), ty = b * (tex.rows - 1);
-          const int x0 = std::min(static_cast<int>(tx), tex.cols - 2);
-          const int y0 = std::min(static_cast<int>(ty), tex.rows - 2);
-          const double fx = tx - x0, fy = ty - y0;
-          const cv::Vec3b& p00 = tex.at<cv::Vec3b>(y0, x0);
-          const cv::Vec3b& p01 = tex.at<cv::Vec3b>(y0, x0 + 1);
-          const cv::Vec3b& p10 = tex.at<cv::Vec3b>(y0 + 1, x0);
-          const cv::Vec3b& p11 = tex.at<cv::Vec3b>(y0 + 1, x0 + 1);
-          cv::Vec3b& out = big.at<cv::Vec3b>(r, c);
-          for (int k = 0; k < 3; ++k) {
-            const double value = (1 - fy) * ((1 - fx) * p00[k] + fx * p01[k]) +
-                                 fy * ((1 - fx) * p10[k] + fx * p11[k]);
-            out[k] = static_cast<uint8_t>(std::clamp(value + 0.5, 0.0, 255.0));
-          }
-        }
-      }
-    });
-    cv::Mat out;
-    cv::resize(big, out, cv::Size(w, h), 0, 0, cv::INTER_AREA);
-    GTH_CHECK(cv::imwrite((std::filesystem::path(dir) / image.name).string(), out));
   }
 }
 

@@ -1,71 +1,26 @@
-// Synthetic scenes with known geometry for the refinement tests: cameras on a ring (or a
-// trajectory) looking at the origin, either exact projected points or textured boxes rendered
-// with OpenCV; pose perturbation; and a private Sim(3) alignment for measuring pose errors.
+// The refinement tests' helpers around the synthetic scenes of gth_synth (the ring of cameras,
+// the textured boxes and their renders: synth/trajectory.h, synth/render.h): exact projected
+// points, pose perturbation, and a private Sim(3) alignment for measuring pose errors.
 #pragma once
 
 #include <Eigen/Core>
 #include <cstdint>
-#include <memory>
 #include <set>
 #include <string>
 #include <vector>
 
 #include "colmap_plugin/reconstruction.h"
+#include "synth/render.h"
+#include "synth/scene.h"
+#include "synth/trajectory.h"
 
 namespace gth::refine::testing {
-
-struct RingOptions {
-  int num_images = 16;
-  double radius = 3.2;   // ring radius (world units)
-  double height = 2.2;   // camera height above the ground plane z = 0
-  double arc_deg = 360;  // < 360: cameras on an arc (a trajectory) instead of a full ring
-  Eigen::Vector3d target = Eigen::Vector3d(0, 0, 0.4);
-  // Each camera looks at target + a random offset of up to this size, and sits up to
-  // height_jitter above or below `height`. With all optical axes through one point the focal
-  // length is not observable (a critical configuration for self-calibration), so tests that
-  // refine intrinsics need the jitter.
-  double target_jitter = 0.6;
-  double height_jitter = 0.3;
-  uint64_t seed = 1;
-  int width = 640;
-  int height_px = 480;
-  double focal = 420;          // 74 degrees horizontal field of view at 640 px
-  bool shared_camera = false;  // one camera for all images, else one per image
-  colmap::CameraModelId model = colmap::CameraModelId::kPinhole;
-};
-
-// Cameras and images (named img_000.png, ...; ids 1..n), no points.
-colmap::Reconstruction MakeRing(const RingOptions& options);
 
 // Adds `num_points` points uniformly in the box [-extent, extent]^2 x [0, 2 extent] with an
 // observation in every image that sees them (inside the image, in front); observations get
 // Gaussian pixel noise of `noise_px`. Points seen by fewer than 2 images are dropped.
 void AddProjectedPoints(
     int num_points, double extent, double noise_px, uint64_t seed, colmap::Reconstruction* rec);
-
-// A textured ground plane (z = 0, 5 x 5 centred on the origin) and three textured boxes on it.
-struct TexturedRectangle {
-  Eigen::Vector3d origin, u, v;  // the points origin + a u + b v, a, b in [0, 1]
-  Eigen::Vector3d normal;
-  std::shared_ptr<void> texture;  // cv::Mat (kept opaque here)
-};
-struct TexturedScene {
-  std::vector<TexturedRectangle> rectangles;
-};
-TexturedScene MakeTexturedScene(uint64_t seed);
-
-// The first surface point hit by the ray through `pixel` (COLMAP pixel convention), if any.
-bool RayCast(const TexturedScene& scene,
-             const colmap::Camera& camera,
-             const colmap::Rigid3d& cam_from_world,
-             const Eigen::Vector2d& pixel,
-             Eigen::Vector3d* point_in_world);
-
-// Renders the images of `rec` (at their camera size) into `dir` as PNG, ray-casting every pixel
-// (2x2 supersampled) with depth ordering.
-void RenderTexturedScene(const TexturedScene& scene,
-                         const colmap::Reconstruction& rec,
-                         const std::string& dir);
 
 // Median over cameras of the distance to the nearest other camera (centres at the same point
 // excluded when possible).

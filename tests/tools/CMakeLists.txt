@@ -15,4 +15,4 @@ add_dependencies(gth_tools_gth_sfm_import_test gth-sfm)
 # Every program's answer to a bad command line (exit status 2, one line, nothing written).
 gth_add_test(NAME tools/cli_exit_test SRCS cli_exit_test.cc LIBS gth_core)
 add_dependencies(gth_tools_cli_exit_test gth-sfm gth-refine gth-compare gth-eval gth-run gth-bench
-  gth-descriptor-study)
+  gth-descriptor-study gth-synth)

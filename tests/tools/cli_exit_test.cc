@@ -106,6 +106,15 @@ std::vector<BadCommandLine> Cases() {
        study_in + " --scenes-config scenes.json --bogus"},
       {"gth-descriptor-study", "gth-descriptor-study", study_in},
       {"gth-descriptor-study", "gth-descriptor-study", study_in + " --scenes-config s.json --k 0"},
+      // gth-synth.
+      {"gth-synth", "gth-synth", "-o out --bogus"},
+      {"gth-synth", "gth-synth", "--frames 20"},
+      {"gth-synth", "gth-synth", "-o out --frames 9"},
+      {"gth-synth", "gth-synth", "-o out --frames 5001"},
+      {"gth-synth", "gth-synth", "-o out --trajectory spiral"},
+      {"gth-synth", "gth-synth", "-o out --width 0"},
+      {"gth-synth", "gth-synth", "-o out --focal -3"},
+      {"gth-synth", "gth-synth", "-o out --seed x"},
       // gth-bench and its benchmarks, which have no required argument.
       // The program's own options go before the benchmark, whose name the message then includes
       // (the parse has chosen it when the values are checked).
