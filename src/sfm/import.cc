@@ -524,14 +524,12 @@ nlohmann::json RunImport(const ImportOptions& io) {
   o.network.mode = layout == ImportLayout::kPad ? image::VggtMode::kPad : image::VggtMode::kCrop;
   o.network.kind = plan.network == ImportNetwork::kPi3 ? NetworkKind::kPi3 : NetworkKind::kVggt;
   if (plan.network == ImportNetwork::kVggt && arrays.Has("images")) {
-    image::LoadOptions load = checks.network_input.load;
-    load.log_warnings = false;
-    CheckSavedInput(arrays, plan, geometry, inputs.paths, load, &log);
+    CheckSavedInput(arrays, plan, geometry, inputs.paths, checks.Reread(), &log);
   }
   ImportedPredictions imported = ReadPredictions(arrays, plan, geometry, o.model.max_track_views > 0, &log);
   stages.Done("read_predictions", &t);
   const Eigen::MatrixXf related = ViewingDirectionSimilarity(imported.predictions.cameras);
-  ModelResult model = BuildModel(o.model, checks.network_input.load, std::move(imported.predictions), geometry,
+  ModelResult model = BuildModel(o.model, checks.Reread(), std::move(imported.predictions), geometry,
                                  inputs.paths, inputs.names, related, &log);
   stages.Done("build_model", &t);
   nlohmann::json refine;

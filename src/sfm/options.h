@@ -99,6 +99,13 @@ struct InputChecks {
   bool text_names = false;
   bool one_size = false;
   bool megaloc_input = false;
+  // How a later stage decodes an original again (the colours, the import's check): as the
+  // network's input was decoded, without repeating the decoder's messages heard in ReadInputs.
+  image::LoadOptions Reread() const {
+    image::LoadOptions load = network_input.load;
+    load.log_warnings = false;
+    return load;
+  }
 };
 InputChecks InputChecksFor(const SfmOptions& options);
 

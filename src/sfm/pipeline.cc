@@ -126,7 +126,7 @@ nlohmann::json RunSfmRoot(const SfmOptions& o, const Processes& ps, std::unique_
   ForwardResult forward = RunForward(ForwardOptions(o.network, o.memory, o.model.points, frames.geometry), *net,
                                      frames, memory, checkpoint.get(), &planner, &descriptors, &log);
   stages.Done("forward", &t);
-  ModelResult model = BuildModel(o.model, checks.network_input.load, std::move(forward.predictions),
+  ModelResult model = BuildModel(o.model, checks.Reread(), std::move(forward.predictions),
                                  frames.geometry, frames.paths, inputs.names, descriptors.similarity, &log);
   stages.Done("build_model", &t);
   pixels.reset();  // the network's input is done with

@@ -388,9 +388,7 @@ ModelResult BuildModel(const BuildModelOptions& o, const image::LoadOptions& col
   }
   ModelResult r;
   r.all_points = BuildReconstruction(o, fp, geometry, names, &r.stats);
-  image::LoadOptions load = colours;
-  load.log_warnings = false;  // heard once, in ReadInputs
-  ColourPoints(&r.all_points, [&](int frame) { return image::LoadImage(paths[frame], load).rgb; });
+  ColourPoints(&r.all_points, [&](int frame) { return image::LoadImage(paths[frame], colours).rgb; });
   if (o.max_track_views > 0) {
     for (const auto& [id, img] : r.all_points.images) {
       bool shared = false;

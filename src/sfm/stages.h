@@ -153,7 +153,7 @@ struct ModelResult {
   BuildModelStats stats;
   int min_track = 1;
 };
-// `colours`: how the originals are decoded for the points' colours.
+// `colours`: how the originals are decoded again for the points' colours (InputChecks::Reread).
 ModelResult BuildModel(const BuildModelOptions& o, const image::LoadOptions& colours, FramePredictions predictions,
                        const std::vector<image::ImageGeometry>& geometry, const std::vector<std::string>& paths,
                        const std::vector<std::string>& names, const Eigen::MatrixXf& similarity, RunLog* log);
