@@ -335,6 +335,18 @@ void DatabaseFromReconstructionOptions::Check() const {
       << "DatabaseFromReconstructionOptions.min_num_matches: must be >= 1, got " << min_num_matches;
 }
 
+TwoViewGeometry CalibratedTwoViewGeometry(const Camera& camera1, const Camera& camera2, const Rigid3d& cam2_from_cam1,
+                                          std::vector<FeatureMatch> inliers) {
+  TwoViewGeometry geometry;
+  geometry.config = static_cast<int>(TwoViewConfig::kCalibrated);
+  geometry.inlier_matches = std::move(inliers);
+  const Eigen::Matrix3d e = Skew(cam2_from_cam1.translation) * cam2_from_cam1.rotation.toRotationMatrix();
+  geometry.E = e;
+  geometry.F = CalibrationMatrix(camera2).inverse().transpose() * e * CalibrationMatrix(camera1).inverse();
+  geometry.cam2_from_cam1 = cam2_from_cam1;
+  return geometry;
+}
+
 Database DatabaseFromReconstruction(const Reconstruction& rec,
                                     const DatabaseFromReconstructionOptions& options) {
   options.Check();
@@ -390,17 +402,9 @@ Database DatabaseFromReconstruction(const Reconstruction& rec,
     rel.rotation = (q2 * q1.conjugate()).normalized();
     rel.translation =
         image2.cam_from_world.translation - rel.rotation * image1.cam_from_world.translation;
-    TwoViewGeometry geometry;
-    geometry.config = static_cast<int>(TwoViewConfig::kCalibrated);
-    geometry.inlier_matches = pair_matches;
-    Eigen::Matrix3d e = Skew(rel.translation) * rel.rotation.toRotationMatrix();
-    Eigen::Matrix3d k1 = CalibrationMatrix(rec.cameras.at(image1.camera_id));
-    Eigen::Matrix3d k2 = CalibrationMatrix(rec.cameras.at(image2.camera_id));
-    geometry.E = e;
-    geometry.F = k2.inverse().transpose() * e * k1.inverse();
-    geometry.cam2_from_cam1 = rel;
+    db.two_view_geometries[ids] = CalibratedTwoViewGeometry(
+        rec.cameras.at(image1.camera_id), rec.cameras.at(image2.camera_id), rel, pair_matches);
     db.matches[ids] = std::move(pair_matches);
-    db.two_view_geometries[ids] = std::move(geometry);
   }
   return db;
 }

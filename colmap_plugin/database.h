@@ -105,6 +105,12 @@ struct Database {
   void SetTwoViewGeometry(image_t image_id1, image_t image_id2, TwoViewGeometry geometry);
 };
 
+// A CALIBRATED two-view geometry from a known relative pose: E = [t]x R, F = K2^-T E K1^-1 (the
+// cameras' focal lengths and principal points), the pose itself, and these inliers (indices into
+// the keypoints of camera1's image, then camera2's).
+TwoViewGeometry CalibratedTwoViewGeometry(const Camera& camera1, const Camera& camera2, const Rigid3d& cam2_from_cam1,
+                                          std::vector<FeatureMatch> inliers);
+
 struct DatabaseFromReconstructionOptions {
   // Stored in cameras.prior_focal_length (default: the model's intrinsics are known).
   bool prior_focal_length = true;

@@ -280,11 +280,12 @@ struct RefineRun {
   }
 };
 
-// The first matches, verified, and their tracks.
+// The first matches, their last verification, and its tracks.
 struct Correspondences {
   FeatureMap features;
   std::vector<ImagePair> pairs;
   std::vector<PairMatches> matches;
+  std::vector<VerifiedPair> verified;
   std::vector<Track> tracks;
 };
 
@@ -392,10 +393,9 @@ Correspondences FindCorrespondences(const RefineOptions& options,
   for (const PairMatches& m : c.matches) report.num_pairs_matched += !m.matches.empty();
 
   timer.Restart();
-  const std::vector<VerifiedPair> verified =
-      VerifyMatches(options.verification, rec, c.features, c.matches);
+  c.verified = VerifyMatches(options.verification, rec, c.features, c.matches);
   report.seconds.verification = timer.Seconds();
-  for (const VerifiedPair& v : verified) {
+  for (const VerifiedPair& v : c.verified) {
     if (v.method == VerificationMethod::kRejected) continue;
     ++report.num_pairs_verified;
     report.num_pairs_initial_pose += v.method == VerificationMethod::kInitialPose;
@@ -412,7 +412,7 @@ Correspondences FindCorrespondences(const RefineOptions& options,
                  << report.num_pairs_ransac << " by RANSAC)";
 
   timer.Restart();
-  c.tracks = BuildTracks(verified, options.triangulation.min_track_length);
+  c.tracks = BuildTracks(c.verified, options.triangulation.min_track_length);
   report.seconds.tracks = timer.Seconds();
   report.num_tracks = static_cast<int>(c.tracks.size());
   return c;
@@ -706,7 +706,8 @@ void Summarize(const AcceptanceOptions& options,
 
 RefineReport RefineReconstruction(const RefineOptions& options,
                                   const std::string& image_dir,
-                                  colmap::Reconstruction* rec) {
+                                  colmap::Reconstruction* rec,
+                                  RefineMatches* matches) {
   GTH_CHECK(rec != nullptr);
   options.Check();
   Timer total;
@@ -740,6 +741,8 @@ RefineReport RefineReconstruction(const RefineOptions& options,
   }
   const InitialInRefined placement = HoldRejectedFrames(&run);
   Summarize(options.acceptance, placement, &run);
+  if (matches) *matches = {std::move(correspondences.features), std::move(correspondences.matches),
+                           std::move(correspondences.verified)};
   report.seconds.total = total.Seconds();
   return std::move(run.report);
 }

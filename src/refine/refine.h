@@ -27,6 +27,7 @@
 
 #include "colmap_plugin/reconstruction.h"
 #include "refine/bundle_adjustment.h"
+#include "refine/database.h"
 #include "refine/options.h"
 #include "refine/triangulation.h"
 
@@ -127,9 +128,10 @@ struct RefineReport {
 // Refines `rec` in place (see the file comment). Images are read from image_dir / image.name.
 // Throws gth::Error for invalid options, a missing or unreadable image file (naming it), or a
 // camera model refinement does not support; degenerate geometry is reported, never thrown.
-RefineReport RefineReconstruction(const RefineOptions& options,
-                                  const std::string& image_dir,
-                                  colmap::Reconstruction* rec);
+// `matches` (may be null) receives the features and matches, for the COLMAP database that
+// COLMAP's tools continue from (refine/database.h).
+RefineReport RefineReconstruction(const RefineOptions& options, const std::string& image_dir,
+                                  colmap::Reconstruction* rec, RefineMatches* matches = nullptr);
 
 // Parts of the preparation, exposed for tests. ShareIntrinsics merges the cameras of images with
 // equal camera model, size and `group` key (image id -> key; images missing from it: key "") into

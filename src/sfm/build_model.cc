@@ -500,11 +500,12 @@ colmap::Reconstruction DropShortTracks(const colmap::Reconstruction& rec, int mi
   return out;
 }
 
-void WriteSparseModel(const std::string& dir, const colmap::Reconstruction& model, bool text) {
+void WriteSparseModel(const std::string& dir, const colmap::Reconstruction& model, bool text, bool database) {
   const std::filesystem::path sparse = std::filesystem::path(dir) / "sparse" / "0";
   std::filesystem::create_directories(sparse);
   colmap::WriteReconstruction(sparse.string(), model,
                               text ? colmap::Format::kText : colmap::Format::kBinary);
+  if (!database) return;
   colmap::DatabaseFromReconstructionOptions dbo;
   dbo.matches_from_tracks = true;
   colmap::WriteDatabase(dir + "/database.db", colmap::DatabaseFromReconstruction(model, dbo));

@@ -90,9 +90,9 @@ void ColourPoints(colmap::Reconstruction* rec, const std::function<image::RgbIma
 // re-indexed so tracks and observations stay consistent.
 colmap::Reconstruction DropShortTracks(const colmap::Reconstruction& rec, int min_track_length);
 
-// Writes `model` into `dir`: sparse/0 (binary or text) and database.db (cameras, images, the
-// keypoints behind every observation, and the matches and two-view geometries the tracks imply,
-// with the model's ids).
-void WriteSparseModel(const std::string& dir, const colmap::Reconstruction& model, bool text);
+// Writes `model` into `dir`: sparse/0 (binary or text) and, with `database`, database.db
+// (cameras, images, the keypoints behind every observation, and the matches and two-view
+// geometries the tracks imply, with the model's ids).
+void WriteSparseModel(const std::string& dir, const colmap::Reconstruction& model, bool text, bool database);
 
 }  // namespace gth::sfm

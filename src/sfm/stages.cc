@@ -8,6 +8,7 @@
 #include <cstring>
 #include <optional>
 
+#include "colmap_plugin/database.h"
 #include "colmap_plugin/reconstruction_io.h"
 #include "core/check.h"
 #include "core/fs.h"
@@ -18,6 +19,7 @@
 #include "core/utf8.h"
 #include "image/image.h"
 #include "models/megaloc.h"
+#include "refine/database.h"
 #include "refine/refine.h"
 #include "sfm/descriptors.h"
 #include "sfm/report.h"
@@ -407,7 +409,10 @@ ModelResult BuildModel(const BuildModelOptions& o, const image::LoadOptions& col
 nlohmann::json RefineModel(const refine::RefineOptions& o, const std::string& image_dir, bool text, const fs::path& out,
                            ModelResult* m, RunLog* log) {
   colmap::Reconstruction refined = m->model;
-  const refine::RefineReport rr = refine::RefineReconstruction(o, image_dir, &refined);
+  refine::RefineMatches matches;
+  const refine::RefineReport rr = refine::RefineReconstruction(o, image_dir, &refined, &matches);
+  colmap::WriteDatabase((out / "database.db").string(), refine::RefinementDatabase(refined, matches));
+  m->database_written = true;
   GTH_LOG(kInfo) << rr.Summary();
   // The dense points follow the cameras (a similarity of the camera centres).
   std::vector<Eigen::Vector3d> before, after;
@@ -521,7 +526,7 @@ nlohmann::json WriteOutputs(const SfmOptions& o, const fs::path& out, const RunS
   const Eigen::MatrixXf& similarity = run.descriptors.similarity;
   const int min_track = run.model.min_track;
   colmap::WritePly((out / "points.ply").string(), rec);
-  WriteSparseModel(out.string(), model, o.output.text);
+  WriteSparseModel(out.string(), model, o.output.text, !run.model.database_written);
   const size_t model_points = model.points3D.size();
   if (model_points == 0 && !rec.points3D.empty())
     log->warnings.push_back("no point was seen in " + std::to_string(min_track) +

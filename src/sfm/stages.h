@@ -152,6 +152,7 @@ struct ModelResult {
   colmap::Reconstruction model;       // sparse/0: points seen in min_track views
   BuildModelStats stats;
   int min_track = 1;
+  bool database_written = false;  // the refinement wrote database.db (its SIFT matches)
 };
 // `colours`: how the originals are decoded again for the points' colours (InputChecks::Reread).
 ModelResult BuildModel(const BuildModelOptions& o, const image::LoadOptions& colours, FramePredictions predictions,
@@ -159,7 +160,8 @@ ModelResult BuildModel(const BuildModelOptions& o, const image::LoadOptions& col
                        const std::vector<std::string>& names, const Eigen::MatrixXf& similarity, RunLog* log);
 
 // 8. Refinement: bundle adjustment on SIFT tracks; the feed-forward model is written to
-// <out>/feedforward and the dense points follow the cameras. Returns refine_report's JSON.
+// <out>/feedforward, the refinement's database (refine/database.h) to <out>/database.db, and the
+// dense points follow the cameras. Returns refine_report's JSON.
 nlohmann::json RefineModel(const refine::RefineOptions& o, const std::string& image_dir, bool text,
                            const std::filesystem::path& out, ModelResult* model, RunLog* log);
 

@@ -21,3 +21,7 @@ gth_add_test(NAME refine/real_scenes_test SRCS real_scenes_test.cc
 # Feed-forward-like initial models made from the real scenes' ground truth (minutes).
 gth_add_test(NAME refine/initial_models_test SRCS initial_models_test.cc
   LIBS gth_refine gth_refine_test_util gth_colmap LABELS slow)
+# The refinement's COLMAP database, and COLMAP's mapper and point_triangulator on it.
+gth_add_test(NAME refine/database_test SRCS database_test.cc
+  LIBS gth_refine gth_refine_test_util gth_colmap_test_util LABELS colmap_binary)
+target_include_directories(gth_refine_database_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/colmap)

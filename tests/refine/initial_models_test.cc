@@ -13,7 +13,8 @@
 // Environment: GTH_REFINE_SCENES (default "templeSparseRing lego dinoSparseRing"),
 // GTH_REFINE_CASES (default the CI subset; "r:c:f" = rotation degrees, centre percent, focal
 // percent), GTH_REFINE_SEEDS (default "1"), GTH_REFINE_COLMAP=1 adds COLMAP's runs on the same
-// initial models, GTH_REFINE_BENCH_OUT=<file> writes the table as Markdown.
+// initial models, GTH_REFINE_MAPPER=1 adds `colmap mapper` on the refinement's database and COLMAP
+// from scratch, GTH_REFINE_BENCH_OUT=<file> writes the table as Markdown.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -32,6 +33,7 @@
 #include "core/log.h"
 #include "core/timer.h"
 #include "refine/camera_models.h"
+#include "refine/database.h"
 #include "refine/refine.h"
 #include "synthetic_scene.h"
 #include "test_util.h"
@@ -160,20 +162,26 @@ std::set<std::string> AdjustedFrames(const RefineReport& report) {
 }
 
 struct SceneRuns {
-  Row initial, refined, fixed_focal, colmap_known_poses;
-  bool has_colmap = false;
+  Row initial, refined, fixed_focal, colmap_known_poses, mapper_on_ours, colmap_from_scratch;
+  bool has_colmap = false, has_mapper = false;
   RefineReport report;
 };
 
-// COLMAP's own SIFT features and exhaustive matches of a scene, made once per scene and process.
-const std::string& ColmapDatabase(const std::string& scene) {
+// COLMAP's own SIFT features and exhaustive matches of a scene, made once per scene and process;
+// *seconds (when given) receives the time they took.
+const std::string& ColmapDatabase(const std::string& scene, double* seconds = nullptr) {
   static std::map<std::string, std::string> databases;
+  static std::map<std::string, double> durations;
   static TempDirectory* dir = new TempDirectory("initial_models_colmap");
   auto it = databases.find(scene);
-  if (it != databases.end()) return it->second;
+  if (it != databases.end()) {
+    if (seconds) *seconds = durations.at(scene);
+    return it->second;
+  }
   const std::string db = (dir->path() / (scene + ".db")).string();
   const std::string images = testing::SharedDataDir() + "/" + scene + "/images";
   std::string output;
+  Timer timer;
   EXPECT_EQ(gth::testing::RunCommand("colmap feature_extractor --database_path " + db +
                                          " --image_path " + images +
                                          " --ImageReader.single_camera 1"
@@ -187,7 +195,34 @@ const std::string& ColmapDatabase(const std::string& scene) {
                                      &output),
             0)
       << output;
+  durations[scene] = timer.Seconds();
+  if (seconds) *seconds = durations[scene];
   return databases[scene] = db;
+}
+
+// `colmap mapper` from a database (no matching step), compared with the ground truth; *seconds
+// receives its time. COLMAP failing is a result (no registered frame), not a test failure.
+testing::PoseErrors ColmapMapper(const std::string& scene, const std::string& db,
+                                 const colmap::Reconstruction& gt, double* seconds,
+                                 double* focal_error_percent) {
+  TempDirectory dir("initial_models_mapper");
+  std::string output;
+  Timer timer;
+  const bool ok = gth::testing::RunCommand("colmap mapper --database_path " + db + " --image_path " +
+                                               testing::SharedDataDir() + "/" + scene + "/images --output_path " +
+                                               dir.path().string(),
+                                           &output) == 0 &&
+                  fs::exists(dir.path() / "0" / "images.bin");
+  *seconds = timer.Seconds();
+  if (!ok) return {};
+  // The largest of the models the mapper made.
+  colmap::Reconstruction best;
+  for (int i = 0; fs::exists(dir.path() / std::to_string(i)); ++i) {
+    colmap::Reconstruction rec = colmap::ReadReconstruction((dir.path() / std::to_string(i)).string());
+    if (rec.images.size() > best.images.size()) best = std::move(rec);
+  }
+  *focal_error_percent = FocalErrorPercent(best, gt);
+  return testing::ComparePoses(best, gt);
 }
 
 // COLMAP's known-poses workflow on the initial model: point_triangulator (poses and intrinsics
@@ -247,10 +282,14 @@ SceneRuns RunCase(const std::string& scene, const Case& c, uint64_t seed, bool w
   SceneRuns runs;
   runs.initial = {scene, "initial model", c, seed, testing::ComparePoses(initial, gt),
                   FocalErrorPercent(initial, gt), -1, -1, static_cast<int>(gt.images.size()), {}};
-  auto refine = [&](const RefineOptions& options, const std::string& method, RefineReport* report) {
+  colmap::Reconstruction refined_model;
+  RefineMatches matches;
+  auto refine = [&](const RefineOptions& options, const std::string& method, RefineReport* report,
+                    bool keep = false) {
     colmap::Reconstruction rec = initial;
     Timer timer;
-    *report = RefineReconstruction(options, root + "/images", &rec);
+    *report = RefineReconstruction(options, root + "/images", &rec, keep ? &matches : nullptr);
+    if (keep) refined_model = rec;
     const double seconds = timer.Seconds();
     EXPECT_TRUE(colmap::ValidateReconstruction(rec).empty()) << scene;
     Row row{scene,
@@ -266,13 +305,45 @@ SceneRuns RunCase(const std::string& scene, const Case& c, uint64_t seed, bool w
     return row;
   };
   RefineOptions base;
-  runs.refined = refine(base, "**gth refine**", &runs.report);
+  const char* with_mapper = std::getenv("GTH_REFINE_MAPPER");
+  runs.has_mapper = with_mapper && std::string(with_mapper) == "1";
+  runs.refined = refine(base, "**gth refine**", &runs.report, runs.has_mapper);
   runs.initial.errors_on_adjusted = testing::ComparePoses(initial, gt, AdjustedFrames(runs.report));
   if (with_fixed_focal) {
     RefineOptions fixed = base;
     fixed.bundle_adjustment.refine_focal_length = false;
     RefineReport report;
     runs.fixed_focal = refine(fixed, "gth refine --fixed-focal", &report);
+  }
+  if (runs.has_mapper) {
+    // COLMAP's mapper carrying on from the refinement's database (refine/database.h), against
+    // COLMAP from scratch (its own features, exhaustive matching, mapper) on the same images.
+    TempDirectory dir("initial_models_ours");
+    const std::string db = (dir.path() / "database.db").string();
+    Timer timer;
+    colmap::WriteDatabase(db, RefinementDatabase(refined_model, matches));
+    const double write_seconds = timer.Seconds();
+    double seconds = 0, focal = 0;
+    runs.mapper_on_ours = {scene, "colmap mapper on gth's database", c, seed,
+                           ColmapMapper(scene, db, gt, &seconds, &focal), 0, 0, -1,
+                           static_cast<int>(gt.images.size()), {}};
+    runs.mapper_on_ours.focal_error_percent = focal;
+    runs.mapper_on_ours.seconds = seconds + write_seconds;
+    double matching_seconds = 0;
+    const std::string colmap_db = ColmapDatabase(scene, &matching_seconds);
+    runs.colmap_from_scratch = {scene, "COLMAP from scratch (extract, exhaustive match, mapper)", c, seed,
+                                ColmapMapper(scene, colmap_db, gt, &seconds, &focal), 0, 0, -1,
+                                static_cast<int>(gt.images.size()), {}};
+    runs.colmap_from_scratch.focal_error_percent = focal;
+    runs.colmap_from_scratch.seconds = matching_seconds + seconds;
+    std::printf("%s: colmap mapper on gth's database: %d of %d frames registered, rotation mean %.3f deg, "
+                "%.1f s (after gth refine's %.1f s); COLMAP from scratch: %d of %d, %.3f deg, %.1f s "
+                "(%.1f s extraction and matching)\n",
+                scene.c_str(), runs.mapper_on_ours.errors.num_images, runs.mapper_on_ours.frames,
+                runs.mapper_on_ours.errors.mean_rotation_deg, runs.mapper_on_ours.seconds, runs.refined.seconds,
+                runs.colmap_from_scratch.errors.num_images, runs.colmap_from_scratch.frames,
+                runs.colmap_from_scratch.errors.mean_rotation_deg, runs.colmap_from_scratch.seconds,
+                matching_seconds);
   }
   const char* with_colmap = std::getenv("GTH_REFINE_COLMAP");
   if (with_colmap && std::string(with_colmap) == "1") {
@@ -417,6 +488,10 @@ TEST(InitialModels, RefinementNeverMakesAFrameWorse) {
         rows.push_back(runs.refined);
         if (exact_focal) rows.push_back(runs.fixed_focal);
         if (runs.has_colmap) rows.push_back(runs.colmap_known_poses);
+        if (runs.has_mapper) {
+          rows.push_back(runs.mapper_on_ours);
+          rows.push_back(runs.colmap_from_scratch);
+        }
         std::printf("%s\n", Table({runs.initial, runs.refined}).c_str());
         std::fflush(stdout);
       }

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "../common/cli_parse.h"
+#include "colmap_plugin/database.h"
 #include "colmap_plugin/reconstruction_io.h"
 #include "core/check.h"
 #include "core/fs.h"
@@ -127,13 +128,15 @@ int RunRefineCommand(RefineCommand cmd, const std::string& command) {
     GTH_LOG(kInfo) << command << ": " << rec.images.size() << " images, " << rec.cameras.size()
                    << " cameras from " << cmd.model_dir;
 
-    const RefineReport report = RefineReconstruction(options, cmd.image_dir, &rec);
+    RefineMatches matches;
+    const RefineReport report = RefineReconstruction(options, cmd.image_dir, &rec, &matches);
 
     const fs::path model_dir = out.path() / "sparse" / "0";
     fs::create_directories(model_dir, ec);
     GTH_USER_CHECK(!ec) << model_dir.string() << ": cannot create (" << ec.message() << ")";
     colmap::WriteReconstruction(model_dir.string(), rec,
                                 cmd.text ? colmap::Format::kText : colmap::Format::kBinary);
+    colmap::WriteDatabase((out.path() / "database.db").string(), RefinementDatabase(rec, matches));
     WriteTextFileAtomic((out.path() / "refine_report.json").string(), report.ToJson());
     out.Commit();
     if (!cmd.quiet) {
