@@ -14,6 +14,7 @@
 
 #include "colmap_plugin/little_endian.h"
 #include "core/check.h"
+#include "core/fs.h"
 
 namespace fs = std::filesystem;
 
@@ -96,18 +97,31 @@ class Sqlite {
   void Exec(const std::string& sql) {
     char* err = nullptr;
     if (sqlite3_exec(db_, sql.c_str(), nullptr, nullptr, &err) != SQLITE_OK) {
-      std::string msg = err ? err : sqlite3_errmsg(db_);
+      std::string msg = Why(err ? err : sqlite3_errmsg(db_));
       sqlite3_free(err);
       GTH_FAIL() << label_ << ": " << msg << " (in: " << sql.substr(0, 60) << ")";
     }
   }
   [[noreturn]] void Fail(const std::string& context) const {
-    throw Error(label_ + ": " + context + ": " + sqlite3_errmsg(db_));
+    throw Error(label_ + ": " + context + ": " + Why(sqlite3_errmsg(db_)));
   }
   sqlite3* get() const { return db_; }
   const std::string& label() const { return label_; }
 
  private:
+  // SQLite's `message`, or for a failed write the system's reason and what to do (core/fs.h): a
+  // full disk is SQLITE_FULL (our files have no page limit), another failed write an I/O error
+  // whose errno the file keeps (sqlite3_system_errno is often cleared by the rollback that
+  // follows); the file-size limit is EFBIG.
+  std::string Why(const std::string& message) const {
+    const int code = sqlite3_extended_errcode(db_) & 0xff;
+    if (code == SQLITE_FULL) return DescribeWriteError(ENOSPC);
+    int err = 0;
+    if (code == SQLITE_IOERR &&
+        sqlite3_file_control(db_, "main", SQLITE_FCNTL_LAST_ERRNO, &err) == SQLITE_OK && err != 0)
+      return DescribeWriteError(err);
+    return message;
+  }
   sqlite3* db_ = nullptr;
   std::string label_;
 };
@@ -612,15 +626,15 @@ void SyncAndRename(const std::string& tmp, const std::string& path) {
   int fd = ::open(tmp.c_str(), O_RDONLY | O_CLOEXEC);
   GTH_USER_CHECK(fd >= 0) << path << ": cannot reopen the new database (" << std::strerror(errno)
                           << ")";
-  int rc = ::fsync(fd);
+  const int err = ::fsync(fd) == 0 ? 0 : errno;
   ::close(fd);
-  GTH_USER_CHECK(rc == 0) << path << ": fsync failed (" << std::strerror(errno) << ")";
+  GTH_USER_CHECK(err == 0) << path << ": fsync failed (" << DescribeWriteError(err) << ")";
   // A stale write-ahead log or journal next to `path` belongs to the old file; SQLite would
   // apply it to the new one.
   std::error_code ec;
   for (const char* suffix : {"-wal", "-shm", "-journal"}) fs::remove(path + suffix, ec);
   GTH_USER_CHECK(::rename(tmp.c_str(), path.c_str()) == 0)
-      << path << ": cannot rename into place (" << std::strerror(errno) << ")";
+      << path << ": cannot rename into place (" << DescribeWriteError(errno) << ")";
 }
 
 // --- ReadDatabase's steps: the file checked, then one table at a time. Each takes the path

@@ -1,9 +1,15 @@
 #include "test_util.h"
 
+#include <fcntl.h>
+#include <sched.h>
+#include <sys/mount.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
+#include <cerrno>
 #include <cstdio>
 #include <cstdlib>
+#include <cstring>
 #include <random>
 
 #include "core/check.h"
@@ -89,6 +95,64 @@ int RunCommand(const std::string& command, std::string* output) {
   if (output) *output = text;
   return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
 }
+
+namespace {
+
+// Enters a mount namespace of the calling thread's own, once: "" or what failed.
+const std::string& PrivateMounts() {
+  static const std::string why = []() -> std::string {
+    if (::unshare(CLONE_NEWNS) != 0)
+      return std::string("unshare(CLONE_NEWNS): ") + std::strerror(errno);
+    // Private, so that nothing mounted here propagates back to the namespace the test started in.
+    if (::mount("none", "/", nullptr, MS_REC | MS_PRIVATE, nullptr) != 0)
+      return std::string("making / private: ") + std::strerror(errno);
+    return "";
+  }();
+  return why;
+}
+
+}  // namespace
+
+SmallDisk::SmallDisk(const std::filesystem::path& dir, int64_t bytes) : dir_(dir) {
+  std::filesystem::create_directories(dir_);
+  why_ = PrivateMounts();
+  const std::string options = "size=" + std::to_string(bytes);
+  if (why_.empty() &&
+      ::mount("tmpfs", dir_.c_str(), "tmpfs", MS_NOSUID | MS_NODEV, options.c_str()) != 0)
+    why_ = "mount -t tmpfs: " + std::string(std::strerror(errno));
+  if (!why_.empty())
+    why_ = "no small file system of the test's own (" + why_ +
+           "; needs root where mounts are allowed)";
+}
+
+SmallDisk::~SmallDisk() {
+  if (ok()) ::umount2(dir_.c_str(), MNT_DETACH);
+}
+
+void SmallDisk::Fill() {
+  const std::string filler = (dir_ / "filler").string();
+  const int fd = ::open(filler.c_str(), O_WRONLY | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
+  ASSERT_GE(fd, 0) << filler << ": " << std::strerror(errno);
+  const std::string block(1 << 16, 'x');
+  while (::write(fd, block.data(), block.size()) > 0) {
+  }
+  EXPECT_EQ(errno, ENOSPC) << filler;
+  ::close(fd);
+}
+
+void SmallDisk::Free() {
+  std::error_code ec;
+  std::filesystem::remove(dir_ / "filler", ec);
+}
+
+FileSizeLimit::FileSizeLimit(int64_t bytes) {
+  ::getrlimit(RLIMIT_FSIZE, &saved_);
+  rlimit limit = saved_;
+  limit.rlim_cur = static_cast<rlim_t>(bytes);
+  EXPECT_EQ(::setrlimit(RLIMIT_FSIZE, &limit), 0) << std::strerror(errno);
+}
+
+FileSizeLimit::~FileSizeLimit() { ::setrlimit(RLIMIT_FSIZE, &saved_); }
 
 bool RenderInChromium(const std::string& url, const std::string& png, std::string* dom, int width, int height) {
   std::string chromium;

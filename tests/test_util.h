@@ -3,10 +3,12 @@
 #pragma once
 
 #include <gtest/gtest.h>
+#include <sys/resource.h>
 
 #include <Eigen/Core>
 
 #include <cstdint>
+#include <filesystem>
 #include <functional>
 #include <string>
 #include <vector>
@@ -51,6 +53,45 @@ double TimeScale();
 
 // Runs a shell command, returns its exit status; stdout+stderr captured into *output if given.
 int RunCommand(const std::string& command, std::string* output = nullptr);
+
+// A file system of its own for the full-disk tests: a tmpfs of `bytes` mounted at `dir` (created),
+// in a mount namespace that the calling thread enters on first use, so that no other process sees
+// it and it goes with the test process; the programs this thread starts see it. Needs
+// CAP_SYS_ADMIN: where the environment refuses a mount, ok() is false and why() says what failed
+// (for a GTEST_SKIP). Use it from the test's main thread.
+class SmallDisk {
+ public:
+  SmallDisk(const std::filesystem::path& dir, int64_t bytes);
+  ~SmallDisk();
+  SmallDisk(const SmallDisk&) = delete;
+  SmallDisk& operator=(const SmallDisk&) = delete;
+  bool ok() const { return why_.empty(); }
+  const std::string& why() const { return why_; }
+  const std::filesystem::path& path() const { return dir_; }
+  // Takes every free byte with a file of its own (the disk filling up under a running program);
+  // Free() removes it.
+  void Fill();
+  void Free();
+
+ private:
+  std::filesystem::path dir_;
+  std::string why_;
+};
+
+// This process's soft file-size limit (RLIMIT_FSIZE), which the programs it starts inherit, for
+// the object's lifetime. A write over it raises SIGXFSZ, which the programs ignore themselves
+// (core/interrupt.h) so that it fails with EFBIG; a test that writes over it in its own process
+// ignores SIGXFSZ first.
+class FileSizeLimit {
+ public:
+  explicit FileSizeLimit(int64_t bytes);
+  ~FileSizeLimit();
+  FileSizeLimit(const FileSizeLimit&) = delete;
+  FileSizeLimit& operator=(const FileSizeLimit&) = delete;
+
+ private:
+  rlimit saved_;
+};
 
 // Renders `url` in Debian's headless Chromium at width x height: a screenshot into `png` and, in
 // *dom, the document after its scripts ran. Returns false (and renders nothing) when no chromium

@@ -23,34 +23,43 @@ namespace gth {
 void WriteFileAtomic(const std::string& path, const void* data, size_t size) {
   std::string tmp = path + ".tmp-" + std::to_string(::getpid());
   int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-  GTH_USER_CHECK(fd >= 0) << path << ": cannot create (" << std::strerror(errno) << ")";
+  GTH_USER_CHECK(fd >= 0) << path << ": cannot create (" << DescribeWriteError(errno) << ")";
+  // The first error of the writes, the fsync and the close: a file system that allocates late
+  // (NFS, ext4's delayed allocation) may report a full disk only at the last two.
+  int err = 0;
   const char* p = static_cast<const char*>(data);
-  size_t left = size;
-  while (left > 0) {
+  for (size_t left = size; left > 0;) {
     ssize_t n = ::write(fd, p, left);
     if (n < 0 && errno == EINTR) continue;
     if (n <= 0) {
-      int err = errno;
-      ::close(fd);
-      ::unlink(tmp.c_str());
-      GTH_FAIL() << path << ": write failed (" << std::strerror(err) << ")";
+      err = n < 0 ? errno : ENOSPC;  // a write of nothing: no room
+      break;
     }
     p += n;
     left -= static_cast<size_t>(n);
   }
-  if (::fsync(fd) != 0 || ::close(fd) != 0) {
+  if (err == 0 && ::fsync(fd) != 0) err = errno;
+  if (::close(fd) != 0 && err == 0) err = errno;
+  if (err != 0) {
     ::unlink(tmp.c_str());
-    GTH_FAIL() << path << ": write failed (" << std::strerror(errno) << ")";
+    GTH_FAIL() << path << ": write failed (" << DescribeWriteError(err) << ")";
   }
   if (::rename(tmp.c_str(), path.c_str()) != 0) {
-    int err = errno;
+    err = errno;
     ::unlink(tmp.c_str());
-    GTH_FAIL() << path << ": cannot rename into place (" << std::strerror(err) << ")";
+    GTH_FAIL() << path << ": cannot rename into place (" << DescribeWriteError(err) << ")";
   }
 }
 
 void WriteTextFileAtomic(const std::string& path, const std::string& text) {
   WriteFileAtomic(path, text.data(), text.size());
+}
+
+std::string DescribeWriteError(int err) {
+  const std::string what = std::strerror(err);
+  if (err == ENOSPC || err == EDQUOT) return what + ": free some disk space";
+  if (err == EFBIG) return what + ": over this process's file-size limit (ulimit -f)";
+  return what;
 }
 
 std::string ReadTextFile(const std::string& path) {

@@ -9,10 +9,15 @@
 
 namespace gth {
 
-// Writes `size` bytes to `path` through `path.tmp-<pid>` + fsync + rename. Throws gth::Error.
+// Writes `size` bytes to `path` through `path.tmp-<pid>` + fsync + rename. Throws gth::Error
+// naming `path` and DescribeWriteError's reason; a failed write leaves no temporary file.
 void WriteFileAtomic(const std::string& path, const void* data, size_t size);
 void WriteTextFileAtomic(const std::string& path, const std::string& text);
 std::string ReadTextFile(const std::string& path);
+
+// A failed write's reason for the user: strerror(err), and for a full disk or quota (ENOSPC,
+// EDQUOT) or the file-size limit (EFBIG, "ulimit -f") what to do about it.
+std::string DescribeWriteError(int err);
 
 // Throws gth::Error when `output` is, or is an ancestor of, one of `inputs` or of the current
 // folder (after resolving symbolic links): replacing it would delete them. Missing inputs and

@@ -81,6 +81,8 @@ void InstallInterruptHandler(const std::string& program) {
   std::call_once(once, [&] {
     sigset_t set = InterruptSignals();
     pthread_sigmask(SIG_BLOCK, &set, nullptr);
+    // ulimit -f: a write error that names its file, not a death without a word (see the header).
+    ::signal(SIGXFSZ, SIG_IGN);
     const int copy = ::fcntl(2, F_DUPFD_CLOEXEC, 3);
     if (copy >= 0) g_stderr = copy;
     std::thread(HandleSignals, program, set).detach();
@@ -110,6 +112,7 @@ void ForgetOnInterrupt(const fs::path& path) {
 void UnblockInterruptSignalsInChild() {
   sigset_t set = InterruptSignals();
   sigprocmask(SIG_UNBLOCK, &set, nullptr);
+  ::signal(SIGXFSZ, SIG_DFL);
 }
 
 }  // namespace gth

@@ -7,6 +7,9 @@
 // for SIGTERM). A SIGKILL (the kernel's OOM killer) cannot be caught: StagedDirectory names the
 // staging folder such a run leaves behind at the next run instead.
 //
+// It also ignores SIGXFSZ, so that a write over the file-size limit (ulimit -f) fails with EFBIG
+// and is reported naming its file (core/fs.h DescribeWriteError) instead of killing the program.
+//
 // Without InstallInterruptHandler (libraries, tests) the signals keep their default action.
 #pragma once
 
@@ -30,8 +33,8 @@ void ForgetOnInterrupt(const std::filesystem::path& path);
 // (and removes it) or committed (and leaves it), never half-renamed.
 std::recursive_mutex& InterruptMutex();
 
-// Child processes inherit the blocked signal mask: call this in the child between fork and exec
-// (async-signal-safe) so that the child can be interrupted as usual.
+// Child processes inherit the blocked signal mask and the ignored SIGXFSZ: call this in the child
+// between fork and exec (async-signal-safe) so that the child starts with the default ones.
 void UnblockInterruptSignalsInChild();
 
 }  // namespace gth

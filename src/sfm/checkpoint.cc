@@ -239,12 +239,8 @@ void FrameCheckpoint::Save(const FrameRecord& frame) {
   for (const auto& [name, t] : frame.arrays)
     bytes.append(reinterpret_cast<const char*>(t.data()), sizeof(float) * t.numel());
   Put(&bytes, Fnv1a(bytes.data(), bytes.size()));
-  try {
-    WriteFileAtomic(FramePath(frame.frame).string(), bytes.data(), bytes.size());
-  } catch (const Error& e) {
-    GTH_FAIL() << "cannot save frame " << frame.frame << "'s checkpoint in " << dir_.string() << ": " << e.what()
-               << " (free some disk; the same command resumes)";
-  }
+  // A failed write (a full disk) leaves no partial file for a resume to trip on.
+  WriteFileAtomic(FramePath(frame.frame).string(), bytes.data(), bytes.size());
 }
 
 FrameRecord FrameCheckpoint::Load(int frame) const {

@@ -54,7 +54,8 @@ class FrameCheckpoint : public models::FrameSink {
   // Whether frame f's results are on disk (any rank's), as seen now.
   bool Has(int frame) const override;
   int CountFrames() const override;
-  // Atomic write; a full disk is one line naming the folder.
+  // Atomic write; a failure (a full disk) throws naming the file and its reason (core/fs.h
+  // WriteFileAtomic); sfm::RunSfm then says how many finished frames it kept.
   void Save(const FrameRecord& frame) override;
   // Reads and checks (size, header, checksum) frame f's results; throws gth::Error naming the file.
   FrameRecord Load(int frame) const;

@@ -172,8 +172,9 @@ nlohmann::json RunSfm(const SfmOptions& o) {
       checkpoint->Remove();
       throw;
     }
-    throw Error(std::string(e.what()) + " (" + std::to_string(kept) + " finished frame(s) kept in " +
-                checkpoint->dir().string() + ": the same command resumes)");
+    throw Error(std::string(e.what()) + "; " + std::to_string(kept) +
+                " finished frame(s) kept in " + checkpoint->dir().string() +
+                ": the same command resumes them");
   }
 }
 

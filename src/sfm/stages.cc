@@ -65,7 +65,7 @@ int64_t PlacedPixels::Write(const std::vector<uint8_t>& bytes) {
     const ssize_t n = ::pwrite(fd_, p, left, end_);
     if (n < 0 && errno == EINTR) continue;
     GTH_USER_CHECK(n > 0) << path_.string() << ": cannot keep the network's input pixels ("
-                          << std::strerror(n < 0 ? errno : ENOSPC) << ")";
+                          << DescribeWriteError(n < 0 ? errno : ENOSPC) << ")";
     p += n;
     end_ += n;
     left -= static_cast<size_t>(n);

@@ -5,6 +5,7 @@
 #include "colmap_plugin/database.h"
 
 #include <gtest/gtest.h>
+#include <signal.h>
 #include <sqlite3.h>
 
 #include <algorithm>
@@ -258,6 +259,42 @@ TEST(Database, WriteIsAtomicAndReplaces) {
   std::vector<std::string> names;
   for (const auto& e : fs::directory_iterator(tmp.path())) names.push_back(e.path().filename());
   EXPECT_EQ(names, std::vector<std::string>{"database.db"});
+}
+
+// Where a database with 1.6 MB of keypoints cannot be written over dir/database.db: one line
+// naming the file, the reason and what to do (`why`); the old file kept, no temporary or journal
+// left.
+void ExpectAFailedWriteLeavesTheOldDatabase(const fs::path& dir, const std::string& why) {
+  const std::string path = (dir / "database.db").string();
+  Database small;
+  small.cameras[1] = DatabaseCamera{Camera{1, CameraModelId::kPinhole, 10, 10, {1, 1, 5, 5}}, true};
+  small.images[1] = DatabaseImage{1, "a.png", 1, std::nullopt, std::nullopt};
+  WriteDatabase(path, small);
+  Database big = small;
+  big.keypoints[1] = Keypoints::Constant(200000, 2, 1.0f);
+  EXPECT_TRUE(ThrowsWith([&] { WriteDatabase(path, big); }, {path + ": ", why}));
+  EXPECT_EQ(ReadDatabase(path).images.size(), 1u);
+  EXPECT_TRUE(ReadDatabase(path).keypoints.empty());
+  std::vector<std::string> names;
+  for (const auto& e : fs::directory_iterator(dir)) names.push_back(e.path().filename());
+  EXPECT_EQ(names, std::vector<std::string>{"database.db"});
+}
+
+// The file-size limit is an I/O error to SQLite, with EFBIG; a full disk is SQLITE_FULL.
+TEST(Database, OverTheFileSizeLimit) {
+  TempDirectory tmp("colmap-db-limit");
+  ::signal(SIGXFSZ, SIG_IGN);  // as the programs do (core/interrupt.h)
+  gth::testing::FileSizeLimit limit(256 << 10);
+  ExpectAFailedWriteLeavesTheOldDatabase(
+      tmp.path(), "File too large: over this process's file-size limit (ulimit -f)");
+}
+
+TEST(Database, OnAFullDisk) {
+  TempDirectory tmp("colmap-db-full");
+  gth::testing::SmallDisk disk(tmp.path() / "disk", 256 << 10);
+  if (!disk.ok()) GTEST_SKIP() << disk.why();
+  ExpectAFailedWriteLeavesTheOldDatabase(disk.path(),
+                                         "No space left on device: free some disk space");
 }
 
 TEST(Database, ValidateFindsProblems) {

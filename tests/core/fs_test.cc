@@ -1,6 +1,7 @@
 #include "core/fs.h"
 
 #include <gtest/gtest.h>
+#include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -10,6 +11,7 @@
 
 #include "core/check.h"
 #include "core/log.h"
+#include "test_util.h"
 
 namespace fs = std::filesystem;
 
@@ -234,6 +236,39 @@ TEST(WriteFileAtomic, WritesAndReplaces) {
   WriteTextFileAtomic(p, "two");
   EXPECT_EQ(ReadTextFile(p), "two");
   EXPECT_THROW(WriteTextFileAtomic((tmp.path() / "missing/dir/f").string(), "x"), Error);
+}
+
+std::vector<std::string> Entries(const fs::path& dir) {
+  std::vector<std::string> names;
+  for (const auto& e : fs::directory_iterator(dir)) names.push_back(e.path().filename().string());
+  std::sort(names.begin(), names.end());
+  return names;
+}
+
+// Where 1 MB cannot be written over dir/f.bin: one line naming the file, the reason and what to
+// do (`why`); the old content kept, no temporary left.
+void ExpectAFailedWriteLeavesTheOldFile(const fs::path& dir, const std::string& why) {
+  const std::string path = (dir / "f.bin").string();
+  WriteTextFileAtomic(path, "old");
+  EXPECT_TRUE(testing::ThrowsWith([&] { WriteTextFileAtomic(path, std::string(1 << 20, 'x')); },
+                                  {path + ": write failed (" + why + ")"}));
+  EXPECT_EQ(ReadTextFile(path), "old");
+  EXPECT_EQ(Entries(dir), std::vector<std::string>{"f.bin"});
+}
+
+TEST(WriteFileAtomic, OverTheFileSizeLimit) {
+  TempDirectory tmp;
+  ::signal(SIGXFSZ, SIG_IGN);  // as the programs do (core/interrupt.h)
+  testing::FileSizeLimit limit(64 << 10);
+  ExpectAFailedWriteLeavesTheOldFile(
+      tmp.path(), "File too large: over this process's file-size limit (ulimit -f)");
+}
+
+TEST(WriteFileAtomic, OnAFullDisk) {
+  TempDirectory tmp;
+  testing::SmallDisk disk(tmp.path() / "disk", 256 << 10);
+  if (!disk.ok()) GTEST_SKIP() << disk.why();
+  ExpectAFailedWriteLeavesTheOldFile(disk.path(), "No space left on device: free some disk space");
 }
 
 }  // namespace

@@ -631,6 +631,11 @@ int CountFrameFiles(const fs::path& dir) {
   return n;
 }
 
+// The checkpoint folder beside `out` (sfm/checkpoint.h).
+fs::path CheckpointOf(const fs::path& out) {
+  return out.parent_path() / ("." + out.filename().string() + ".checkpoint");
+}
+
 // Byte equality of every file of two model folders (sparse/0, points.ply).
 void ExpectSameModelFiles(const fs::path& a, const fs::path& b) {
   for (const char* f : {"sparse/0/cameras.bin", "sparse/0/images.bin", "sparse/0/points3D.bin", "points.ply"})
@@ -709,7 +714,7 @@ int KillMidPass(const fs::path& tmp,
                 int at_least,
                 int frames,
                 std::vector<pid_t>* killed) {
-  const fs::path checkpoint = out.parent_path() / ("." + out.filename().string() + ".checkpoint");
+  const fs::path checkpoint = CheckpointOf(out);
   int finished = 0;
   for (int attempt = 0; attempt < 5 && (finished < at_least || finished >= frames); ++attempt) {
     fs::remove_all(out);
@@ -875,6 +880,142 @@ TEST_F(GthSfm, ChangedImagesAreNotResumed) {
   const fs::path reference = tmp_.path() / "reference";
   ASSERT_EQ(Sfm(args + " -o " + reference.string(), &log), 0) << log;
   ExpectSameModelFiles(out, reference);
+}
+
+// ------------------------------------------------------------------ a full disk
+
+// The run the full-disk cases stop: 4 frames (2 anchors) and 250,000 points, so that points.ply
+// (3.75 MB), its first output, is the largest file it writes: larger than a frame's checkpoint
+// (1.6 MB) and than the network's input pixels (2.4 MB), which the staging folder holds until the
+// model is built.
+std::string FullDiskArgs(const fs::path& images) {
+  return images.string() + TinyModel() + " --k 2 --max-points 250000";
+}
+
+// The one line of a run that a full disk stopped, checked for `parts` in order, the last at its
+// end; with it, no output folder, no staging folder and no partial frame file beside the output.
+void ExpectStoppedCleanly(const std::string& log,
+                          const fs::path& out,
+                          const std::vector<std::string>& parts) {
+  const std::vector<std::string> errors = LinesWith(log, "gth-sfm: error: ");
+  ASSERT_EQ(errors.size(), 1u) << log;
+  size_t at = 0;
+  for (const std::string& part : parts) {
+    at = errors[0].find(part, at);
+    ASSERT_NE(at, std::string::npos) << "missing '" << part << "' in order in: " << errors[0];
+  }
+  EXPECT_EQ(at + parts.back().size(), errors[0].size()) << errors[0];
+  EXPECT_FALSE(fs::exists(out));
+  for (const auto& e : fs::directory_iterator(out.parent_path()))
+    EXPECT_EQ(e.path().filename().string().find("." + out.filename().string() + ".tmp-"),
+              std::string::npos)
+        << e.path();
+  for (const auto& e : fs::directory_iterator(CheckpointOf(out)))
+    EXPECT_EQ(e.path().filename().string().find(".tmp-"), std::string::npos) << e.path();
+}
+
+// What the error line adds about the checkpoint folder beside `out`.
+std::string Kept(int frames, const fs::path& out) {
+  return "; " + std::to_string(frames) + " finished frame(s) kept in " +
+         CheckpointOf(out).string() + ": the same command resumes them";
+}
+
+// The same command once the limit is lifted or the space freed: every finished frame read back
+// whole (none damaged) and `resumed` of them skipped, the uninterrupted run's model.
+void ExpectResumedToTheSameModel(const std::string& log,
+                                 const fs::path& out,
+                                 const fs::path& reference,
+                                 int resumed) {
+  EXPECT_TRUE(LinesWith(log, "damaged").empty()) << log;
+  EXPECT_TRUE(LinesWith(log, "unfinished output").empty()) << log;
+  const nlohmann::json report = nlohmann::json::parse(ReadTextFile((out / "report.json").string()));
+  EXPECT_EQ(report["execution"]["frames_resumed"].get<int>(), resumed) << log;
+  ExpectSameModelFiles(out, reference);
+  EXPECT_FALSE(fs::exists(CheckpointOf(out)));
+}
+
+// Over the file-size limit (ulimit -f) while writing points.ply: the program ignores SIGXFSZ, so
+// the write fails (EFBIG) and says so in one line; the finished frames are kept and, without the
+// limit, the same command resumes them. Runs anywhere (no mount needed).
+TEST_F(GthSfm, FileSizeLimitWhileWritingTheOutputs) {
+  const std::string args = FullDiskArgs(Images(4));
+  const fs::path reference = tmp_.path() / "reference", out = tmp_.path() / "out";
+  std::string log;
+  ASSERT_EQ(Sfm(args + " -o " + reference.string(), &log), 0) << log;
+  {
+    testing::FileSizeLimit limit(static_cast<int64_t>(fs::file_size(reference / "points.ply")) - 1);
+    ASSERT_EQ(Sfm(args + " -o " + out.string(), &log), 1) << log;
+  }
+  const std::string too_large = "File too large: over this process's file-size limit (ulimit -f)";
+  ExpectStoppedCleanly(log, out,
+                       {"gth-sfm: error: " + (tmp_.path() / ".out.tmp-").string(),
+                        "/points.ply: write failed (" + too_large + ")" + Kept(4, out)});
+  ASSERT_EQ(Sfm(args + " -o " + out.string(), &log), 0) << log;
+  ExpectResumedToTheSameModel(log, out, reference, 2);
+}
+
+// Starts `args -o out`, stops it once `frames` frame files are finished, fills `disk` and lets it
+// go on; returns its exit status, and its log in *log. Its log and status go to `tmp`.
+int FillTheDiskAfter(testing::SmallDisk* disk,
+                     const fs::path& tmp,
+                     const std::string& args,
+                     const fs::path& out,
+                     int frames,
+                     std::string* log) {
+  static int run = 0;
+  const fs::path rc = tmp / ("fill-rc" + std::to_string(++run)), log_file = tmp / "fill.log";
+  const fs::path checkpoint = CheckpointOf(out);
+  const pid_t pid = StartSfm(args + " --quiet -o " + out.string(), log_file, rc);
+  for (int i = 0; i < 300000 && CountFrameFiles(checkpoint) < frames && !fs::exists(rc); ++i)
+    std::this_thread::sleep_for(std::chrono::microseconds(200));
+  ::kill(pid, SIGSTOP);
+  disk->Fill();
+  ::kill(pid, SIGCONT);
+  const int status = WaitForExit(rc);
+  *log = ReadTextFile(log_file.string());
+  return status;
+}
+
+// A full disk (a tmpfs of the test's own) while checkpointing: the disk fills up after three of
+// the four frames; then, with the space freed, while writing the outputs: it fills up again after
+// the last frame. Each time one line naming the file, the reason and what to do, the finished
+// frames kept whole, no output or staging folder; with the space freed again, the same command
+// resumes and writes the uninterrupted run's model.
+TEST_F(GthSfm, FullDiskWhileCheckpointingOrWritingTheOutputs) {
+  testing::SmallDisk disk(tmp_.path() / "disk", 32 << 20);
+  if (!disk.ok()) GTEST_SKIP() << disk.why();
+  const int n = 4;
+  const std::string args = FullDiskArgs(Images(n));
+  const fs::path reference = tmp_.path() / "reference", out = disk.path() / "out",
+                 checkpoint = disk.path() / ".out.checkpoint";
+  std::string log;
+  ASSERT_EQ(Sfm(args + " -o " + reference.string(), &log), 0) << log;
+
+  int status = 0, finished = 0;
+  for (int attempt = 0; attempt < 3 && (status == 0 || finished == n); ++attempt) {
+    disk.Free();
+    fs::remove_all(out);
+    fs::remove_all(checkpoint);  // each try from the start, so that it can stop mid-pass
+    status = FillTheDiskAfter(&disk, tmp_.path(), args, out, 3, &log);
+    finished = CountFrameFiles(checkpoint);
+  }
+  ASSERT_EQ(status, 1) << log;
+  ASSERT_EQ(finished, 3) << "every run finished its frames before the disk filled up";
+  const std::string full = "No space left on device: free some disk space";
+  ExpectStoppedCleanly(log, out,
+                       {"gth-sfm: error: " + (checkpoint / "frame_").string(),
+                        ".bin: write failed (" + full + ")" + Kept(3, out)});
+
+  disk.Free();
+  ASSERT_EQ(FillTheDiskAfter(&disk, tmp_.path(), args, out, n, &log), 1) << log;
+  EXPECT_TRUE(LinesWith(log, "damaged").empty()) << log;
+  ExpectStoppedCleanly(log, out,
+                       {"gth-sfm: error: " + (disk.path() / ".out.tmp-").string(),
+                        "/points.ply: write failed (" + full + ")" + Kept(n, out)});
+
+  disk.Free();
+  ASSERT_EQ(Sfm(args + " -o " + out.string(), &log), 0) << log;
+  ExpectResumedToTheSameModel(log, out, reference, n - 2);
 }
 
 // `mpirun -np 2`: rank 0 runs the anchors and sends their cache, both ranks share the frame pass,
