@@ -14,6 +14,7 @@
 
 #include "colmap_plugin/little_endian.h"
 #include "core/check.h"
+#include "core/fs.h"
 
 namespace fs = std::filesystem;
 
@@ -96,18 +97,31 @@ class Sqlite {
   void Exec(const std::string& sql) {
     char* err = nullptr;
     if (sqlite3_exec(db_, sql.c_str(), nullptr, nullptr, &err) != SQLITE_OK) {
-      std::string msg = err ? err : sqlite3_errmsg(db_);
+      std::string msg = Why(err ? err : sqlite3_errmsg(db_));
       sqlite3_free(err);
       GTH_FAIL() << label_ << ": " << msg << " (in: " << sql.substr(0, 60) << ")";
     }
   }
   [[noreturn]] void Fail(const std::string& context) const {
-    throw Error(label_ + ": " + context + ": " + sqlite3_errmsg(db_));
+    throw Error(label_ + ": " + context + ": " + Why(sqlite3_errmsg(db_)));
   }
   sqlite3* get() const { return db_; }
   const std::string& label() const { return label_; }
 
  private:
+  // SQLite's `message`, or for a failed write the system's reason and what to do (core/fs.h): a
+  // full disk is SQLITE_FULL (our files have no page limit), another failed write an I/O error
+  // whose errno the file keeps (sqlite3_system_errno is often cleared by the rollback that
+  // follows); the file-size limit is EFBIG.
+  std::string Why(const std::string& message) const {
+    const int code = sqlite3_extended_errcode(db_) & 0xff;
+    if (code == SQLITE_FULL) return DescribeWriteError(ENOSPC);
+    int err = 0;
+    if (code == SQLITE_IOERR &&
+        sqlite3_file_control(db_, "main", SQLITE_FCNTL_LAST_ERRNO, &err) == SQLITE_OK && err != 0)
+      return DescribeWriteError(err);
+    return message;
+  }
   sqlite3* db_ = nullptr;
   std::string label_;
 };
@@ -335,6 +349,18 @@ void DatabaseFromReconstructionOptions::Check() const {
       << "DatabaseFromReconstructionOptions.min_num_matches: must be >= 1, got " << min_num_matches;
 }
 
+TwoViewGeometry CalibratedTwoViewGeometry(const Camera& camera1, const Camera& camera2, const Rigid3d& cam2_from_cam1,
+                                          std::vector<FeatureMatch> inliers) {
+  TwoViewGeometry geometry;
+  geometry.config = static_cast<int>(TwoViewConfig::kCalibrated);
+  geometry.inlier_matches = std::move(inliers);
+  const Eigen::Matrix3d e = Skew(cam2_from_cam1.translation) * cam2_from_cam1.rotation.toRotationMatrix();
+  geometry.E = e;
+  geometry.F = CalibrationMatrix(camera2).inverse().transpose() * e * CalibrationMatrix(camera1).inverse();
+  geometry.cam2_from_cam1 = cam2_from_cam1;
+  return geometry;
+}
+
 Database DatabaseFromReconstruction(const Reconstruction& rec,
                                     const DatabaseFromReconstructionOptions& options) {
   options.Check();
@@ -390,17 +416,9 @@ Database DatabaseFromReconstruction(const Reconstruction& rec,
     rel.rotation = (q2 * q1.conjugate()).normalized();
     rel.translation =
         image2.cam_from_world.translation - rel.rotation * image1.cam_from_world.translation;
-    TwoViewGeometry geometry;
-    geometry.config = static_cast<int>(TwoViewConfig::kCalibrated);
-    geometry.inlier_matches = pair_matches;
-    Eigen::Matrix3d e = Skew(rel.translation) * rel.rotation.toRotationMatrix();
-    Eigen::Matrix3d k1 = CalibrationMatrix(rec.cameras.at(image1.camera_id));
-    Eigen::Matrix3d k2 = CalibrationMatrix(rec.cameras.at(image2.camera_id));
-    geometry.E = e;
-    geometry.F = k2.inverse().transpose() * e * k1.inverse();
-    geometry.cam2_from_cam1 = rel;
+    db.two_view_geometries[ids] = CalibratedTwoViewGeometry(
+        rec.cameras.at(image1.camera_id), rec.cameras.at(image2.camera_id), rel, pair_matches);
     db.matches[ids] = std::move(pair_matches);
-    db.two_view_geometries[ids] = std::move(geometry);
   }
   return db;
 }
@@ -612,15 +630,15 @@ void SyncAndRename(const std::string& tmp, const std::string& path) {
   int fd = ::open(tmp.c_str(), O_RDONLY | O_CLOEXEC);
   GTH_USER_CHECK(fd >= 0) << path << ": cannot reopen the new database (" << std::strerror(errno)
                           << ")";
-  int rc = ::fsync(fd);
+  const int err = ::fsync(fd) == 0 ? 0 : errno;
   ::close(fd);
-  GTH_USER_CHECK(rc == 0) << path << ": fsync failed (" << std::strerror(errno) << ")";
+  GTH_USER_CHECK(err == 0) << path << ": fsync failed (" << DescribeWriteError(err) << ")";
   // A stale write-ahead log or journal next to `path` belongs to the old file; SQLite would
   // apply it to the new one.
   std::error_code ec;
   for (const char* suffix : {"-wal", "-shm", "-journal"}) fs::remove(path + suffix, ec);
   GTH_USER_CHECK(::rename(tmp.c_str(), path.c_str()) == 0)
-      << path << ": cannot rename into place (" << std::strerror(errno) << ")";
+      << path << ": cannot rename into place (" << DescribeWriteError(errno) << ")";
 }
 
 // --- ReadDatabase's steps: the file checked, then one table at a time. Each takes the path

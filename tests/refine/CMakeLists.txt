@@ -1,7 +1,7 @@
-# Synthetic scenes (known geometry) shared by the refinement tests.
+# The refinement tests' helpers around gth_synth's scenes (known geometry).
 add_library(gth_refine_test_util STATIC synthetic_scene.cc)
 target_include_directories(gth_refine_test_util PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} PRIVATE ${PROJECT_SOURCE_DIR}/tests)
-target_link_libraries(gth_refine_test_util PUBLIC gth_refine gth_colmap PRIVATE ${OpenCV_LIBS})
+target_link_libraries(gth_refine_test_util PUBLIC gth_synth gth_refine gth_colmap)
 
 gth_add_test(NAME refine/camera_models_test SRCS camera_models_test.cc
   LIBS gth_refine Ceres::ceres)
@@ -21,3 +21,7 @@ gth_add_test(NAME refine/real_scenes_test SRCS real_scenes_test.cc
 # Feed-forward-like initial models made from the real scenes' ground truth (minutes).
 gth_add_test(NAME refine/initial_models_test SRCS initial_models_test.cc
   LIBS gth_refine gth_refine_test_util gth_colmap LABELS slow)
+# The refinement's COLMAP database, and COLMAP's mapper and point_triangulator on it.
+gth_add_test(NAME refine/database_test SRCS database_test.cc
+  LIBS gth_refine gth_refine_test_util gth_colmap_test_util LABELS colmap_binary)
+target_include_directories(gth_refine_database_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/colmap)
