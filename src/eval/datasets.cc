@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
-#include <fstream>
 #include <map>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -11,6 +10,7 @@
 
 #include "core/check.h"
 #include "core/geometry.h"
+#include "core/text_io.h"
 
 namespace fs = std::filesystem;
 
@@ -72,36 +72,6 @@ long MatchNumbered(const std::string& name, const std::string& prefix, const std
   return std::stol(digits);
 }
 
-std::vector<std::string> ReadLines(const fs::path& path) {
-  std::ifstream in(path);
-  GTH_USER_CHECK(in) << path.string() << ": cannot open";
-  std::vector<std::string> lines;
-  std::string line;
-  while (std::getline(in, line)) {
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    lines.push_back(line);
-  }
-  return lines;
-}
-
-bool ParseDoubles(const std::string& line, std::vector<double>* out) {
-  std::istringstream ss(line);
-  ss.imbue(std::locale::classic());
-  out->clear();
-  std::string tok;
-  while (ss >> tok) {
-    try {
-      size_t used = 0;
-      double v = std::stod(tok, &used);
-      if (used != tok.size()) return false;
-      out->push_back(v);
-    } catch (const std::exception&) {
-      return false;
-    }
-  }
-  return true;
-}
-
 // Rounds a 3x3 block to the nearest rotation (the files store float rotations).
 Eigen::Isometry3d PoseFromMatrix(const Eigen::Matrix4d& m) {
   const Eigen::Matrix3d r = NearestRotation(m.topLeftCorner<3, 3>());
@@ -128,16 +98,6 @@ Eigen::Isometry3d ReadMatrixFile(const fs::path& path) {
   }
   GTH_USER_CHECK(m.allFinite()) << path.string() << ": non-finite pose";
   return PoseFromMatrix(m);
-}
-
-Eigen::Isometry3d FromTum(const std::vector<double>& v) {
-  // timestamp tx ty tz qx qy qz qw
-  Eigen::Quaterniond q(v[7], v[4], v[5], v[6]);
-  q.normalize();
-  Eigen::Isometry3d p = Eigen::Isometry3d::Identity();
-  p.linear() = q.toRotationMatrix();
-  p.translation() = Eigen::Vector3d(v[1], v[2], v[3]);
-  return p;
 }
 
 // "timestamp path" list files (TUM rgb.txt / depth.txt).
@@ -506,24 +466,6 @@ std::vector<NamedPose> SequencePoses(const DatasetSequence& seq) {
     p.name = f.name;
     p.world_from_cam = *f.world_from_cam;
     out.push_back(p);
-  }
-  return out;
-}
-
-std::vector<StampedPose> ReadTumTrajectory(const std::string& path) {
-  std::vector<std::string> lines = ReadLines(path);
-  std::vector<StampedPose> out;
-  std::vector<double> v;
-  for (size_t i = 0; i < lines.size(); ++i) {
-    const std::string& line = lines[i];
-    if (line.find_first_not_of(" \t") == std::string::npos || line[0] == '#') continue;
-    GTH_USER_CHECK(ParseDoubles(line, &v) && v.size() == 8)
-        << path << ":" << i + 1 << ": expected 'timestamp tx ty tz qx qy qz qw'";
-    for (double x : v)
-      GTH_USER_CHECK(std::isfinite(x)) << path << ":" << i + 1 << ": non-finite value";
-    GTH_USER_CHECK(Eigen::Vector4d(v[4], v[5], v[6], v[7]).norm() > 0)
-        << path << ":" << i + 1 << ": zero quaternion";
-    out.push_back({v[0], FromTum(v)});
   }
   return out;
 }

@@ -82,12 +82,4 @@ DepthMap ReadDatasetDepth(const DatasetSequence& seq, const DatasetFrame& frame)
 // The frames that have GT poses, in order.
 std::vector<NamedPose> SequencePoses(const DatasetSequence& seq);
 
-// Reads a TUM trajectory file ("timestamp tx ty tz qx qy qz qw", '#' comments) as
-// world_from_cam poses. gth::Error naming the file and line on malformed input.
-struct StampedPose {
-  double timestamp = 0;
-  Eigen::Isometry3d world_from_cam = Eigen::Isometry3d::Identity();
-};
-std::vector<StampedPose> ReadTumTrajectory(const std::string& path);
-
 }  // namespace gth::eval

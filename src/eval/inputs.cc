@@ -8,6 +8,7 @@
 #include "colmap_plugin/reconstruction_io.h"
 #include "core/check.h"
 #include "core/safetensors.h"
+#include "core/text_io.h"
 
 namespace fs = std::filesystem;
 
