@@ -316,15 +316,15 @@ LoadedImage DecodeImage(const uint8_t* data,
   }
   out.source_channels = decoded.channels();
   out.source_bit_depth = BitDepth(decoded.depth());
-  out.exif_orientation = ReadExifOrientation(data, size);
+  out.exif = ReadExif(data, size);
   // What OpenCV 4.6 itself does (verified by image_test.cc): its TIFF decoder applies the
   // Orientation tag even under IMREAD_UNCHANGED, and returns 8-bit RGBA with unassociated alpha
   // (ExtraSamples = 2) premultiplied, through libtiff's RGBA interface; associated alpha
   // (ExtraSamples = 1) is premultiplied in the file itself. Other decoders apply nothing.
   const bool tiff = SniffContainer(data, size) == Container::kTiff;
-  int transform = options.apply_exif_orientation ? out.exif_orientation : 1;
+  int transform = options.apply_exif_orientation ? out.exif.orientation : 1;
   if (tiff) {
-    transform = options.apply_exif_orientation ? 1 : InverseOrientation(out.exif_orientation);
+    transform = options.apply_exif_orientation ? 1 : InverseOrientation(out.exif.orientation);
   }
   bool premultiplied = false;
   if (tiff && decoded.channels() == 4) {

@@ -45,6 +45,8 @@
 #include <string>
 #include <vector>
 
+#include "image/exif.h"
+
 namespace gth::image {
 
 struct RgbImage {
@@ -84,8 +86,8 @@ struct LoadedImage {
   int source_channels = 0;
   // Bits per sample: 8, 16, 32 or 64 (32/64 are floating point).
   int source_bit_depth = 0;
-  // The EXIF orientation found in the file (1 when absent or invalid), applied or not.
-  int exif_orientation = 1;
+  // The file's EXIF (exif.h): its orientation (1 when absent or invalid) applied or not.
+  ExifData exif;
   // What the decoding libraries said about a file they could decode (libpng, libtiff, libjpeg
   // notes), one line each; also logged as "<file>: <message>" warnings.
   std::vector<std::string> warnings;

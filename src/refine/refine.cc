@@ -104,7 +104,7 @@ std::map<image_t, std::string> ExifCameras(const std::string& image_dir,
   for (const auto& [id, image] : rec.images) {
     const std::string bytes = ReadTextFile((fs::path(image_dir) / image.name).string());
     cameras[id] =
-        image::ReadExifCamera(reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size());
+        image::ReadExif(reinterpret_cast<const uint8_t*>(bytes.data()), bytes.size()).Camera();
   }
   return cameras;
 }

@@ -172,8 +172,8 @@ InputImages ReadInputs(const InputOptions& o, const InputChecks& checks, PlacedP
                           {"height", im.rgb.height},
                           {"channels", im.source_channels},
                           {"bit_depth", im.source_bit_depth},
-                          {"exif_orientation", im.exif_orientation}});
-      if (im.exif_orientation != 1) rotated.push_back(name);
+                          {"exif_orientation", im.exif.orientation}});
+      if (im.exif.orientation != 1) rotated.push_back(name);
       // Already logged by the decoder, one line each; counted for the report.
       for (const std::string& n : im.warnings) log->warnings.push_back(paths[i] + ": " + n);
       r.decoder_warnings += static_cast<int64_t>(im.warnings.size());

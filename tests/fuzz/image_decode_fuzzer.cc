@@ -7,6 +7,7 @@
 //   OPENCV_IO_MAX_IMAGE_PIXELS=4194304 build-fuzz-image/fuzz/image_decode_fuzzer -max_len=65536 ...
 #include <cstddef>
 #include <cstdint>
+#include <optional>
 
 #include "core/check.h"
 #include "image/exif.h"
@@ -14,8 +15,12 @@
 #include "image/resize.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
-  volatile int sink = gth::image::ParseTiffOrientation(data, size) +
-                      gth::image::ReadExifOrientation(data, size) +
+  const gth::image::ExifData exif = gth::image::ReadExif(data, size);
+  const std::optional<gth::image::ExifFocal> focal = gth::image::FocalFromExif(exif, 640, 480);
+  volatile double gps = exif.gps ? exif.gps->latitude_deg + exif.gps->altitude_m : 0;
+  (void)gps;
+  volatile int sink = gth::image::ParseTiffOrientation(data, size) + exif.orientation +
+                      static_cast<int>(exif.Camera().size()) + (focal ? 1 : 0) +
                       gth::image::TiffExtraSamples(data, size) +
                       (gth::image::JpegHasEndOfImage(data, size) ? 1 : 0);
   (void)sink;

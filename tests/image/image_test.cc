@@ -13,6 +13,7 @@
 #include <functional>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <optional>
 #include <random>
 
 #include "core/check.h"
@@ -102,7 +103,7 @@ TEST(LoadImage, EightBitRgbPngAndBmpAreExact) {
     EXPECT_TRUE(SameImage(im.rgb, FromBgr(bgr))) << name;
     EXPECT_EQ(im.source_channels, 3) << name;
     EXPECT_EQ(im.source_bit_depth, 8) << name;
-    EXPECT_EQ(im.exif_orientation, 1) << name;
+    EXPECT_EQ(im.exif.orientation, 1) << name;
   }
 }
 
@@ -335,7 +336,7 @@ TEST(LoadImage, ByDefaultTheStoredPixelsAreKeptWhateverTheExifOrientation) {
   for (int o = 1; o <= 8; ++o) {
     const Bytes jpeg = testing::InsertJpegExif(plain, o);
     const LoadedImage im = DecodeImage(jpeg.data(), jpeg.size(), "exif.jpg");
-    EXPECT_EQ(im.exif_orientation, o);
+    EXPECT_EQ(im.exif.orientation, o);
     EXPECT_TRUE(SameImage(im.rgb, stored)) << "orientation " << o;
   }
 }
@@ -347,7 +348,7 @@ TEST(LoadImage, JpegExifOrientationIsApplied) {
   for (int o = 1; o <= 8; ++o) {
     const Bytes jpeg = testing::InsertJpegExif(plain, o);
     const LoadedImage im = DecodeImage(jpeg.data(), jpeg.size(), "exif.jpg", kRotate);
-    EXPECT_EQ(im.exif_orientation, o);
+    EXPECT_EQ(im.exif.orientation, o);
     // The APP1 segment does not change the compressed data, so the pixels are exactly the
     // plain decode moved by the reference transform...
     EXPECT_TRUE(SameImage(im.rgb, testing::Orient(stored, o))) << "orientation " << o;
@@ -389,7 +390,7 @@ TEST(LoadImage, PngExifChunkOrientationIsApplied) {
   for (int o : {3, 6, 8}) {
     const Bytes png = testing::InsertPngChunk(plain, "eXIf", testing::ExifTiffBlock(o, false));
     const LoadedImage im = DecodeImage(png.data(), png.size(), "exif.png", kRotate);
-    EXPECT_EQ(im.exif_orientation, o);
+    EXPECT_EQ(im.exif.orientation, o);
     EXPECT_TRUE(SameImage(im.rgb, testing::Orient(FromBgr(bgr), o))) << o;
     // OpenCV 4.6 applies PNG eXIf too, but only without IMREAD_UNCHANGED.
     const cv::Mat cv_oriented = cv::imdecode(
@@ -413,7 +414,7 @@ TEST(LoadImage, TiffOrientationIsAppliedOnceForEveryDepth) {
     for (int bits : {8, 16}) {
       const Bytes tiff = testing::EncodeTiff(bits == 8 ? stored.data : samples16, w, h, 3, bits, o);
       const LoadedImage im = DecodeImage(tiff.data(), tiff.size(), "o.tiff", kRotate);
-      EXPECT_EQ(im.exif_orientation, o);
+      EXPECT_EQ(im.exif.orientation, o);
       EXPECT_TRUE(SameImage(im.rgb, testing::Orient(stored, o))) << o << " " << bits;
       const LoadedImage raw = DecodeImage(tiff.data(), tiff.size(), "o.tiff", LoadOptions{false});
       EXPECT_TRUE(SameImage(raw.rgb, stored)) << o << " " << bits;
@@ -430,15 +431,15 @@ TEST(ExifParser, IgnoresMalformedBlocks) {
   }
   Bytes bad = testing::ExifTiffBlock(9, false);  // out of range
   EXPECT_EQ(ParseTiffOrientation(bad.data(), bad.size()), 1);
-  EXPECT_EQ(ReadExifOrientation(nullptr, 0), 1);
+  EXPECT_EQ(ReadExif(nullptr, 0).orientation, 1);
 }
 
 TEST(ExifParser, ReadsTheCameraMakeAndModel) {
   // The fixture block's Make is "gth" (inline, 4 bytes); no Model.
   const Bytes plain = Encode(".png", RandomMat(5, 7, CV_8UC3, 9));
   const Bytes png = testing::InsertPngChunk(plain, "eXIf", testing::ExifTiffBlock(1, false));
-  EXPECT_EQ(ReadExifCamera(png.data(), png.size()), "gth");
-  EXPECT_EQ(ReadExifCamera(plain.data(), plain.size()), "");
+  EXPECT_EQ(ReadExif(png.data(), png.size()).Camera(), "gth");
+  EXPECT_EQ(ReadExif(plain.data(), plain.size()).Camera(), "");
   // A big-endian block whose Make and Model are longer than 4 bytes (stored at an offset).
   const std::string make = "Canon  ", model = "Canon EOS 5D";  // trailing spaces are dropped
   Bytes t = {'M', 'M', 0, 42, 0, 0, 0, 8, 0, 2};
@@ -459,13 +460,105 @@ TEST(ExifParser, ReadsTheCameraMakeAndModel) {
     t.push_back(0);
   }
   const Bytes tagged = testing::InsertPngChunk(plain, "eXIf", t);
-  EXPECT_EQ(ReadExifCamera(tagged.data(), tagged.size()), "Canon Canon EOS 5D");
+  EXPECT_EQ(ReadExif(tagged.data(), tagged.size()).Camera(), "Canon Canon EOS 5D");
   // Every truncation of the block is read safely (the model needs all of it).
   for (size_t n = 0; n < t.size(); ++n) {
-    const std::string got = ReadExifCamera(t.data(), n);
+    const std::string got = ReadExif(t.data(), n).Camera();
     EXPECT_TRUE(got.empty() || got == "Canon") << n << " " << got;
   }
-  EXPECT_EQ(ReadExifCamera(t.data(), t.size()), "Canon Canon EOS 5D");
+  EXPECT_EQ(ReadExif(t.data(), t.size()).Camera(), "Canon Canon EOS 5D");
+}
+
+// JPEG files written with OpenCV, then given an APP1 Exif segment built byte by byte
+// (cv::imwrite writes no EXIF): the focal length and GPS tags are read from the file, the pixels
+// are those of the file without them.
+TEST(ExifParser, FocalLengthAndGpsFromRealJpegsWithAndWithoutTheTags) {
+  TempDirectory dir;
+  const cv::Mat bgr = RandomMat(30, 40, CV_8UC3, 5);
+  const Bytes plain = Encode(".jpg", bgr, {cv::IMWRITE_JPEG_QUALITY, 95});
+  const RgbImage stored = LoadImage(Write(dir, "plain.jpg", plain)).rgb;
+  const LoadedImage none = LoadImage(Write(dir, "plain.jpg", plain));
+  EXPECT_EQ(none.exif.focal_length_mm, 0);
+  EXPECT_EQ(none.exif.focal_length_35mm, 0);
+  EXPECT_FALSE(none.exif.gps);
+  EXPECT_FALSE(FocalFromExif(none.exif, 40, 30));
+
+  for (bool be : {false, true}) {
+    // A phone: FocalLengthIn35mmFilm (and its true focal, which needs no table then).
+    testing::ExifTags phone;
+    phone.make = "Apple";
+    phone.model = "iPhone 12";
+    phone.focal_num = 42;
+    phone.focal_den = 10;
+    phone.focal_35mm = 26;
+    phone.gps = true;
+    phone.latitude_deg = 48.8583701;
+    phone.longitude_deg = 2.2944813;
+    phone.altitude_m = 35.5;
+    const LoadedImage a =
+        LoadImage(Write(dir, "phone.jpg", testing::InsertJpegApp1(plain, testing::CameraExifBlock(phone, be))));
+    EXPECT_TRUE(SameImage(a.rgb, stored));
+    EXPECT_EQ(a.exif.Camera(), "Apple iPhone 12");
+    EXPECT_DOUBLE_EQ(a.exif.focal_length_mm, 4.2);
+    EXPECT_EQ(a.exif.focal_length_35mm, 26);
+    const std::optional<ExifFocal> fa = FocalFromExif(a.exif, 4032, 3024);
+    ASSERT_TRUE(fa);  // the same diagonal field of view as 26 mm on 36 x 24 mm
+    EXPECT_NEAR(fa->pixels, 26 * 5040 / std::sqrt(36.0 * 36 + 24 * 24), 1e-9);
+    ASSERT_TRUE(a.exif.gps);
+    EXPECT_NEAR(a.exif.gps->latitude_deg, 48.8583701, 1e-9);
+    EXPECT_NEAR(a.exif.gps->longitude_deg, 2.2944813, 1e-9);
+    EXPECT_NEAR(a.exif.gps->altitude_m, 35.5, 1e-9);
+
+    // A drone without the 35 mm focal: FocalLength and the table's 13.2 mm sensor; south, west,
+    // below sea level.
+    testing::ExifTags drone;
+    drone.make = "DJI";
+    drone.model = "FC6310";
+    drone.focal_num = 88;
+    drone.focal_den = 10;
+    drone.gps = true;
+    drone.latitude_deg = -33.8567844;
+    drone.longitude_deg = -151.2152967;
+    drone.altitude_m = -12.25;
+    const LoadedImage b =
+        LoadImage(Write(dir, "drone.jpg", testing::InsertJpegApp1(plain, testing::CameraExifBlock(drone, be))));
+    EXPECT_TRUE(SameImage(b.rgb, stored));
+    const std::optional<ExifFocal> fb = FocalFromExif(b.exif, 5472, 3648);
+    ASSERT_TRUE(fb);
+    EXPECT_NEAR(fb->pixels, 8.8 * 5472 / 13.2, 1e-9);
+    EXPECT_NE(fb->from.find("13.2 mm sensor"), std::string::npos) << fb->from;
+    ASSERT_TRUE(b.exif.gps);
+    EXPECT_NEAR(b.exif.gps->latitude_deg, -33.8567844, 1e-9);
+    EXPECT_NEAR(b.exif.gps->longitude_deg, -151.2152967, 1e-9);
+    EXPECT_NEAR(b.exif.gps->altitude_m, -12.25, 1e-9);
+
+    // FocalLength of a camera the table does not know: no focal in pixels.
+    testing::ExifTags unknown = drone;
+    unknown.model = "FC9999";
+    unknown.gps = false;
+    const LoadedImage c =
+        LoadImage(Write(dir, "unknown.jpg", testing::InsertJpegApp1(plain, testing::CameraExifBlock(unknown, be))));
+    EXPECT_DOUBLE_EQ(c.exif.focal_length_mm, 8.8);
+    EXPECT_FALSE(FocalFromExif(c.exif, 5472, 3648));
+    EXPECT_FALSE(c.exif.gps);
+
+    // Every truncation of the block reads safely: each value whole or absent.
+    const Bytes block = testing::CameraExifBlock(phone, be);
+    for (size_t n = 0; n < block.size(); ++n) {
+      const ExifData e = ReadExif(block.data(), n);  // a TIFF block is read as a TIFF file
+      EXPECT_TRUE(e.focal_length_35mm == 0 || e.focal_length_35mm == 26) << n;
+      EXPECT_TRUE(!e.gps || std::abs(e.gps->latitude_deg - 48.8583701) < 1e-9) << n;
+    }
+    EXPECT_TRUE(ReadExif(block.data(), block.size()).gps);
+  }
+}
+
+TEST(ExifParser, SensorTableMatchesModelAndMake) {
+  EXPECT_EQ(SensorWidthMm("NIKON CORPORATION", "NIKON D800"), 35.9);
+  EXPECT_EQ(SensorWidthMm("Canon", " canon eos 5d mark ii "), 36.0);
+  EXPECT_EQ(SensorWidthMm("Canon", "Canon EOS 5D"), 35.8);
+  EXPECT_EQ(SensorWidthMm("Sony", "NIKON D800"), 0);  // the make must agree
+  EXPECT_EQ(SensorWidthMm("", ""), 0);
 }
 
 // -------------------------------------------------------------------------------- bad input

@@ -1,6 +1,7 @@
 #include "image_test_util.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 #include <fstream>
 #include <iterator>
@@ -80,9 +81,115 @@ Bytes ExifTiffBlock(int orientation, bool be) {
   return t;
 }
 
+namespace {
+
+// One IFD entry: its values already in the block's byte order, or (points_to >= 0) a LONG
+// pointer to another IFD of the block.
+struct Tag {
+  uint16_t tag = 0, type = 0;
+  uint32_t count = 0;
+  Bytes value;
+  int points_to = -1;
+};
+
+// A TIFF block of IFDs laid out one after the other (IFD 0 first), each followed by its values
+// that do not fit in 4 bytes.
+Bytes TiffWithIfds(std::vector<std::vector<Tag>> ifds, bool be) {
+  std::vector<uint32_t> start(ifds.size());
+  uint32_t at = 8;
+  for (size_t i = 0; i < ifds.size(); ++i) {
+    start[i] = at;
+    at += 2 + 12 * static_cast<uint32_t>(ifds[i].size()) + 4;
+    for (const Tag& t : ifds[i])
+      if (t.value.size() > 4) at += static_cast<uint32_t>(t.value.size() + t.value.size() % 2);
+  }
+  Bytes b = be ? Bytes{'M', 'M', 0, 42} : Bytes{'I', 'I', 42, 0};
+  Put32(b, 8, be);
+  for (size_t i = 0; i < ifds.size(); ++i) {
+    std::sort(ifds[i].begin(), ifds[i].end(), [](const Tag& x, const Tag& y) { return x.tag < y.tag; });
+    uint32_t data = start[i] + 2 + 12 * static_cast<uint32_t>(ifds[i].size()) + 4;
+    Bytes values;
+    Put16(b, static_cast<uint16_t>(ifds[i].size()), be);
+    for (Tag t : ifds[i]) {
+      if (t.points_to >= 0) Put32(t.value, start[t.points_to], be);
+      Put16(b, t.tag, be);
+      Put16(b, t.type, be);
+      Put32(b, t.count, be);
+      if (t.value.size() <= 4) {
+        t.value.resize(4, 0);
+        b.insert(b.end(), t.value.begin(), t.value.end());
+      } else {
+        Put32(b, data + static_cast<uint32_t>(values.size()), be);
+        values.insert(values.end(), t.value.begin(), t.value.end());
+        if (t.value.size() % 2) values.push_back(0);
+      }
+    }
+    Put32(b, 0, be);  // no next IFD
+    b.insert(b.end(), values.begin(), values.end());
+  }
+  return b;
+}
+
+Tag Ascii(uint16_t tag, const std::string& text) {
+  Tag t{tag, 2, static_cast<uint32_t>(text.size() + 1), Bytes(text.begin(), text.end())};
+  t.value.push_back(0);
+  return t;
+}
+
+Tag Rationals(uint16_t tag, const std::vector<std::pair<uint32_t, uint32_t>>& values, bool be) {
+  Tag t{tag, 5, static_cast<uint32_t>(values.size()), {}};
+  for (const auto& [num, den] : values) {
+    Put32(t.value, num, be);
+    Put32(t.value, den, be);
+  }
+  return t;
+}
+
+// Degrees as degrees, minutes and seconds (micro-arcseconds: 3e-8 m on the ground).
+std::vector<std::pair<uint32_t, uint32_t>> Dms(double deg) {
+  deg = std::abs(deg);
+  const uint32_t d = static_cast<uint32_t>(deg);
+  const double minutes = (deg - d) * 60;
+  const uint32_t m = static_cast<uint32_t>(minutes);
+  return {{d, 1}, {m, 1}, {static_cast<uint32_t>(std::llround((minutes - m) * 60 * 1e6)), 1000000}};
+}
+
+}  // namespace
+
+Bytes CameraExifBlock(const ExifTags& tags, bool be) {
+  std::vector<std::vector<Tag>> ifds(1);
+  if (!tags.make.empty()) ifds[0].push_back(Ascii(0x010F, tags.make));
+  if (!tags.model.empty()) ifds[0].push_back(Ascii(0x0110, tags.model));
+  std::vector<Tag> exif;
+  if (tags.focal_num > 0) exif.push_back(Rationals(0x920A, {{tags.focal_num, tags.focal_den}}, be));
+  if (tags.focal_35mm > 0) {
+    Tag t{0xA405, 3, 1, {}};
+    Put16(t.value, static_cast<uint16_t>(tags.focal_35mm), be);
+    exif.push_back(t);
+  }
+  if (!exif.empty()) {
+    ifds[0].push_back(Tag{0x8769, 4, 1, {}, static_cast<int>(ifds.size())});
+    ifds.push_back(exif);
+  }
+  if (tags.gps) {
+    std::vector<Tag> gps = {Ascii(0x0001, tags.latitude_deg < 0 ? "S" : "N"),
+                            Rationals(0x0002, Dms(tags.latitude_deg), be),
+                            Ascii(0x0003, tags.longitude_deg < 0 ? "W" : "E"),
+                            Rationals(0x0004, Dms(tags.longitude_deg), be),
+                            Tag{0x0005, 1, 1, {static_cast<uint8_t>(tags.altitude_m < 0 ? 1 : 0)}},
+                            Rationals(0x0006, {{static_cast<uint32_t>(std::llround(std::abs(tags.altitude_m) * 1000)), 1000}}, be)};
+    ifds[0].push_back(Tag{0x8825, 4, 1, {}, static_cast<int>(ifds.size())});
+    ifds.push_back(gps);
+  }
+  return TiffWithIfds(ifds, be);
+}
+
 Bytes InsertJpegExif(const Bytes& jpeg, int orientation) {
+  return InsertJpegApp1(jpeg, ExifTiffBlock(orientation, true));
+}
+
+Bytes InsertJpegApp1(const Bytes& jpeg, const Bytes& tiff) {
   Bytes payload = {'E', 'x', 'i', 'f', 0, 0};
-  const Bytes tiff = ExifTiffBlock(orientation, true);
   payload.insert(payload.end(), tiff.begin(), tiff.end());
   Bytes seg = {0xFF, 0xE1};
   Put16(seg, static_cast<uint16_t>(payload.size() + 2), true);

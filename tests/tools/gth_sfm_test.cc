@@ -571,7 +571,7 @@ TEST_F(GthSfm, ExifOrientationIsNotAppliedAsInColmap) {
   cv::imencode(".jpg", cv::imread(TempleImage(1)), jpeg);  // 640 x 480 stored
   const std::vector<uint8_t> tagged = image::testing::InsertJpegExif(jpeg, 6);  // "rotate 90 to view"
   std::ofstream(dir / "phone.jpg", std::ios::binary).write(reinterpret_cast<const char*>(tagged.data()), tagged.size());
-  EXPECT_EQ(image::LoadImage((dir / "phone.jpg").string()).exif_orientation, 6);
+  EXPECT_EQ(image::LoadImage((dir / "phone.jpg").string()).exif.orientation, 6);
   const fs::path out = tmp_.path() / "exif_out";
   std::string log;
   ASSERT_EQ(Sfm(dir.string() + " -o " + out.string() + TinyModel() + " --max-points 100", &log), 0) << log;
