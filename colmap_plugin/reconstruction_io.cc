@@ -750,11 +750,13 @@ std::string Points3DFileName(Format format) {
 }
 
 namespace {
-bool HasModel(const fs::path& dir, Format format) {
+// The model's files of `format` in `dir`: cameras and images, and points3D unless `points` is
+// false.
+bool HasModel(const fs::path& dir, Format format, bool points = true) {
   std::error_code ec;
   return fs::is_regular_file(dir / CamerasFileName(format), ec) &&
          fs::is_regular_file(dir / ImagesFileName(format), ec) &&
-         fs::is_regular_file(dir / Points3DFileName(format), ec);
+         (!points || fs::is_regular_file(dir / Points3DFileName(format), ec));
 }
 }  // namespace
 
@@ -803,6 +805,28 @@ Reconstruction ReadReconstruction(const std::string& dir) {
                                  (problems.size() >= 100 ? "+" : "") + " more problems)"
                            : "";
     GTH_FAIL() << file << ": inconsistent model: " << first.message << more;
+  }
+  return rec;
+}
+
+Reconstruction ReadCamerasAndImages(const std::string& dir) {
+  std::error_code ec;
+  GTH_USER_CHECK(fs::is_directory(dir, ec)) << dir << ": not a folder";
+  const fs::path d(dir);
+  const bool binary = HasModel(d, Format::kBinary, false);
+  GTH_USER_CHECK(binary || HasModel(d, Format::kText, false))
+      << dir << ": no COLMAP model (needs cameras and images, both .bin or both .txt)";
+  const Format format = binary ? Format::kBinary : Format::kText;
+  const std::string cameras = (d / CamerasFileName(format)).string();
+  const std::string images = (d / ImagesFileName(format)).string();
+  Reconstruction rec;
+  rec.cameras = binary ? ReadCamerasBinary(cameras) : ReadCamerasText(cameras);
+  rec.images = binary ? ReadImagesBinary(images) : ReadImagesText(images);
+  for (auto& [id, image] : rec.images) {
+    image.points2D.clear();  // their points are not read
+    GTH_USER_CHECK(rec.cameras.count(image.camera_id))
+        << images << ": image " << id << " '" << image.name << "' names camera " << image.camera_id
+        << ", which " << cameras << " does not hold";
   }
   return rec;
 }

@@ -84,6 +84,11 @@ std::optional<Format> DetectModelFormat(const std::string& dir);
 // Reads the model in `dir` (format detected as above) and validates it; throws gth::Error naming
 // the folder or the offending file.
 Reconstruction ReadReconstruction(const std::string& dir);
+// The cameras and images of the model in `dir` (cameras.bin and images.bin, else cameras.txt and
+// images.txt; points3D is neither needed nor read, and the images' points2D are dropped): what a
+// model says of each image's camera and pose. gth::Error naming the file when an image names a
+// camera the model does not hold.
+Reconstruction ReadCamerasAndImages(const std::string& dir);
 // Validates and serialises `rec`, creates `dir` if needed, then writes the three files of
 // `format` into it, each atomically. Files of the other format already in `dir` are left alone
 // (a warning is logged when .bin files would shadow the .txt written now).

@@ -244,6 +244,7 @@ void Restore(const Backup& b, colmap::Reconstruction* rec) {
 void AddPriors(const AdjustmentPriors& priors,
                const std::set<image_t>& images,
                const std::set<camera_t>& cameras,
+               const std::set<camera_t>& constant_intrinsics,
                bool refine_focal_length,
                ceres::Problem* problem,
                colmap::Reconstruction* rec) {
@@ -251,13 +252,19 @@ void AddPriors(const AdjustmentPriors& priors,
     auto prior = priors.cam_from_world.find(id);
     if (prior == priors.cam_from_world.end()) continue;
     colmap::Rigid3d& pose = rec->images.at(id).cam_from_world;
+    auto own = priors.pose_sigmas.find(id);
+    const AdjustmentPriors::PoseSigmas sigmas =
+        own != priors.pose_sigmas.end()
+            ? own->second
+            : AdjustmentPriors::PoseSigmas{priors.rotation_sigma_deg, priors.position_sigma};
     problem->AddResidualBlock(
         PosePriorError::Create(prior->second.rotation, CameraCenter(prior->second),
-                               priors.rotation_sigma_deg * M_PI / 180, priors.position_sigma),
+                               sigmas.rotation_deg * M_PI / 180, sigmas.position),
         nullptr, pose.rotation.coeffs().data(), pose.translation.data());
   }
   if (!refine_focal_length) return;
   for (camera_t id : cameras) {
+    if (constant_intrinsics.count(id)) continue;
     auto prior = priors.focal.find(id);
     if (prior == priors.focal.end() || !(prior->second > 0)) continue;
     colmap::Camera& camera = rec->cameras.at(id);
@@ -411,10 +418,15 @@ void SetPoses(const Participants& p,
 // Intrinsics: the refined subset of each camera's parameters.
 void SetIntrinsics(const BundleAdjustmentOptions& options,
                    const std::set<camera_t>& cameras,
+                   const std::set<camera_t>& constant_intrinsics,
                    ceres::Problem* problem,
                    colmap::Reconstruction* rec) {
   for (camera_t id : cameras) {
     colmap::Camera& camera = rec->cameras.at(id);
+    if (constant_intrinsics.count(id)) {
+      problem->SetParameterBlockConstant(camera.params.data());
+      continue;
+    }
     const CameraModelInfo info = GetCameraModelInfo(camera.model_id);
     std::vector<char> variable(info.num_params, 0);
     if (options.refine_focal_length) {
@@ -483,6 +495,7 @@ int Solve(const BundleAdjustmentOptions& options,
           const Participants& p,
           const std::set<image_t>& constant_poses,
           const AdjustmentPriors* priors,
+          const std::set<camera_t>& constant_intrinsics,
           bool first,
           colmap::Reconstruction* rec,
           BundleAdjustmentRound* round,
@@ -498,8 +511,10 @@ int Solve(const BundleAdjustmentOptions& options,
   ceres::Problem problem(problem_options);
   AddReprojectionResiduals(MakeLoss(options.loss, round->loss_scale_px), &problem, rec);
   SetPoses(p, constant_poses, priors != nullptr, &problem, rec, summary);
-  if (priors) AddPriors(*priors, p.images, p.cameras, options.refine_focal_length, &problem, rec);
-  SetIntrinsics(options, p.cameras, &problem, rec);
+  if (priors)
+    AddPriors(*priors, p.images, p.cameras, constant_intrinsics, options.refine_focal_length,
+              &problem, rec);
+  SetIntrinsics(options, p.cameras, constant_intrinsics, &problem, rec);
   const ceres::Solver::Options solver_options = SolverOptions(options, p, rec);
   summary->linear_solver = ceres::LinearSolverTypeToString(solver_options.linear_solver_type);
 
@@ -549,11 +564,14 @@ bool RemoveOutliers(const BundleAdjustmentOptions& options,
 BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
                                      colmap::Reconstruction* rec,
                                      const std::set<image_t>& constant_poses,
-                                     const AdjustmentPriors* priors) {
+                                     const AdjustmentPriors* priors,
+                                     const std::set<camera_t>& constant_intrinsics) {
   options.Check();
   if (priors) {
     GTH_CHECK(priors->rotation_sigma_deg > 0 && priors->position_sigma > 0 &&
               priors->focal_sigma > 0);
+    for (const auto& [id, sigmas] : priors->pose_sigmas)
+      GTH_CHECK(sigmas.rotation_deg > 0 && sigmas.position > 0) << "image " << id;
   }
   QuietCeresLogging();
   Timer timer;
@@ -575,7 +593,8 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
     if (participants.observations.empty()) break;
     BundleAdjustmentRound round;
     const int observations =
-        Solve(options, participants, constant_poses, priors, solve == 0, rec, &round, &summary);
+        Solve(options, participants, constant_poses, priors, constant_intrinsics, solve == 0, rec,
+              &round, &summary);
     pending_solve = solve < options.num_rounds && RemoveOutliers(options, rec, &round);
     GTH_LOG(kInfo) << "refine: bundle adjustment solve " << summary.rounds.size() + 1 << ": "
                    << participants.images.size() << " images, " << observations

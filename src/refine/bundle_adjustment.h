@@ -54,10 +54,16 @@ struct AdjustmentPriors {
   double rotation_sigma_deg = 3;  // > 0
   double position_sigma = 1;      // camera centre, model units, > 0
   double focal_sigma = 0.05;      // relative (of log f), > 0
+  // Images whose prior is a known pose (refine/pose_priors.h) and has its own sigmas (> 0).
+  struct PoseSigmas {
+    double rotation_deg = 0, position = 0;
+  };
+  std::map<colmap::image_t, PoseSigmas> pose_sigmas;
 };
 
 // Adjusts `rec` in place. Every image with at least one observation takes part; poses of
-// `constant_poses` are held fixed (and count towards the gauge). Points with fewer than two
+// `constant_poses` are held fixed (and count towards the gauge), and every parameter of the
+// cameras in `constant_intrinsics` (given intrinsics) whatever the options refine. Points with fewer than two
 // observations (e.g. a feed-forward model's single-image tracks), observations behind their
 // camera and the outliers of each round are deleted, clearing the corresponding
 // points2D[].point3D_id so tracks stay consistent. Cameras are shared exactly as
@@ -68,7 +74,8 @@ struct AdjustmentPriors {
 BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
                                      colmap::Reconstruction* rec,
                                      const std::set<colmap::image_t>& constant_poses = {},
-                                     const AdjustmentPriors* priors = nullptr);
+                                     const AdjustmentPriors* priors = nullptr,
+                                     const std::set<colmap::camera_t>& constant_intrinsics = {});
 
 // Reprojection errors of all observations of rec's points with tracks of >= 2 observations.
 struct ReprojectionStats {

@@ -29,7 +29,8 @@ namespace fs = std::filesystem;
 using colmap::camera_t;
 using colmap::image_t;
 
-int ShareIntrinsics(const std::map<image_t, std::string>& group, colmap::Reconstruction* rec) {
+int ShareIntrinsics(const std::map<image_t, std::string>& group, colmap::Reconstruction* rec,
+                    const std::set<camera_t>& held) {
   // Cameras of images with the same (model, width, height, group key).
   std::map<std::tuple<int, uint64_t, uint64_t, std::string>, std::vector<camera_t>> groups;
   std::map<camera_t, std::string> key_of;
@@ -39,7 +40,7 @@ int ShareIntrinsics(const std::map<image_t, std::string>& group, colmap::Reconst
   }
   for (const auto& [id, key] : key_of) {
     auto it = rec->cameras.find(id);
-    if (it == rec->cameras.end()) continue;
+    if (it == rec->cameras.end() || held.count(id)) continue;
     const colmap::Camera& c = it->second;
     groups[{static_cast<int>(c.model_id), c.width, c.height, key}].push_back(id);
   }
@@ -66,10 +67,12 @@ int ShareIntrinsics(const std::map<image_t, std::string>& group, colmap::Reconst
   return removed;
 }
 
-int UseSquarePixels(double tolerance, colmap::Reconstruction* rec) {
+int UseSquarePixels(double tolerance, colmap::Reconstruction* rec, const std::set<camera_t>& held) {
   int changed = 0;
   for (auto& [id, camera] : rec->cameras) {
-    if (camera.model_id != colmap::CameraModelId::kPinhole || camera.params.size() != 4) continue;
+    if (camera.model_id != colmap::CameraModelId::kPinhole || camera.params.size() != 4 ||
+        held.count(id))
+      continue;
     const double fx = camera.params[0], fy = camera.params[1];
     if (!(std::abs(fx / fy - 1) <= tolerance)) continue;
     camera.model_id = colmap::CameraModelId::kSimplePinhole;
@@ -79,8 +82,9 @@ int UseSquarePixels(double tolerance, colmap::Reconstruction* rec) {
   return changed;
 }
 
-void AddRadialDistortion(colmap::Reconstruction* rec) {
+void AddRadialDistortion(colmap::Reconstruction* rec, const std::set<camera_t>& held) {
   for (auto& [id, camera] : rec->cameras) {
+    if (held.count(id)) continue;
     if (camera.model_id == colmap::CameraModelId::kSimplePinhole && camera.params.size() == 3) {
       camera.model_id = colmap::CameraModelId::kSimpleRadial;
       camera.params.push_back(0.0);
@@ -256,6 +260,7 @@ struct RefineRun {
   std::map<image_t, FrameReport*> frames;  // into report.frames, by image id
   std::map<image_t, colmap::Rigid3d> initial_poses;
   std::map<camera_t, double> initial_focal;
+  std::set<camera_t> held_intrinsics;  // KnownGeometry::fixed_intrinsics
   std::set<image_t> excluded;  // not adjusted: they take their prior pose at the end
   double scale = 1;            // of the initial centres (the priors' and changes' unit)
   AdjustmentPriors priors;
@@ -276,7 +281,7 @@ struct RefineRun {
     ExcludeWeakFrames(min_observations, frames, &excluded, rec);
   }
   void Adjust(const BundleAdjustmentOptions& o) {
-    report.adjustments.push_back(BundleAdjust(o, rec, {}, use_priors));
+    report.adjustments.push_back(BundleAdjust(o, rec, {}, use_priors, held_intrinsics));
   }
 };
 
@@ -288,6 +293,28 @@ struct Correspondences {
   std::vector<VerifiedPair> verified;
   std::vector<Track> tracks;
 };
+
+// The model moved into the known poses' frame (see KnownGeometry), for the report.
+RefineReport::PosePriorReport MoveIntoPriorFrame(const RefineOptions& options,
+                                                 const PosePriors& priors,
+                                                 colmap::Reconstruction* rec) {
+  priors.Check();
+  GTH_USER_CHECK(options.priors.enabled)
+      << priors.source << ": pose priors need the soft priors (not --no-priors)";
+  const Sim3d sim = PriorFrameFromModel(priors, *rec);
+  TransformReconstruction(sim, rec);
+  RefineReport::PosePriorReport report;
+  report.source = priors.source;
+  for (const auto& [id, prior] : priors.images) report.num_images += rec->images.count(id) > 0;
+  report.position_sigma = priors.position_sigma;
+  report.rotation_sigma_deg = priors.rotation_sigma_deg;
+  report.alignment_scale = sim.scale;
+  report.initial_rms = PriorResidual(priors, *rec);
+  GTH_LOG(kInfo) << "refine: the model moved into the frame of " << priors.source << " ("
+                 << report.num_images << " images, scale " << sim.scale << ", centres "
+                 << report.initial_rms << " from their priors RMS)";
+  return report;
+}
 
 // Every image file present, every camera known and supported, every pose finite.
 void CheckModel(const std::string& image_dir, const colmap::Reconstruction& rec) {
@@ -327,14 +354,16 @@ void StartReport(const RefineOptions& options, RefineRun* run) {
 // initial focal lengths (the focal priors).
 void PrepareCameras(const RefineOptions& options, const std::string& image_dir, RefineRun* run) {
   colmap::Reconstruction* rec = run->rec;
+  const std::set<camera_t>& held = run->held_intrinsics;
   if (options.camera_sharing != CameraSharing::kPerImage) {
     ShareIntrinsics(options.camera_sharing == CameraSharing::kAuto
                         ? ExifCameras(image_dir, *rec)
                         : std::map<image_t, std::string>(),
-                    rec);
+                    rec, held);
   }
-  if (options.square_pixel_tolerance >= 0) UseSquarePixels(options.square_pixel_tolerance, rec);
-  if (options.radial == RadialRule::kOn) AddRadialDistortion(rec);
+  if (options.square_pixel_tolerance >= 0)
+    UseSquarePixels(options.square_pixel_tolerance, rec, held);
+  if (options.radial == RadialRule::kOn) AddRadialDistortion(rec, held);
   // Distortion terms a camera has are refined unless the rule is off (a camera without any has
   // nothing to refine; the auto rule may add one later).
   run->ba_options = options.bundle_adjustment;
@@ -342,8 +371,9 @@ void PrepareCameras(const RefineOptions& options, const std::string& image_dir, 
   for (const auto& [id, camera] : rec->cameras) run->initial_focal[id] = MeanFocalLength(camera);
 }
 
-// Priors: the initial poses and focal lengths, the position sigma in scene-scale units.
-void SetPriors(const PriorOptions& options, RefineRun* run) {
+// Priors: the initial poses and focal lengths, the position sigma in scene-scale units; the known
+// poses replace the initial ones where there are (their orientation only where they have one).
+void SetPriors(const PriorOptions& options, const PosePriors& known, RefineRun* run) {
   std::vector<Eigen::Vector3d> centers;
   for (const auto& [id, pose] : run->initial_poses) centers.push_back(CameraCenter(pose));
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();
@@ -359,6 +389,15 @@ void SetPriors(const PriorOptions& options, RefineRun* run) {
   priors.rotation_sigma_deg = options.rotation_sigma_deg;
   priors.position_sigma = options.position_sigma * run->scale;
   priors.focal_sigma = options.focal_sigma;
+  for (const auto& [id, prior] : known.images) {
+    if (!priors.cam_from_world.count(id)) continue;  // not in the model
+    colmap::Rigid3d& pose = priors.cam_from_world.at(id);
+    if (prior.cam_from_world) pose.rotation = *prior.cam_from_world;
+    pose.translation = -(pose.rotation * prior.center);
+    priors.pose_sigmas[id] = {
+        prior.cam_from_world ? known.rotation_sigma_deg : options.rotation_sigma_deg,
+        known.position_sigma};
+  }
   run->report.priors = options.enabled;
   run->use_priors = options.enabled ? &priors : nullptr;
 }
@@ -528,18 +567,19 @@ void AdjustInRounds(const RefineOptions& options, Correspondences* c, RefineRun*
 void ApplyRadialRule(const RefineOptions& options, RefineRun* run) {
   colmap::Reconstruction* rec = run->rec;
   bool any_undistorted = false;
-  for (const auto& [id, camera] : rec->cameras) any_undistorted |= !HasDistortion(camera);
+  for (const auto& [id, camera] : rec->cameras)
+    any_undistorted |= !HasDistortion(camera) && !run->held_intrinsics.count(id);
   if (options.radial != RadialRule::kAuto || !any_undistorted || rec->points3D.empty()) {
     run->report.radial_decision = std::string("rule ") + RadialRuleName(options.radial) +
                                   (any_undistorted ? "" : " (the cameras have distortion terms)");
     return;
   }
   colmap::Reconstruction with_radial = *rec;
-  AddRadialDistortion(&with_radial);
+  AddRadialDistortion(&with_radial, run->held_intrinsics);
   BundleAdjustmentOptions radial_options = run->ba_options;
   radial_options.refine_radial_distortion = true;
   const BundleAdjustmentSummary summary =
-      BundleAdjust(radial_options, &with_radial, {}, run->use_priors);
+      BundleAdjust(radial_options, &with_radial, {}, run->use_priors, run->held_intrinsics);
   const double before = ComputeReprojectionStats(*rec).median_px;
   const double after = ComputeReprojectionStats(with_radial).median_px;
   double focal_change = 0;
@@ -696,7 +736,8 @@ void Summarize(const AcceptanceOptions& options,
   std::map<camera_t, int> users;
   for (const auto& [id, image] : rec.images) ++users[image.camera_id];
   for (const auto& [id, camera] : rec.cameras) {
-    report.cameras.push_back({id, colmap::CameraModelName(camera.model_id), users[id],
+    report.cameras.push_back({id, colmap::CameraModelName(camera.model_id),
+                              run->held_intrinsics.count(id) > 0, users[id],
                               run->initial_focal.count(id) ? run->initial_focal.at(id) : 0,
                               MeanFocalLength(camera), camera.params});
   }
@@ -707,12 +748,18 @@ void Summarize(const AcceptanceOptions& options,
 RefineReport RefineReconstruction(const RefineOptions& options,
                                   const std::string& image_dir,
                                   colmap::Reconstruction* rec,
-                                  RefineMatches* matches) {
+                                  RefineMatches* matches,
+                                  const KnownGeometry* known) {
   GTH_CHECK(rec != nullptr);
   options.Check();
+  const KnownGeometry none;
+  if (!known) known = &none;
   Timer total;
   CheckModel(image_dir, *rec);  // before any work
   RefineRun run(rec);
+  for (camera_t id : known->fixed_intrinsics)
+    if (rec->cameras.count(id)) run.held_intrinsics.insert(id);
+  if (!known->poses.empty()) run.report.pose_priors = MoveIntoPriorFrame(options, known->poses, rec);
   StartReport(options, &run);
   if (rec->images.empty()) {
     run.report.warnings.push_back("the model has no images; nothing to refine");
@@ -721,7 +768,7 @@ RefineReport RefineReconstruction(const RefineOptions& options,
     return std::move(run.report);
   }
   PrepareCameras(options, image_dir, &run);
-  SetPriors(options.priors, &run);
+  SetPriors(options.priors, known->poses, &run);
   Correspondences correspondences = FindCorrespondences(options, image_dir, &run);  // 1-5
   TriangulateFromInitialPoses(options, correspondences, &run);                      // 6
   Timer adjustment;
@@ -741,6 +788,7 @@ RefineReport RefineReconstruction(const RefineOptions& options,
   }
   const InitialInRefined placement = HoldRejectedFrames(&run);
   Summarize(options.acceptance, placement, &run);
+  if (report.pose_priors) report.pose_priors->final_rms = PriorResidual(known->poses, *rec);
   if (matches) *matches = {std::move(correspondences.features), std::move(correspondences.matches),
                            std::move(correspondences.verified)};
   report.seconds.total = total.Seconds();

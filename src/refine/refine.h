@@ -22,6 +22,8 @@
 #pragma once
 
 #include <map>
+#include <optional>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -29,6 +31,7 @@
 #include "refine/bundle_adjustment.h"
 #include "refine/database.h"
 #include "refine/options.h"
+#include "refine/pose_priors.h"
 #include "refine/triangulation.h"
 
 namespace gth::refine {
@@ -66,6 +69,7 @@ struct FrameReport {
 struct CameraReport {
   colmap::camera_t camera_id = 0;
   std::string model;  // final COLMAP model name
+  bool held = false;  // given intrinsics (KnownGeometry::fixed_intrinsics): not refined
   int num_images = 0;
   double initial_focal = 0, final_focal = 0;  // mean focal length, pixels
   std::vector<double> params;                 // final parameters
@@ -108,6 +112,17 @@ struct RefineReport {
   std::string radial_decision;   // e.g. "added: median error 0.52 -> 0.41 px"
   double scene_scale = 0;        // RMS distance of the initial centres from their centroid
   bool priors = false;           // soft priors used
+  // Known poses (KnownGeometry::poses): how many, their sigmas, the similarity that brought the
+  // model into their frame (its scale), and the RMS distance of the camera centres from them
+  // before the adjustment (after that similarity) and after it.
+  struct PosePriorReport {
+    std::string source;
+    int num_images = 0;
+    double position_sigma = 0, rotation_sigma_deg = 0;
+    double alignment_scale = 1;
+    double initial_rms = 0, final_rms = 0;
+  };
+  std::optional<PosePriorReport> pose_priors;
   // How the initial model lies in the refined one, from the accepted frames (with priors near the
   // identity): the similarity of their centres (scale, rotation), the rotation that carries their
   // orientations, and the angle between the two rotations. A prior-held frame gets its centre
@@ -125,23 +140,39 @@ struct RefineReport {
   std::string Summary() const;
 };
 
+// What is known besides the model (gth-sfm's --camera-params, --cameras, --exif-focal fixed and
+// --pose-priors; docs/cameras.md).
+struct KnownGeometry {
+  // Given intrinsics: these cameras are neither shared with others, nor turned into
+  // SIMPLE_PINHOLE, nor given a radial term, and every adjustment holds all their parameters.
+  std::set<colmap::camera_t> fixed_intrinsics;
+  // Known poses: the model is first moved into their frame (PriorFrameFromModel), and each
+  // image with one is tied to its centre (and orientation, where it has one) with their sigmas
+  // instead of to its initial pose; the others keep their prior on the (moved) initial pose.
+  PosePriors poses;
+};
+
 // Refines `rec` in place (see the file comment). Images are read from image_dir / image.name.
 // Throws gth::Error for invalid options, a missing or unreadable image file (naming it), or a
 // camera model refinement does not support; degenerate geometry is reported, never thrown.
 // `matches` (may be null) receives the features and matches, for the COLMAP database that
-// COLMAP's tools continue from (refine/database.h).
+// COLMAP's tools continue from (refine/database.h). `known` (may be null): see KnownGeometry;
+// pose priors need the soft priors (PriorOptions::enabled).
 RefineReport RefineReconstruction(const RefineOptions& options, const std::string& image_dir,
-                                  colmap::Reconstruction* rec, RefineMatches* matches = nullptr);
+                                  colmap::Reconstruction* rec, RefineMatches* matches = nullptr,
+                                  const KnownGeometry* known = nullptr);
 
 // Parts of the preparation, exposed for tests. ShareIntrinsics merges the cameras of images with
 // equal camera model, size and `group` key (image id -> key; images missing from it: key "") into
 // one (parameters averaged; returns the number of cameras removed). UseSquarePixels turns PINHOLE
 // cameras whose fx and fy differ by at most `tolerance` (relative) into SIMPLE_PINHOLE with their
 // mean (returns how many). AddRadialDistortion gives undistorted cameras a radial term
-// (SIMPLE_PINHOLE -> SIMPLE_RADIAL, PINHOLE -> OPENCV, new terms zero).
+// (SIMPLE_PINHOLE -> SIMPLE_RADIAL, PINHOLE -> OPENCV, new terms zero). None of them touches the
+// cameras in `held`.
 int ShareIntrinsics(const std::map<colmap::image_t, std::string>& group,
-                    colmap::Reconstruction* rec);
-int UseSquarePixels(double tolerance, colmap::Reconstruction* rec);
-void AddRadialDistortion(colmap::Reconstruction* rec);
+                    colmap::Reconstruction* rec, const std::set<colmap::camera_t>& held = {});
+int UseSquarePixels(double tolerance, colmap::Reconstruction* rec,
+                    const std::set<colmap::camera_t>& held = {});
+void AddRadialDistortion(colmap::Reconstruction* rec, const std::set<colmap::camera_t>& held = {});
 
 }  // namespace gth::refine

@@ -116,6 +116,7 @@ std::string RefineReport::ToJson() const {
   for (const CameraReport& c : cameras) {
     camera_list.push_back({{"camera_id", c.camera_id},
                            {"model", c.model},
+                           {"held", c.held},
                            {"num_images", c.num_images},
                            {"initial_focal", c.initial_focal},
                            {"final_focal", c.final_focal},
@@ -126,6 +127,15 @@ std::string RefineReport::ToJson() const {
                   {"radial", radial_decision},
                   {"cameras", camera_list}};
   j["priors"] = priors;
+  if (pose_priors) {
+    j["pose_priors"] = {{"source", pose_priors->source},
+                        {"num_images", pose_priors->num_images},
+                        {"position_sigma", pose_priors->position_sigma},
+                        {"rotation_sigma_deg", pose_priors->rotation_sigma_deg},
+                        {"alignment_scale", pose_priors->alignment_scale},
+                        {"initial_rms", pose_priors->initial_rms},
+                        {"final_rms", pose_priors->final_rms}};
+  }
   j["scene_scale"] = scene_scale;
   j["alignment"] = {{"scale", alignment_scale},
                     {"rotation_deg", alignment_rotation_deg},
@@ -160,12 +170,17 @@ std::string RefineReport::Summary() const {
   for (const CameraReport& c : cameras) {
     out << "refine: camera " << c.camera_id << " " << c.model << " (" << c.num_images
         << " images): focal " << std::setprecision(1) << c.initial_focal << " -> " << c.final_focal
-        << " px\n";
+        << " px" << (c.held ? " (given, held)" : "") << "\n";
   }
   out << std::setprecision(3);
   if (!radial_decision.empty()) out << "refine: radial distortion " << radial_decision << "\n";
   out << "refine: RMS reprojection error " << initial_rms_px << " px -> " << final_rms_px << " px, "
       << num_iterations << " iterations in " << num_solves << " solves\n";
+  if (pose_priors) {
+    out << "refine: " << pose_priors->num_images << " pose priors (" << pose_priors->source
+        << "): centres " << pose_priors->initial_rms << " -> " << pose_priors->final_rms
+        << " from them RMS\n";
+  }
   out << "refine: the initial model in the refined one: its centres turned "
       << alignment_rotation_deg << " deg (scale " << alignment_scale << "), its orientations "
       << alignment_orientation_rotation_deg << " deg, " << alignment_disagreement_deg

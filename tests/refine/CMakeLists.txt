@@ -25,3 +25,6 @@ gth_add_test(NAME refine/initial_models_test SRCS initial_models_test.cc
 gth_add_test(NAME refine/database_test SRCS database_test.cc
   LIBS gth_refine gth_refine_test_util gth_colmap_test_util LABELS colmap_binary)
 target_include_directories(gth_refine_database_test PRIVATE ${PROJECT_SOURCE_DIR}/tests/colmap)
+# Given intrinsics held, known poses (a COLMAP model, a TUM trajectory, positions) as priors.
+gth_add_test(NAME refine/pose_priors_test SRCS pose_priors_test.cc
+  LIBS gth_refine gth_refine_test_util gth_colmap)
