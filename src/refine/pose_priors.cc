@@ -1,6 +1,7 @@
 #include "refine/pose_priors.h"
 
 #include <cmath>
+#include <filesystem>
 
 #include "colmap_plugin/reconstruction_io.h"
 #include "core/check.h"
@@ -75,6 +76,58 @@ std::map<colmap::image_t, PosePrior> ReadTumPosePriors(const std::string& path,
     priors[ids[i]] = {world_from_cam.translation(),
                       Eigen::Quaterniond(world_from_cam.rotation().transpose())};
   }
+  return priors;
+}
+
+void PosePriorOptions::Check() const {
+  GTH_USER_CHECK(position_sigma >= 0 && std::isfinite(position_sigma))
+      << "--pose-prior-position must be a positive number (0: the source's default), got "
+      << position_sigma;
+  GTH_USER_CHECK(rotation_sigma_deg > 0 && std::isfinite(rotation_sigma_deg))
+      << "--pose-prior-rotation-deg must be a positive number, got " << rotation_sigma_deg;
+}
+
+PosePriors ReadPosePriors(const PosePriorOptions& options,
+                          const std::map<colmap::image_t, std::string>& names,
+                          const std::map<colmap::image_t, Geodetic>& gps) {
+  options.Check();
+  PosePriors priors;
+  priors.rotation_sigma_deg = options.rotation_sigma_deg;
+  std::error_code ec;
+  if (options.gps()) {
+    priors.source = "--pose-priors gps (EXIF GPS, east-north-up metres)";
+    for (const auto& [id, fix] : gps)
+      if (names.count(id)) priors.images[id].center = EnuFromGeodetic(fix, gps.begin()->second);
+  } else if (std::filesystem::is_directory(options.source, ec)) {
+    priors.source = options.source + " (COLMAP model)";
+    priors.images = ReadModelPosePriors(options.source, names);
+  } else if (std::filesystem::is_regular_file(options.source, ec)) {
+    priors.source = options.source + " (TUM trajectory)";
+    std::vector<colmap::image_t> ids;
+    for (const auto& [id, name] : names) ids.push_back(id);
+    priors.images = ReadTumPosePriors(options.source, ids);
+  } else {
+    GTH_USER_CHECK(false) << "--pose-priors: " << options.source
+                          << ": no such file or folder (give gps, a COLMAP model folder or a TUM "
+                             "trajectory file)";
+  }
+  GTH_USER_CHECK(priors.images.size() >= 3)
+      << priors.source << ": " << priors.images.size() << " of " << names.size()
+      << " images have a pose prior; at least three are needed to place the model";
+  priors.position_sigma = options.position_sigma;
+  if (priors.position_sigma == 0 && options.gps()) priors.position_sigma = kGpsPositionSigma;
+  if (priors.position_sigma == 0) {
+    Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+    for (const auto& [id, p] : priors.images) mean += p.center;
+    mean /= static_cast<double>(priors.images.size());
+    double sum = 0;
+    for (const auto& [id, p] : priors.images) sum += (p.center - mean).squaredNorm();
+    priors.position_sigma =
+        kPosePriorRelativeSigma * std::sqrt(sum / static_cast<double>(priors.images.size()));
+    GTH_USER_CHECK(priors.position_sigma > 0)
+        << priors.source << ": every camera centre is the same point; give --pose-prior-position";
+  }
+  priors.Check();
   return priors;
 }
 

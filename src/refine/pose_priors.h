@@ -56,6 +56,32 @@ std::map<colmap::image_t, PosePrior> ReadTumPosePriors(const std::string& path,
 // fewer than three images have one or their centres lie on a line (they fix no orientation).
 Sim3d PriorFrameFromModel(const PosePriors& priors, const colmap::Reconstruction& rec);
 
+// Where known poses come from and how far they are trusted (gth-sfm --pose-priors,
+// --pose-prior-position, --pose-prior-rotation-deg; docs/cameras.md).
+struct PosePriorOptions {
+  // "gps" (the images' EXIF GPS), a COLMAP model folder (its images matched by name) or a TUM
+  // trajectory file (matched by order); empty: none.
+  std::string source;
+  // Camera-centre sigma in the priors' units; 0: the source's default, kGpsPositionSigma metres
+  // for GPS, kPosePriorRelativeSigma of the priors' scene scale (RMS distance of their centres
+  // from their centroid) for a model or a trajectory, whose units are their own.
+  double position_sigma = 0;
+  double rotation_sigma_deg = 1;  // a model's or trajectory's orientations (GPS has none)
+  bool gps() const { return source == "gps"; }
+  void Check() const;  // gth::Error naming the option
+};
+constexpr double kGpsPositionSigma = 3;           // metres: a phone's or camera's GPS fix
+constexpr double kPosePriorRelativeSigma = 0.01;  // of the scene scale
+
+// The priors of `options.source` for the images `names` (image id -> file name), with its
+// sigmas. GPS: `gps` holds the fixes (image id -> fix; images without one absent), converted to
+// east-north-up metres at the fix of the lowest image id that has one. gth::Error naming the
+// source when it cannot be read, or when fewer than three images get a prior (they could not
+// place the model), before any work is done on the images.
+PosePriors ReadPosePriors(const PosePriorOptions& options,
+                          const std::map<colmap::image_t, std::string>& names,
+                          const std::map<colmap::image_t, Geodetic>& gps);
+
 // RMS distance of `rec`'s camera centres from their priors (the priors' units; 0 without any).
 double PriorResidual(const PosePriors& priors, const colmap::Reconstruction& rec);
 

@@ -14,6 +14,7 @@
 #include "colmap_plugin/database.h"
 #include "colmap_plugin/reconstruction_io.h"
 #include "core/check.h"
+#include "refine/camera_models.h"
 
 namespace gth::sfm {
 
@@ -26,6 +27,9 @@ void BuildModelOptions::Check() const {
   GTH_USER_CHECK(track_depth_tolerance > 0) << "track depth tolerance must be positive";
   GTH_USER_CHECK(min_track_length >= 1)
       << "--min-track-length must be >= 1, got " << min_track_length;
+  GTH_USER_CHECK(!CameraParamNames(camera_model).empty())
+      << "--camera-model must be SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, RADIAL or OPENCV, got "
+      << colmap::CameraModelName(camera_model);
 }
 
 namespace {
@@ -190,32 +194,29 @@ FrameMaps FramePredictions::Maps(int frame) const {
 
 namespace {
 
-// A COLMAP camera of the chosen model for pinhole intrinsics p = (fx, fy, cx, cy); SIMPLE_PINHOLE
-// takes the mean focal length.
-colmap::Camera MakeCamera(CameraModel model,
+// A COLMAP camera of the chosen model for pinhole intrinsics p = (fx, fy, cx, cy): the
+// single-focal models take the mean focal length, distortion terms are zero.
+colmap::Camera MakeCamera(colmap::CameraModelId model,
                           colmap::camera_t id,
                           const Eigen::Vector4d& p,
                           const image::ImageGeometry& g) {
   colmap::Camera cam;
   cam.camera_id = id;
+  cam.model_id = model;
   cam.width = static_cast<uint64_t>(g.original_width);
   cam.height = static_cast<uint64_t>(g.original_height);
-  if (model == CameraModel::kPinhole) {
-    cam.model_id = colmap::CameraModelId::kPinhole;
+  if (refine::GetCameraModelInfo(model).focal_idx.size() == 2)
     cam.params = {p[0], p[1], p[2], p[3]};
-  } else {
-    cam.model_id = colmap::CameraModelId::kSimplePinhole;
+  else
     cam.params = {(p[0] + p[1]) / 2, p[2], p[3]};
-  }
+  cam.params.resize(colmap::CameraModelNumParams(model), 0.0);
   return cam;
 }
 
-// Where the camera-frame point xc projects through a PINHOLE or SIMPLE_PINHOLE COLMAP camera.
-Eigen::Vector2d ProjectThroughCamera(const colmap::Camera& cam, const Eigen::Vector3d& xc) {
-  const double fx = cam.params[0];
-  const double fy = cam.model_id == colmap::CameraModelId::kPinhole ? cam.params[1] : cam.params[0];
-  const double cx = cam.params[cam.params.size() - 2], cy = cam.params.back();
-  return Eigen::Vector2d(fx * xc.x() / xc.z() + cx, fy * xc.y() / xc.z() + cy);
+// The geometric mean of a camera's focal lengths (fx fy or f f).
+double FocalOf(const colmap::Camera& cam) {
+  const std::vector<int> idx = refine::GetCameraModelInfo(cam.model_id).focal_idx;
+  return std::sqrt(cam.params[idx.front()] * cam.params[idx.back()]);
 }
 
 // At most o.max_points candidates: by voxel where asked, then a seeded random choice kept in
@@ -263,7 +264,15 @@ struct ModelBuilder {
                                [&](int, int, int64_t, float c) { fn(c); });
   }
 
-  void AddCamerasAndImages(const std::vector<std::string>& names);
+  void AddCamerasAndImages(const std::vector<std::string>& names,
+                           const std::vector<KnownIntrinsics>& known);
+  // Frame f's world point at network pixel (u, v), depth d: along the network's ray, or the known
+  // camera's undistorted ray at depth d rescaled.
+  Eigen::Vector3d Unproject(int f, int u, int v, double d) const;
+  // Where the world point x falls in frame f's network input (pixel-index coordinates) and its
+  // depth there in the network's own scale; false behind the camera.
+  bool ProjectToNetwork(int f, const Eigen::Vector3d& x, double* u, double* v, double* depth) const;
+  const colmap::Camera& CameraOf(int f) const { return rec.cameras.at(rec.images.at(f + 1).camera_id); }
   double ConfidenceCutoff(int64_t n);
   std::vector<Candidate> CollectCandidates(int64_t n, double cutoff);
   void AddPoints(const std::vector<Candidate>& cand);
@@ -277,13 +286,26 @@ struct ModelBuilder {
   const bool use_points;
   MapCache maps;
   colmap::Reconstruction rec;
+  // Per frame: known focal over the network's (the depth's rescaling), 0 where the network's
+  // camera is used.
+  std::vector<double> depth_scale;
 };
 
-// Cameras and images: one camera per frame, or one shared camera with the mean intrinsics.
-void ModelBuilder::AddCamerasAndImages(const std::vector<std::string>& names) {
-  std::vector<Eigen::Vector4d> pinhole(s);
-  for (int f = 0; f < s; ++f) pinhole[f] = PinholeInOriginal(pred.cameras[f], geometry[f]);
-  if (o.shared_camera) {
+// Cameras and images: one camera per frame, or one shared camera with the mean intrinsics; a
+// known camera as given, a known focal in place of the network's. Then each known frame's depth
+// scale: the network saw the image with its own focal, and what it put at depth d with that
+// focal is at depth d f_known / f_network with the known one (the same extent across the view,
+// and the parallax of its baselines explained by the known focal).
+void ModelBuilder::AddCamerasAndImages(const std::vector<std::string>& names,
+                                       const std::vector<KnownIntrinsics>& known) {
+  auto known_at = [&](int f) { return known.empty() ? KnownIntrinsics() : known[f]; };
+  const bool given = known_at(0).camera.has_value();
+  std::vector<Eigen::Vector4d> network(s), pinhole(s);
+  for (int f = 0; f < s; ++f) {
+    network[f] = pinhole[f] = PinholeInOriginal(pred.cameras[f], geometry[f]);
+    if (known_at(f).focal > 0) pinhole[f].head<2>().setConstant(known[f].focal);
+  }
+  if (o.shared_camera && !given) {
     for (int f = 1; f < s; ++f)
       GTH_USER_CHECK(geometry[f].original_width == geometry[0].original_width &&
                      geometry[f].original_height == geometry[0].original_height)
@@ -295,15 +317,58 @@ void ModelBuilder::AddCamerasAndImages(const std::vector<std::string>& names) {
     rec.cameras[1] = MakeCamera(o.camera_model, 1, mean, geometry[0]);
   }
   for (int f = 0; f < s; ++f) {
-    const colmap::camera_t cid = o.shared_camera ? 1 : static_cast<colmap::camera_t>(f + 1);
-    if (!o.shared_camera)
+    colmap::camera_t cid = o.shared_camera ? 1 : static_cast<colmap::camera_t>(f + 1);
+    if (given) {
+      GTH_CHECK(known[f].camera) << "given cameras for some frames only";
+      cid = known[f].camera->camera_id;
+      rec.cameras[cid] = *known[f].camera;
+    } else if (!o.shared_camera) {
       rec.cameras[cid] = MakeCamera(o.camera_model, cid, pinhole[f], geometry[f]);
+    }
     colmap::Image& img = rec.images[f + 1];
     img.image_id = static_cast<colmap::image_t>(f + 1);
     img.camera_id = cid;
     img.name = names[f];
     img.cam_from_world = pred.cameras[f].cam_from_world;
   }
+  depth_scale.assign(s, 0);
+  st.focals.assign(s, {0, 0});
+  for (int f = 0; f < s; ++f) {
+    const double net = std::sqrt(network[f][0] * network[f][1]);
+    st.focals[f] = {0, net};
+    if (!known_at(f).known()) continue;
+    st.focals[f].first = FocalOf(CameraOf(f));
+    depth_scale[f] = st.focals[f].first / net;
+  }
+}
+
+Eigen::Vector3d ModelBuilder::Unproject(int f, int u, int v, double d) const {
+  const NetworkCamera& c = pred.cameras[f];
+  if (!(depth_scale[f] > 0)) return UnprojectPixel(c, u, v, d);
+  const Eigen::Vector2d n =
+      refine::PixelToNormalized(CameraOf(f), NetworkPixelToOriginal(geometry[f], u, v));
+  const Eigen::Vector3d in_cam = d * depth_scale[f] * Eigen::Vector3d(n.x(), n.y(), 1);
+  return c.cam_from_world.rotation.conjugate() * (in_cam - c.cam_from_world.translation);
+}
+
+bool ModelBuilder::ProjectToNetwork(int f, const Eigen::Vector3d& x, double* u, double* v,
+                                    double* depth) const {
+  const NetworkCamera& c = pred.cameras[f];
+  const Eigen::Vector3d xc = c.cam_from_world * x;
+  if (!(xc.z() > 0)) return false;
+  if (!(depth_scale[f] > 0)) {
+    *u = c.fx * xc.x() / xc.z() + c.cx;
+    *v = c.fy * xc.y() / xc.z() + c.cy;
+    *depth = xc.z();
+    return true;
+  }
+  Eigen::Vector2d p;
+  if (!refine::ProjectPoint(CameraOf(f), c.cam_from_world, x, &p)) return false;
+  const image::Point2 q = image::OriginalToNetwork(geometry[f], {p.x(), p.y()});
+  *u = q.x - 0.5;  // pixel-index coordinates, as the network's own projection gives them
+  *v = q.y - 0.5;
+  *depth = xc.z() / depth_scale[f];
+  return true;
 }
 
 // The confidence cut-off: the threshold, raised to the percentile of the n content confidences
@@ -342,7 +407,7 @@ std::vector<Candidate> ModelBuilder::CollectCandidates(int64_t n, double cutoff)
       if (!use_points) {
         const float d = m.depth[i];
         if (!(d > 0) || !std::isfinite(d)) return;
-        xyz = UnprojectPixel(pred.cameras[f], u, v, d);
+        xyz = Unproject(f, u, v, d);
       } else {
         const float* p = m.world_points.data() + i * 3;
         xyz = Eigen::Vector3d(p[0], p[1], p[2]);
@@ -378,8 +443,10 @@ void ModelBuilder::AddPoints(const std::vector<Candidate>& cand) {
     const Eigen::Vector2d kp = NetworkPixelToOriginal(geometry[p.frame], p.u, p.v);
     colmap::Point3D pt;
     pt.xyz = p.xyz;
-    const Eigen::Vector3d xc = img.cam_from_world * p.xyz;
-    pt.error = xc.z() > 0 ? (ProjectThroughCamera(cam, xc) - kp).norm() : -1;
+    Eigen::Vector2d projected;
+    pt.error = refine::ProjectPoint(cam, img.cam_from_world, p.xyz, &projected)
+                   ? (projected - kp).norm()
+                   : -1;
     pt.color << 128, 128, 128;  // until ColourPoints
     colmap::Point2D obs;
     obs.xy = kp;
@@ -404,23 +471,20 @@ void ModelBuilder::AddTrackObservations(double cutoff) {
     for (int j : pred.track_candidates[f]) {
       if (added >= o.max_track_views) break;
       if (j == f) continue;
-      const NetworkCamera& cj = pred.cameras[j];
-      const Eigen::Vector3d xc = cj.cam_from_world * pt.xyz;
-      if (!(xc.z() > 0)) continue;
-      const double u = cj.fx * xc.x() / xc.z() + cj.cx, v = cj.fy * xc.y() / xc.z() + cj.cy;
+      double u, v, depth;
+      if (!ProjectToNetwork(j, pt.xyz, &u, &v, &depth)) continue;
       const int ui = static_cast<int>(std::lround(u)), vi = static_cast<int>(std::lround(v));
       if (ui < 0 || vi < 0 || ui >= w || vi >= h || !geometry[j].Contains(u + 0.5, v + 0.5))
         continue;
       const FrameMaps& mj = maps.Get(j);
       const int64_t px = static_cast<int64_t>(vi) * w + ui;
       const float d = mj.depth[px];
-      if (!(Conf(mj)[px] >= cutoff) || !(std::fabs(d - xc.z()) <= o.track_depth_tolerance * d))
+      if (!(Conf(mj)[px] >= cutoff) || !(std::fabs(d - depth) <= o.track_depth_tolerance * d))
         continue;
       // The observation is where the point projects through image j's COLMAP camera.
       colmap::Image& img = rec.images.at(j + 1);
-      const colmap::Camera& cam = rec.cameras.at(img.camera_id);
       colmap::Point2D obs;
-      obs.xy = ProjectThroughCamera(cam, img.cam_from_world * pt.xyz);
+      if (!refine::ProjectPoint(CameraOf(j), img.cam_from_world, pt.xyz, &obs.xy)) continue;
       obs.point3D_id = id;
       pt.track.push_back({img.image_id, static_cast<uint32_t>(img.points2D.size())});
       img.points2D.push_back(obs);
@@ -436,7 +500,8 @@ colmap::Reconstruction BuildReconstruction(const BuildModelOptions& o,
                                            const FramePredictions& pred,
                                            const std::vector<image::ImageGeometry>& geometry,
                                            const std::vector<std::string>& names,
-                                           BuildModelStats* stats) {
+                                           BuildModelStats* stats,
+                                           const std::vector<KnownIntrinsics>& known) {
   o.Check();
   const int s = static_cast<int>(pred.cameras.size());
   GTH_CHECK(static_cast<int>(geometry.size()) == s && static_cast<int>(names.size()) == s);
@@ -444,8 +509,9 @@ colmap::Reconstruction BuildReconstruction(const BuildModelOptions& o,
   BuildModelStats& st = stats ? *stats : local;
   st = BuildModelStats();
 
+  GTH_CHECK(known.empty() || static_cast<int>(known.size()) == s);
   ModelBuilder b(o, pred, geometry, st);
-  b.AddCamerasAndImages(names);
+  b.AddCamerasAndImages(names, known);
   // Candidate pixels: on image content, finite, confident enough. The maps are read frame by
   // frame: the confidences' statistics, then the candidates.
   int64_t n = 0;

@@ -1,7 +1,10 @@
 // Predictions (cameras, depth or point maps, confidences) -> a COLMAP sparse model in the
 // coordinates of the ORIGINAL images: one camera per image (or one shared), cam_from_world
 // poses, and 3D points that each carry their observation (image id, 2D keypoint), so images'
-// points2D and points3D's tracks agree and COLMAP can refine the model.
+// points2D and points3D's tracks agree and COLMAP can refine the model. Where an image's camera
+// is known (KnownIntrinsics), it replaces the network's, and the image's points lie on its
+// (undistorted) rays at the network's depth rescaled by the known focal over the network's
+// (docs/cameras.md).
 #pragma once
 
 #include <cstdint>
@@ -17,12 +20,13 @@
 
 namespace gth::sfm {
 
-enum class CameraModel { kPinhole, kSimplePinhole };
 enum class PointSource { kDepth, kPointMap };
 enum class Subsample { kVoxel, kUniform };
 
 struct BuildModelOptions {
-  CameraModel camera_model = CameraModel::kPinhole;
+  // SIMPLE_PINHOLE (the mean focal), PINHOLE, or SIMPLE_RADIAL, RADIAL, OPENCV (distortion 0
+  // unless given).
+  colmap::CameraModelId camera_model = colmap::CameraModelId::kPinhole;
   bool shared_camera = false;           // one camera for every image (they must share a size)
   PointSource points = PointSource::kDepth;  // depth unprojected with the predicted cameras
   double conf_threshold = 0;            // keep pixels with confidence >= this (VGGT's is >= 1)
@@ -63,6 +67,9 @@ struct FramePredictions {
 };
 
 struct BuildModelStats {
+  // Per frame, {known, network} focal length (geometric mean of fx, fy) in original pixels; known
+  // 0 where the network's camera is used.
+  std::vector<std::pair<double, double>> focals;
   int64_t candidate_pixels = 0;   // on image content (not padding), finite
   int64_t after_confidence = 0;   // passing both confidence filters
   int64_t points = 0;             // written
@@ -71,15 +78,17 @@ struct BuildModelStats {
   std::vector<double> confidence_sample;  // up to 10k confidences for the report's histogram
 };
 
-// `names` are the image file names stored in the model (image i + 1 is frame i). Points are gray
-// until ColourPoints. Memory does not grow with the frames: the maps are read frame by frame (a
+// `names` are the image file names stored in the model (image i + 1 is frame i). `known`: per
+// frame, or empty when no camera is known; given cameras (KnownIntrinsics::camera) are all or
+// none. Points are gray until ColourPoints. Memory does not grow with the frames: the maps are read frame by frame (a
 // few passes, and a small cache for the tracks), and above kMaxCandidatesPerPoint times the point
 // budget the confident pixels are thinned evenly (every 2nd, 4th, ... in frame order) before
 // the subsampling.
 constexpr int64_t kMaxCandidatesPerPoint = 50;
 colmap::Reconstruction BuildReconstruction(const BuildModelOptions& options, const FramePredictions& predictions,
                                            const std::vector<image::ImageGeometry>& geometry,
-                                           const std::vector<std::string>& names, BuildModelStats* stats);
+                                           const std::vector<std::string>& names, BuildModelStats* stats,
+                                           const std::vector<KnownIntrinsics>& known = {});
 
 // Colours every point from the original image of its first observation, at that keypoint:
 // `load_original(frame)` decodes frame `frame`'s original, one image at a time (so the originals

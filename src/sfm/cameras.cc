@@ -2,8 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iomanip>
+#include <locale>
+#include <sstream>
 
 #include "core/check.h"
+#include "refine/camera_models.h"
 
 namespace gth::sfm {
 
@@ -56,6 +60,87 @@ Eigen::Vector3d UnprojectPixel(const NetworkCamera& c, int u, int v, double dept
 Eigen::Vector2d NetworkPixelToOriginal(const image::ImageGeometry& g, int u, int v) {
   const image::Point2 p = image::NetworkToOriginal(g, {u + 0.5, v + 0.5});
   return {p.x, p.y};
+}
+
+std::string CameraParamNames(colmap::CameraModelId model) {
+  switch (model) {
+    case colmap::CameraModelId::kSimplePinhole:
+      return "f,cx,cy";
+    case colmap::CameraModelId::kPinhole:
+      return "fx,fy,cx,cy";
+    case colmap::CameraModelId::kSimpleRadial:
+      return "f,cx,cy,k";
+    case colmap::CameraModelId::kRadial:
+      return "f,cx,cy,k1,k2";
+    case colmap::CameraModelId::kOpenCV:
+      return "fx,fy,cx,cy,k1,k2,p1,p2";
+    default:
+      return "";
+  }
+}
+
+void CheckCameraParams(const std::vector<double>& params, colmap::CameraModelId model, const std::string& what) {
+  const std::string names = CameraParamNames(model);
+  GTH_USER_CHECK(!names.empty()) << what << ": camera model " << colmap::CameraModelName(model)
+                                 << " is not one of SIMPLE_PINHOLE, PINHOLE, SIMPLE_RADIAL, RADIAL, OPENCV";
+  const refine::CameraModelInfo info = refine::GetCameraModelInfo(model);
+  GTH_USER_CHECK(static_cast<int>(params.size()) == info.num_params)
+      << what << ": " << info.name << " takes " << info.num_params << " values (" << names << "), got "
+      << params.size();
+  for (double p : params) GTH_USER_CHECK(std::isfinite(p)) << what << ": " << p << " is not finite";
+  for (int i : info.focal_idx)
+    GTH_USER_CHECK(params[i] > 0) << what << ": the focal length must be positive, got " << params[i];
+}
+
+std::vector<double> ParseCameraParams(const std::string& text, colmap::CameraModelId model) {
+  std::vector<double> params;
+  std::istringstream in(text);
+  in.imbue(std::locale::classic());
+  for (std::string item; std::getline(in, item, ',');) {
+    const size_t b = item.find_first_not_of(" \t"), e = item.find_last_not_of(" \t");
+    const std::string word = b == std::string::npos ? std::string() : item.substr(b, e - b + 1);
+    size_t used = 0;
+    double v = 0;
+    try {
+      v = std::stod(word, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    GTH_USER_CHECK(!word.empty() && used == word.size())
+        << "--camera-params: '" << word << "' is not a number (give " << CameraParamNames(model)
+        << ", comma-separated)";
+    params.push_back(v);
+  }
+  CheckCameraParams(params, model);
+  return params;
+}
+
+FocalComparison CompareFocals(const std::vector<std::pair<double, double>>& focals) {
+  FocalComparison c;
+  for (size_t i = 0; i < focals.size(); ++i) {
+    const auto [given, network] = focals[i];
+    if (!(given > 0 && network > 0)) continue;
+    ++c.known;
+    const double off = std::max(given / network, network / given) - 1;
+    c.over += off > kFocalDisagreementBound;
+    if (c.at < 0 || off > c.largest) {
+      c.largest = off;
+      c.at = static_cast<int>(i);
+    }
+  }
+  return c;
+}
+
+std::string FocalDisagreementWarning(const std::vector<std::pair<double, double>>& focals,
+                                     const std::vector<std::string>& names) {
+  const FocalComparison c = CompareFocals(focals);
+  if (c.over == 0) return "";
+  std::ostringstream line;
+  line << std::fixed << std::setprecision(1) << "the network's focal length differs from the known one by more than "
+       << std::lround(100 * kFocalDisagreementBound) << "% in " << c.over << " of " << c.known
+       << " image(s) (most: " << names[c.at] << ", known " << focals[c.at].first << " px, network "
+       << focals[c.at].second << " px): the known camera is used (docs/cameras.md)";
+  return line.str();
 }
 
 }  // namespace gth::sfm

@@ -10,7 +10,9 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "colmap_plugin/reconstruction.h"
@@ -44,5 +46,43 @@ Eigen::Vector3d UnprojectPixel(const NetworkCamera& camera, int u, int v, double
 // Network pixel (u, v) (integer indices) -> the corresponding point in the original image
 // (COLMAP convention): the centre of the network pixel, mapped back.
 Eigen::Vector2d NetworkPixelToOriginal(const image::ImageGeometry& geometry, int u, int v);
+
+// What is known of an image's camera before the network runs (docs/cameras.md), in ORIGINAL
+// pixels: the whole camera (--camera-params, --cameras), or its focal length alone (EXIF), which
+// then replaces the network's in a camera of the chosen model.
+struct KnownIntrinsics {
+  std::optional<colmap::Camera> camera;  // its camera_id is the model's: images of one id share it
+  double focal = 0;                      // pixels; 0: not known
+  bool fixed = false;                    // held by the refinement (else the focal is a prior)
+  std::string source;                    // for the report: "--camera-params", "EXIF ..."
+  bool known() const { return camera.has_value() || focal > 0; }
+};
+
+// The COLMAP camera models a known camera may have (those the refinement handles), and what
+// their parameters are, as COLMAP's ImageReader.camera_params lists them: "f,cx,cy" for
+// SIMPLE_PINHOLE, "fx,fy,cx,cy" for PINHOLE, "f,cx,cy,k" SIMPLE_RADIAL, "f,cx,cy,k1,k2" RADIAL,
+// "fx,fy,cx,cy,k1,k2,p1,p2" OPENCV.
+std::string CameraParamNames(colmap::CameraModelId model);  // empty for another model
+// --camera-params as typed: comma-separated numbers ("1520.4, 1525.9, 302.32, 246.87"), checked
+// against the model (count, finite, positive focal lengths). gth::Error starting with `what`
+// (the option, or the camera of a --cameras model).
+std::vector<double> ParseCameraParams(const std::string& text, colmap::CameraModelId model);
+void CheckCameraParams(const std::vector<double>& params, colmap::CameraModelId model,
+                       const std::string& what = "--camera-params");
+
+// The known focal length against the network's (original pixels): above this relative
+// difference (either way: max(known / network, network / known) - 1) the run warns, once.
+constexpr double kFocalDisagreementBound = 0.2;
+struct FocalComparison {
+  int known = 0;        // images with a known focal
+  int over = 0;         // of them, beyond the bound
+  double largest = 0;   // the largest relative difference
+  int at = -1;          // its image (-1: none known)
+};
+// `focals`: per image {known, network} (known 0: none known).
+FocalComparison CompareFocals(const std::vector<std::pair<double, double>>& focals);
+// One line when some image is beyond the bound, naming how many and the largest; empty when none.
+std::string FocalDisagreementWarning(const std::vector<std::pair<double, double>>& focals,
+                                     const std::vector<std::string>& names);
 
 }  // namespace gth::sfm

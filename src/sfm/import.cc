@@ -32,6 +32,8 @@ void ImportOptions::Check() const {
   GTH_USER_CHECK(target_size > 0 && target_size % 14 == 0)
       << "--target-size must be a positive multiple of 14, got " << target_size;
   sfm.model.Check();
+  sfm.cameras.Check(sfm.model);
+  sfm.pose_priors.Check();
   if (sfm.refine) sfm.refine_options.Check();
 }
 
@@ -514,6 +516,7 @@ nlohmann::json RunImport(const ImportOptions& io) {
       << o.inputs.image_dir << ": " << inputs.paths.size() << " readable images for " << plan.dims.s
       << " frames of predictions";
   stages.Done("decode", &t);
+  const KnownCameras known = ReadKnownCameras(o.cameras, o.pose_priors, o.model, inputs);
   ImportLayout layout = ImportLayout::kAuto;
   const std::vector<image::ImageGeometry> geometry =
       ImportGeometry(inputs.sizes, static_cast<int>(plan.dims.w), static_cast<int>(plan.dims.h), io.layout,
@@ -530,12 +533,14 @@ nlohmann::json RunImport(const ImportOptions& io) {
   stages.Done("read_predictions", &t);
   const Eigen::MatrixXf related = ViewingDirectionSimilarity(imported.predictions.cameras);
   ModelResult model = BuildModel(o.model, checks.Reread(), std::move(imported.predictions), geometry,
-                                 inputs.paths, inputs.names, related, &log);
+                                 inputs.paths, inputs.names, related, known, &log);
   stages.Done("build_model", &t);
   nlohmann::json refine;
   if (o.refine) {
-    refine = RefineModel(o.refine_options, o.inputs.image_dir, o.output.text, out.path(), &model, &log);
+    refine = RefineModel(o.refine_options, o.inputs.image_dir, o.output.text, out.path(), known, &model, &log);
     stages.Done("refine", &t);
+  } else {
+    MoveToPosePriors(known.poses, &model);
   }
   nlohmann::json timings = stages.json_;
   timings["total"] = total.Seconds();
@@ -552,7 +557,8 @@ nlohmann::json RunImport(const ImportOptions& io) {
                        descriptors, {},
                        {},      nullptr,
                        nullptr, model,
-                       refine,  timings,
+                       known,   refine,
+                       timings,
                        imported_json};
   const nlohmann::json report = WriteOutputs(o, out.path(), run, &log);
   out.Commit();

@@ -3,6 +3,7 @@
 #include "core/check.h"
 #include "core/processes.h"
 #include "nn/linear_bf16.h"
+#include "sfm/cameras.h"
 
 namespace gth::sfm {
 
@@ -37,6 +38,21 @@ void MemoryOptions::Check() const {
   GTH_USER_CHECK(fraction > 0 && fraction <= 1) << "memory fraction must be in (0, 1]";
 }
 
+const char* ExifFocalUseName(ExifFocalUse use) {
+  return use == ExifFocalUse::kPrior ? "prior" : use == ExifFocalUse::kFixed ? "fixed" : "off";
+}
+
+void CameraOptions::Check(const BuildModelOptions& model) const {
+  GTH_USER_CHECK(params.empty() || model_dir.empty())
+      << "--camera-params and --cameras both give the cameras: pass one";
+  if (!params.empty()) CheckCameraParams(params, model.camera_model);
+  GTH_USER_CHECK(model_dir.empty() || !model.shared_camera)
+      << "--cameras gives each image its camera: --shared-camera does not apply";
+  GTH_USER_CHECK(!given() || model.points == PointSource::kDepth)
+      << "--points pointmap takes the point head's points as they are: given cameras (--camera-params, "
+         "--cameras) need --points depth, whose points lie on their rays";
+}
+
 void OutputOptions::Check() const { GTH_USER_CHECK(!dir.empty()) << "no output folder given (-o)"; }
 
 void SfmOptions::Check() const {
@@ -46,6 +62,8 @@ void SfmOptions::Check() const {
   descriptors.Check();
   memory.Check();
   model.Check();
+  cameras.Check(model);
+  pose_priors.Check();
   if (refine) refine_options.Check();
   hunt.Check(GlobalLayerCount(network.kind));
   if (Processes::World().size() > 1) {

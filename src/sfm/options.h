@@ -10,6 +10,7 @@
 #include "hunt/plan.h"
 #include "image/preprocess.h"
 #include "refine/options.h"
+#include "refine/pose_priors.h"
 #include "sfm/build_model.h"
 #include "sfm/networks.h"
 
@@ -70,6 +71,26 @@ struct MemoryOptions {
   void Check() const;
 };
 
+// How an image's EXIF focal length is used (--exif-focal, docs/cameras.md): in place of the
+// network's, as the refinement's focal prior (kPrior) or held by it like a given camera (kFixed);
+// or not at all (kOff).
+enum class ExifFocalUse { kPrior, kFixed, kOff };
+const char* ExifFocalUseName(ExifFocalUse use);  // "prior", "fixed", "off"
+
+// The cameras known before the network runs (ReadKnownCameras): every image's, of
+// BuildModelOptions::camera_model (--camera-params), each image's from a COLMAP model
+// (--cameras), or the EXIF focal length where neither is given. Given cameras are exported as
+// they are and held by the refinement.
+struct CameraOptions {
+  std::vector<double> params;  // ORIGINAL pixels, CameraParamNames' order; empty: none given
+  std::string model_dir;       // a COLMAP model whose images name each image's camera
+  ExifFocalUse exif_focal = ExifFocalUse::kPrior;
+  bool given() const { return !params.empty() || !model_dir.empty(); }
+  // With the model options they go with (the camera model, --shared-camera, --points).
+  void Check(const BuildModelOptions& model) const;
+};
+
+
 // Where the outputs go (WriteOutputs).
 struct OutputOptions {
   std::string dir;
@@ -85,6 +106,8 @@ struct SfmOptions {
   DescriptorOptions descriptors;
   MemoryOptions memory;
   BuildModelOptions model;
+  CameraOptions cameras;
+  refine::PosePriorOptions pose_priors;  // refine/pose_priors.h
   bool refine = false;  // bundle adjustment of the feed-forward model (src/refine)
   refine::RefineOptions refine_options;
   OutputOptions output;

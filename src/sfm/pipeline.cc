@@ -103,6 +103,7 @@ nlohmann::json RunSfmRoot(const SfmOptions& o, const Processes& ps, std::unique_
   auto pixels = std::make_unique<PlacedPixels>(out.path() / ".network_input_pixels");
   const InputImages inputs = ReadInputs(o.inputs, checks, pixels.get(), &log);
   stages.Done("decode", &t);
+  const KnownCameras known = ReadKnownCameras(o.cameras, o.pose_priors, o.model, inputs);
   GTH_USER_CHECK(ps.size() == 1 || inputs.paths.size() >= 2)
       << o.inputs.image_dir << ": an MPI job needs at least two images (one is the anchor)";
   const fs::path checkpoint_dir = CheckpointDirFor(o.output.dir);
@@ -127,13 +128,15 @@ nlohmann::json RunSfmRoot(const SfmOptions& o, const Processes& ps, std::unique_
                                      frames, memory, checkpoint.get(), &planner, &descriptors, &log);
   stages.Done("forward", &t);
   ModelResult model = BuildModel(o.model, checks.Reread(), std::move(forward.predictions),
-                                 frames.geometry, frames.paths, inputs.names, descriptors.similarity, &log);
+                                 frames.geometry, frames.paths, inputs.names, descriptors.similarity, known, &log);
   stages.Done("build_model", &t);
   pixels.reset();  // the network's input is done with
   nlohmann::json refine;
   if (o.refine) {
-    refine = RefineModel(o.refine_options, o.inputs.image_dir, o.output.text, out.path(), &model, &log);
+    refine = RefineModel(o.refine_options, o.inputs.image_dir, o.output.text, out.path(), known, &model, &log);
     stages.Done("refine", &t);
+  } else {
+    MoveToPosePriors(known.poses, &model);
   }
   nlohmann::json timings = stages.json_;
   timings["total"] = total.Seconds();
@@ -145,7 +148,8 @@ nlohmann::json RunSfmRoot(const SfmOptions& o, const Processes& ps, std::unique_
                        descriptors,   anchors,
                        layer_plan,    &memory,
                        &forward,      model,
-                       refine,        timings,
+                       known,         refine,
+                       timings,
                        nullptr};
   const nlohmann::json report = WriteOutputs(o, out.path(), run, &log);
   out.Commit();

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cerrno>
 #include <cstring>
+#include <map>
 #include <optional>
 
 #include "colmap_plugin/database.h"
@@ -180,6 +181,7 @@ InputImages ReadInputs(const InputOptions& o, const InputChecks& checks, PlacedP
       r.largest_original = std::max<int64_t>(r.largest_original, int64_t{im.rgb.width} * im.rgb.height);
       r.paths.push_back(paths[i]);
       r.names.push_back(name);
+      r.exif.push_back(im.exif);
       r.sizes.push_back({im.rgb.width, im.rgb.height});
     } catch (const Error& e) {
       if (!o.skip_bad_images) throw Error(std::string(e.what()) + " (pass --skip-bad-images to skip it)");
@@ -203,6 +205,66 @@ InputImages ReadInputs(const InputOptions& o, const InputChecks& checks, PlacedP
 }
 
 namespace {
+
+// --camera-params: every image's camera (one, with --shared-camera); they must share a size, as
+// the principal point is in its pixels.
+std::vector<KnownIntrinsics> CamerasFromParams(const std::vector<double>& params, const BuildModelOptions& model,
+                                               const InputImages& in) {
+  std::vector<KnownIntrinsics> known(in.names.size());
+  for (size_t i = 0; i < known.size(); ++i) {
+    GTH_USER_CHECK(in.sizes[i] == in.sizes[0])
+        << "--camera-params gives one camera for images of one size, but " << in.names[0] << " is "
+        << in.sizes[0][0] << "x" << in.sizes[0][1] << " and " << in.names[i] << " is " << in.sizes[i][0] << "x"
+        << in.sizes[i][1] << " (--cameras gives each image its own)";
+    colmap::Camera cam;
+    cam.camera_id = model.shared_camera ? 1 : static_cast<colmap::camera_t>(i + 1);
+    cam.model_id = model.camera_model;
+    cam.width = static_cast<uint64_t>(in.sizes[i][0]);
+    cam.height = static_cast<uint64_t>(in.sizes[i][1]);
+    cam.params = params;
+    known[i] = {cam, 0, true, "--camera-params"};
+  }
+  return known;
+}
+
+// --cameras: each image's camera from a COLMAP model, found through the model's image of the same
+// name; images of one camera there share it here.
+std::vector<KnownIntrinsics> CamerasFromModel(const std::string& dir, const InputImages& in) {
+  const colmap::Reconstruction model = colmap::ReadCamerasAndImages(dir);
+  std::map<std::string, colmap::camera_t> by_name;
+  for (const auto& [id, image] : model.images) by_name[image.name] = image.camera_id;
+  std::vector<KnownIntrinsics> known(in.names.size());
+  for (size_t i = 0; i < known.size(); ++i) {
+    const std::string name = EscapeInvalidUtf8(in.names[i]);
+    auto image = by_name.find(in.names[i]);
+    GTH_USER_CHECK(image != by_name.end())
+        << "--cameras " << dir << ": no image '" << name << "' in the model (its images name each image's camera)";
+    auto cam = model.cameras.find(image->second);
+    GTH_USER_CHECK(cam != model.cameras.end())
+        << "--cameras " << dir << ": image '" << name << "' has camera " << image->second << ", not in the model";
+    const std::string what = "--cameras " + dir + ": camera " + std::to_string(cam->first);
+    CheckCameraParams(cam->second.params, cam->second.model_id, what);
+    GTH_USER_CHECK(static_cast<int64_t>(cam->second.width) == in.sizes[i][0] &&
+                   static_cast<int64_t>(cam->second.height) == in.sizes[i][1])
+        << what << " is " << cam->second.width << "x" << cam->second.height << " but image '" << name << "' is "
+        << in.sizes[i][0] << "x" << in.sizes[i][1];
+    known[i] = {cam->second, 0, true, "--cameras " + dir};
+  }
+  return known;
+}
+
+// The EXIF focal length where an image has one (--exif-focal prior or fixed); empty when none has.
+std::vector<KnownIntrinsics> FocalsFromExif(ExifFocalUse use, const InputImages& in, int* count) {
+  std::vector<KnownIntrinsics> known(in.names.size());
+  *count = 0;
+  for (size_t i = 0; i < known.size() && use != ExifFocalUse::kOff; ++i)
+    if (const auto focal = image::FocalFromExif(in.exif[i], in.sizes[i][0], in.sizes[i][1])) {
+      known[i] = {std::nullopt, focal->pixels, use == ExifFocalUse::kFixed, "EXIF " + focal->from};
+      ++*count;
+    }
+  if (*count == 0) known.clear();
+  return known;
+}
 
 image::VggtPreprocessOptions PaddedToTheSet(image::VggtPreprocessOptions o, const image::ImageGeometry& g) {
   o.load.log_warnings = false;  // heard once, in ReadInputs
@@ -236,6 +298,49 @@ InputFrames::InputFrames(const std::vector<std::string>& p, const std::vector<st
                         << source.width << "x" << source.height;
       break;
     }
+}
+
+KnownCameras ReadKnownCameras(const CameraOptions& cameras, const refine::PosePriorOptions& priors,
+                              const BuildModelOptions& model, const InputImages& inputs) {
+  KnownCameras k;
+  if (!cameras.params.empty()) {
+    k.intrinsics = CamerasFromParams(cameras.params, model, inputs);
+    k.source = "--camera-params";
+  } else if (!cameras.model_dir.empty()) {
+    k.intrinsics = CamerasFromModel(cameras.model_dir, inputs);
+    k.source = "--cameras " + cameras.model_dir;
+  } else {
+    int count = 0;
+    k.intrinsics = FocalsFromExif(cameras.exif_focal, inputs, &count);
+    if (count > 0)
+      k.source = "EXIF focal length (" + std::to_string(count) + " of " + std::to_string(inputs.names.size()) +
+                 " images, --exif-focal " + ExifFocalUseName(cameras.exif_focal) + ")";
+  }
+  if (!k.source.empty()) GTH_LOG(kInfo) << "known cameras: " << k.source;
+  if (priors.source.empty()) return k;
+  std::map<colmap::image_t, std::string> names;
+  std::map<colmap::image_t, refine::Geodetic> gps;
+  for (size_t i = 0; i < inputs.names.size(); ++i) {
+    const auto id = static_cast<colmap::image_t>(i + 1);  // as BuildReconstruction numbers them
+    names[id] = inputs.names[i];
+    if (const std::optional<image::GpsFix>& fix = inputs.exif[i].gps)
+      gps[id] = {fix->latitude_deg, fix->longitude_deg, fix->altitude_m};
+  }
+  k.poses = refine::ReadPosePriors(priors, names, gps);
+  GTH_LOG(kInfo) << "pose priors: " << k.poses.source << ", " << k.poses.images.size() << " images, sigma "
+                 << k.poses.position_sigma << " (position), " << k.poses.rotation_sigma_deg << " deg";
+  return k;
+}
+
+refine::KnownGeometry KnownCameras::ForRefinement(const colmap::Reconstruction& model) const {
+  refine::KnownGeometry g;
+  for (size_t f = 0; f < intrinsics.size(); ++f) {
+    auto image = model.images.find(static_cast<colmap::image_t>(f + 1));
+    if (intrinsics[f].known() && intrinsics[f].fixed && image != model.images.end())
+      g.fixed_intrinsics.insert(image->second.camera_id);
+  }
+  g.poses = poses;
+  return g;
 }
 
 int64_t EstimateSfmPeakBytes(const SfmOptions& o, const Network& net, int frames, int width, int height,
@@ -376,7 +481,7 @@ ForwardResult RunForward(NetworkRunOptions run, const Network& net, const InputF
 
 ModelResult BuildModel(const BuildModelOptions& o, const image::LoadOptions& colours, FramePredictions fp, const std::vector<image::ImageGeometry>& geometry,
                        const std::vector<std::string>& paths, const std::vector<std::string>& names,
-                       const Eigen::MatrixXf& similarity, RunLog* log) {
+                       const Eigen::MatrixXf& similarity, const KnownCameras& known, RunLog* log) {
   const int s = static_cast<int>(paths.size());
   // Track candidates: each frame's most similar other frames.
   for (int f = 0; f < s; ++f) {
@@ -389,7 +494,8 @@ ModelResult BuildModel(const BuildModelOptions& o, const image::LoadOptions& col
     fp.track_candidates.push_back(others);
   }
   ModelResult r;
-  r.all_points = BuildReconstruction(o, fp, geometry, names, &r.stats);
+  r.all_points = BuildReconstruction(o, fp, geometry, names, &r.stats, known.intrinsics);
+  if (const std::string line = FocalDisagreementWarning(r.stats.focals, names); !line.empty()) log->Warn(line);
   ColourPoints(&r.all_points, [&](int frame) { return image::LoadImage(paths[frame], colours).rgb; });
   if (o.max_track_views > 0) {
     for (const auto& [id, img] : r.all_points.images) {
@@ -407,10 +513,11 @@ ModelResult BuildModel(const BuildModelOptions& o, const image::LoadOptions& col
 }
 
 nlohmann::json RefineModel(const refine::RefineOptions& o, const std::string& image_dir, bool text, const fs::path& out,
-                           ModelResult* m, RunLog* log) {
+                           const KnownCameras& known, ModelResult* m, RunLog* log) {
   colmap::Reconstruction refined = m->model;
   refine::RefineMatches matches;
-  const refine::RefineReport rr = refine::RefineReconstruction(o, image_dir, &refined, &matches);
+  const refine::KnownGeometry geometry = known.ForRefinement(m->model);
+  const refine::RefineReport rr = refine::RefineReconstruction(o, image_dir, &refined, &matches, &geometry);
   colmap::WriteDatabase((out / "database.db").string(), refine::RefinementDatabase(refined, matches));
   m->database_written = true;
   GTH_LOG(kInfo) << rr.Summary();
@@ -430,7 +537,46 @@ nlohmann::json RefineModel(const refine::RefineOptions& o, const std::string& im
   return nlohmann::json::parse(rr.ToJson());
 }
 
+void MoveToPosePriors(const refine::PosePriors& poses, ModelResult* m) {
+  if (poses.empty()) return;
+  const Sim3d sim = refine::PriorFrameFromModel(poses, m->model);
+  refine::TransformReconstruction(sim, &m->model);
+  refine::TransformReconstruction(sim, &m->all_points);
+  GTH_LOG(kInfo) << "the model moved into the frame of " << poses.source << " (scale " << sim.scale
+                 << "; centres " << refine::PriorResidual(poses, m->model) << " from their priors RMS)";
+}
+
 namespace {
+
+// What was known before the network ran (report.json "known"): the cameras' source, how the
+// network's focal lengths compare with the known ones, and the pose priors.
+nlohmann::json KnownJson(const RunSummary& run) {
+  const KnownCameras& k = run.known;
+  nlohmann::json j = nlohmann::json::object();
+  if (!k.source.empty()) {
+    const std::vector<std::pair<double, double>>& focals = run.model.stats.focals;
+    const FocalComparison c = CompareFocals(focals);
+    int images = 0, held = 0;
+    for (const KnownIntrinsics& ki : k.intrinsics) {
+      images += ki.known();
+      held += ki.known() && ki.fixed;
+    }
+    j["cameras"] = {{"source", k.source},
+                    {"images", images},
+                    {"held_by_refinement", held},
+                    {"focal_vs_network", {{"bound", kFocalDisagreementBound},
+                                          {"compared", c.known},
+                                          {"beyond_bound", c.over},
+                                          {"largest_difference", c.largest},
+                                          {"largest_at", c.at >= 0 ? run.inputs.names[c.at] : ""}}}};
+  }
+  if (!k.poses.empty())
+    j["pose_priors"] = {{"source", k.poses.source},
+                        {"images", k.poses.images.size()},
+                        {"position_sigma", k.poses.position_sigma},
+                        {"rotation_sigma_deg", k.poses.rotation_sigma_deg}};
+  return j;
+}
 
 // What the run was asked to do (report.json "settings").
 nlohmann::json Settings(const SfmOptions& o, const RunSummary& run) {
@@ -441,8 +587,9 @@ nlohmann::json Settings(const SfmOptions& o, const RunSummary& run) {
                              {"mode", o.network.mode == image::VggtMode::kCrop ? "crop" : "pad"},
                              {"token_selection", o.hunt.ToJson()},
                              {"descriptors", run.descriptors.name},
-                             {"camera_model", m.camera_model == CameraModel::kPinhole ? "PINHOLE" : "SIMPLE_PINHOLE"},
+                             {"camera_model", colmap::CameraModelName(m.camera_model)},
                              {"shared_camera", m.shared_camera},
+                             {"exif_focal", ExifFocalUseName(o.cameras.exif_focal)},
                              {"points", m.points == PointSource::kDepth ? "depth" : "pointmap"},
                              {"conf_threshold", m.conf_threshold},
                              {"conf_percentile", m.conf_percentile},
@@ -559,6 +706,7 @@ nlohmann::json WriteOutputs(const SfmOptions& o, const fs::path& out, const RunS
     sim_rows.push_back(row);
   }
   report["similarity"] = sim_rows;
+  if (const nlohmann::json known = KnownJson(run); !known.empty()) report["known"] = known;
   if (!run.refine.is_null()) report["refine"] = run.refine;
   report["counts"] = CountsJson(run);
   report["warnings"] = log->warnings;

@@ -2,7 +2,7 @@
 // its part of the run's options (sfm/options.h, checked once) and of what the stages before it
 // produced, returning a typed result. Messages meant for report.json collect in a RunLog.
 //
-//   ReadInputs -> LoadNetwork -> InputFrames -> PlanMemory -> ComputeDescriptors -> RunForward
+//   ReadInputs -> ReadKnownCameras -> LoadNetwork -> InputFrames -> PlanMemory -> ComputeDescriptors -> RunForward
 //   -> BuildModel -> RefineModel -> WriteOutputs
 #pragma once
 
@@ -23,6 +23,7 @@
 #include "sfm/checkpoint.h"
 #include "sfm/networks.h"
 #include "sfm/options.h"
+#include "refine/refine.h"
 
 namespace gth::sfm {
 
@@ -81,6 +82,7 @@ struct InputImages {
   std::vector<std::string> paths;         // the images used, in order
   std::vector<std::array<int, 2>> sizes;  // their {width, height}
   std::vector<std::string> names;         // their file names (the model's image names)
+  std::vector<image::ExifData> exif;      // their EXIF (focal length, GPS)
   nlohmann::json inputs = nlohmann::json::array();  // per image, for the report
   std::vector<image::SkippedFile> skipped_files;
   size_t listed = 0;  // after --stride and --max-frames, before bad images were skipped
@@ -88,6 +90,21 @@ struct InputImages {
   int64_t decoder_warnings = 0;
 };
 InputImages ReadInputs(const InputOptions& o, const InputChecks& checks, PlacedPixels* pixels, RunLog* log);
+
+// 2. What is known before the network runs (docs/cameras.md): the cameras (--camera-params,
+// --cameras, the EXIF focal length) and the poses (--pose-priors), read and checked here, so that
+// a bad model folder, an image it does not hold or a trajectory of the wrong length stops the
+// run before any weights are read (gth::Error naming the file or the option).
+struct KnownCameras {
+  std::vector<KnownIntrinsics> intrinsics;  // per image; empty: none known
+  refine::PosePriors poses;                 // empty: none
+  std::string source;                       // of the intrinsics, for the log and the report
+  // What the refinement is given: the cameras held (given ones, EXIF with --exif-focal fixed),
+  // by their ids in `model`, and the poses.
+  refine::KnownGeometry ForRefinement(const colmap::Reconstruction& model) const;
+};
+KnownCameras ReadKnownCameras(const CameraOptions& cameras, const refine::PosePriorOptions& priors,
+                              const BuildModelOptions& model, const InputImages& inputs);
 
 // The network's input: geometry from the sizes alone, frames assembled batch by batch on demand
 // from `pixels`, or decoded and preprocessed (without: the other ranks of an MPI job).
@@ -146,7 +163,8 @@ ForwardResult RunForward(NetworkRunOptions run, const Network& net, const InputF
 
 // 7. Predictions -> the model in original pixels (`geometry`: where each image sat in the
 // network input), tracks (candidates: the most similar frames, or the nearest in order without a
-// similarity), colours from the originals.
+// similarity), colours from the originals; the known cameras in place of the network's (one
+// warning line where their focal lengths disagree beyond kFocalDisagreementBound).
 struct ModelResult {
   colmap::Reconstruction all_points;  // every kept point (points.ply)
   colmap::Reconstruction model;       // sparse/0: points seen in min_track views
@@ -157,13 +175,19 @@ struct ModelResult {
 // `colours`: how the originals are decoded again for the points' colours (InputChecks::Reread).
 ModelResult BuildModel(const BuildModelOptions& o, const image::LoadOptions& colours, FramePredictions predictions,
                        const std::vector<image::ImageGeometry>& geometry, const std::vector<std::string>& paths,
-                       const std::vector<std::string>& names, const Eigen::MatrixXf& similarity, RunLog* log);
+                       const std::vector<std::string>& names, const Eigen::MatrixXf& similarity,
+                       const KnownCameras& known, RunLog* log);
 
 // 8. Refinement: bundle adjustment on SIFT tracks; the feed-forward model is written to
 // <out>/feedforward, the refinement's database (refine/database.h) to <out>/database.db, and the
-// dense points follow the cameras. Returns refine_report's JSON.
+// dense points follow the cameras. With known poses the result is in their frame. Returns
+// refine_report's JSON.
 nlohmann::json RefineModel(const refine::RefineOptions& o, const std::string& image_dir, bool text,
-                           const std::filesystem::path& out, ModelResult* model, RunLog* log);
+                           const std::filesystem::path& out, const KnownCameras& known, ModelResult* model,
+                           RunLog* log);
+// Without the refinement: the model (and points.ply) moved into the known poses' frame by the
+// similarity of the camera centres (refine::PriorFrameFromModel); nothing without them.
+void MoveToPosePriors(const refine::PosePriors& poses, ModelResult* model);
 
 // 9. sparse/0, points.ply, database.db, report.json and report.html into `out`; returns the report
 // (which records the run's settings: the whole of the options).
@@ -176,6 +200,7 @@ struct RunSummary {
   const MemoryPlan* memory = nullptr;    // both null: no forward pass in this run (an import)
   const ForwardResult* forward = nullptr;
   const ModelResult& model;
+  const KnownCameras& known;
   nlohmann::json refine;  // null without refinement
   nlohmann::json timings;
   nlohmann::json imported;  // gth-sfm import: what was read (null otherwise)

@@ -101,7 +101,7 @@ TEST(BuildReconstruction, CameraModelsAndSharedCamera) {
   Scene sc;
   BuildModelOptions o;
   o.max_points = 10;
-  o.camera_model = CameraModel::kSimplePinhole;
+  o.camera_model = colmap::CameraModelId::kSimplePinhole;
   o.shared_camera = true;
   colmap::Reconstruction rec = BuildReconstruction(o, sc.pred, sc.geom, sc.names, nullptr);
   ASSERT_EQ(rec.cameras.size(), 1u);

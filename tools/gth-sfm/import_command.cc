@@ -48,12 +48,12 @@ void AddImportCommand(CLI::App* app, ImportCommand* cmd) {
                   "Text file naming the images (files of --images) in frame order, one per line");
   cmd->shared_flags.AddModel(*app, &o);
   cmd->shared_flags.AddRun(*app);
+  app->callback([cmd] { cmd->shared_flags.Apply(&cmd->options.sfm); });
 }
 
 int RunImport(ImportCommand& cmd) {
   try {
     gth::sfm::ImportOptions& io = cmd.options;
-    cmd.shared_flags.Apply(&io.sfm);
     io.network = cmd.network == "vggt"  ? gth::sfm::ImportNetwork::kVggt
                  : cmd.network == "pi3" ? gth::sfm::ImportNetwork::kPi3
                                         : gth::sfm::ImportNetwork::kAuto;

@@ -154,6 +154,7 @@ int Run(int argc, char** argv) {
     } catch (const gth::Error& e) {
       throw CLI::ValidationError(e.what());
     }
+    shared_flags.Apply(&o);
   });
   if (const int rc = gth::tools::ParseCommandLine(app, argc, argv, kProgram); rc >= 0) return rc;
   if (*subs.doctor) return RunDoctor(subs.doctor_command);
@@ -162,7 +163,6 @@ int Run(int argc, char** argv) {
   if (*subs.import) return RunImport(subs.import_command);
   o.network.stream = !layer_major;
   o.network.resume = !no_resume;
-  shared_flags.Apply(&o);
   o.network.mode = mode == "pad" ? gth::image::VggtMode::kPad : gth::image::VggtMode::kCrop;
   using gth::sfm::DescriptorKind;
   o.descriptors.kind = descriptors == "megaloc" ? DescriptorKind::kMegaloc

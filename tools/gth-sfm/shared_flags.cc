@@ -1,17 +1,44 @@
 #include "shared_flags.h"
 
 #include "../common/cli_parse.h"
+#include "core/check.h"
 #include "core/log.h"
 #include "core/parallel.h"
+#include "sfm/cameras.h"
 
 namespace gth::tools {
 
 void SharedFlags::AddModel(CLI::App& app, sfm::SfmOptions* o) {
   app.add_flag("--overwrite", o->output.overwrite, "Replace an existing output folder");
   app.add_flag("--text", o->output.text, "Write the sparse model as TXT instead of BIN");
-  app.add_option("--camera-model", camera_model, "COLMAP camera model: PINHOLE or SIMPLE_PINHOLE")
-      ->check(CLI::IsMember({"PINHOLE", "SIMPLE_PINHOLE"}));
+  app.add_option("--camera-model", camera_model,
+                 "COLMAP camera model: PINHOLE, SIMPLE_PINHOLE, or SIMPLE_RADIAL, RADIAL, OPENCV (their "
+                 "distortion 0 unless --camera-params gives it)")
+      ->check(CLI::IsMember({"PINHOLE", "SIMPLE_PINHOLE", "SIMPLE_RADIAL", "RADIAL", "OPENCV"}));
   app.add_flag("--shared-camera", o->model.shared_camera, "One camera for all images (they must have one size)");
+  app.add_option("--camera-params", camera_params,
+                 "Known intrinsics of every image, in original pixels, as COLMAP's "
+                 "ImageReader.camera_params for --camera-model: f,cx,cy (SIMPLE_PINHOLE), fx,fy,cx,cy "
+                 "(PINHOLE), f,cx,cy,k (SIMPLE_RADIAL), f,cx,cy,k1,k2 (RADIAL), fx,fy,cx,cy,k1,k2,p1,p2 "
+                 "(OPENCV); exported as given and held by --refine (docs/cameras.md)");
+  app.add_option("--cameras", o->cameras.model_dir,
+                 "Known intrinsics per image: a COLMAP model folder (cameras and images, .bin or .txt) "
+                 "whose image of the same name gives each image's camera");
+  app.add_option("--exif-focal", exif_focal,
+                 "The EXIF focal length where an image has one and no camera is given: prior (in place of "
+                 "the network's, refined), fixed (held by --refine) or off")
+      ->check(CLI::IsMember({"prior", "fixed", "off"}));
+  app.add_option("--pose-priors", o->pose_priors.source,
+                 "Known poses for --refine (or, without it, the frame the model is moved into): gps (the "
+                 "images' EXIF GPS, east-north-up metres), a COLMAP model folder (by image name) or a TUM "
+                 "trajectory file (by order)");
+  app.add_option("--pose-prior-position", o->pose_priors.position_sigma,
+                 "Camera-centre sigma of the pose priors, in their units (default: 3 m for GPS, 1% of "
+                 "their scene scale otherwise)")
+      ->check(kPositiveNumber);
+  app.add_option("--pose-prior-rotation-deg", o->pose_priors.rotation_sigma_deg,
+                 "Orientation sigma of a model's or trajectory's pose priors, degrees (default 1)")
+      ->check(kPositiveNumber);
   app.add_option("--points", points, "3D points from the depth map unprojected with the predicted cameras (depth) or from the point head (pointmap)")
       ->check(CLI::IsMember({"depth", "pointmap"}));
   app.add_option("--conf-threshold", o->model.conf_threshold,
@@ -51,12 +78,21 @@ void SharedFlags::AddRun(CLI::App& app) {
 void SharedFlags::Apply(sfm::SfmOptions* o) const {
   SetLogLevel(quiet ? LogLevel::kWarning : verbose ? LogLevel::kDebug : LogLevel::kInfo);
   SetNumThreads(threads);
-  o->model.camera_model = camera_model == "PINHOLE" ? sfm::CameraModel::kPinhole : sfm::CameraModel::kSimplePinhole;
+  o->model.camera_model = *colmap::CameraModelFromName(camera_model);  // checked by the parse
+  o->cameras.exif_focal = exif_focal == "fixed" ? sfm::ExifFocalUse::kFixed
+                          : exif_focal == "off" ? sfm::ExifFocalUse::kOff
+                                                : sfm::ExifFocalUse::kPrior;
   o->model.points = points == "depth" ? sfm::PointSource::kDepth : sfm::PointSource::kPointMap;
   o->model.subsample = subsample == "voxel" ? sfm::Subsample::kVoxel : sfm::Subsample::kUniform;
   // Refinement shares one camera among images of one size and EXIF camera unless told to.
   if (o->model.shared_camera) o->refine_options.camera_sharing = refine::CameraSharing::kShared;
   o->refine_options.radial = refine::ParseRadialRule(refine_radial);  // checked by the parse
+  try {
+    if (!camera_params.empty()) o->cameras.params = sfm::ParseCameraParams(camera_params, o->model.camera_model);
+    o->cameras.Check(o->model);
+  } catch (const Error& e) {
+    throw CLI::ValidationError(e.what());
+  }
 }
 
 }  // namespace gth::tools

@@ -11,6 +11,7 @@ namespace gth::tools {
 
 struct SharedFlags {
   std::string camera_model = "PINHOLE", points = "depth", subsample = "voxel";
+  std::string camera_params, exif_focal = "prior";  // as typed
   // --refine-radial as typed: refine::RadialRule's names, as `gth-sfm refine --radial` takes them.
   std::string refine_radial;
   int threads = 0;
@@ -19,7 +20,9 @@ struct SharedFlags {
   void AddModel(CLI::App& app, sfm::SfmOptions* o);
   // Adds --threads, --quiet, --verbose (last in --help).
   void AddRun(CLI::App& app);
-  // After the parse: the choices given as words into *o; the log level and threads set.
+  // After the parse (from the command's callback): the choices given as words into *o, the known
+  // cameras checked (a bad --camera-params is a usage error: CLI::ValidationError); the log level
+  // and threads set.
   void Apply(sfm::SfmOptions* o) const;
 };
 
