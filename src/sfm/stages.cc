@@ -230,6 +230,9 @@ std::vector<KnownIntrinsics> CamerasFromParams(const std::vector<double>& params
 // --cameras: each image's camera from a COLMAP model, found through the model's image of the same
 // name; images of one camera there share it here.
 std::vector<KnownIntrinsics> CamerasFromModel(const std::string& dir, const InputImages& in) {
+  std::error_code ec;
+  GTH_USER_CHECK(fs::is_directory(dir, ec))
+      << "--cameras " << dir << ": not a folder (give a COLMAP model folder: cameras and images, .bin or .txt)";
   const colmap::Reconstruction model = colmap::ReadCamerasAndImages(dir);
   std::map<std::string, colmap::camera_t> by_name;
   for (const auto& [id, image] : model.images) by_name[image.name] = image.camera_id;
@@ -311,7 +314,9 @@ KnownCameras ReadKnownCameras(const CameraOptions& cameras, const refine::PosePr
     k.source = "--cameras " + cameras.model_dir;
   } else {
     int count = 0;
-    k.intrinsics = FocalsFromExif(cameras.exif_focal, inputs, &count);
+    // The point head's points are the network's own: a focal in place of its camera's would not see them.
+    const ExifFocalUse use = model.points == PointSource::kPointMap ? ExifFocalUse::kOff : cameras.exif_focal;
+    k.intrinsics = FocalsFromExif(use, inputs, &count);
     if (count > 0)
       k.source = "EXIF focal length (" + std::to_string(count) + " of " + std::to_string(inputs.names.size()) +
                  " images, --exif-focal " + ExifFocalUseName(cameras.exif_focal) + ")";

@@ -115,6 +115,87 @@ TEST(BuildReconstruction, CameraModelsAndSharedCamera) {
   EXPECT_THROW(BuildReconstruction(o, sc.pred, sc.geom, sc.names, nullptr), Error);
 }
 
+// Where a camera-frame point falls through an OPENCV camera (fx, fy, cx, cy, k1, k2, p1, p2), as
+// COLMAP's camera_models.h defines it.
+Eigen::Vector2d ProjectOpenCv(const std::vector<double>& p, const Eigen::Vector3d& xc) {
+  const double x = xc.x() / xc.z(), y = xc.y() / xc.z(), r2 = x * x + y * y;
+  const double radial = 1 + p[4] * r2 + p[5] * r2 * r2;
+  const double xd = x * radial + 2 * p[6] * x * y + p[7] * (r2 + 2 * x * x);
+  const double yd = y * radial + p[6] * (r2 + 2 * y * y) + 2 * p[7] * x * y;
+  return {p[0] * xd + p[2], p[1] * yd + p[3]};
+}
+
+// The network's focal length of the Scene's frames in original pixels (geometric mean).
+double SceneNetworkFocal() { return std::sqrt(450 * 640 / 518.0 * 455 * 480 / 392.0); }
+
+TEST(BuildReconstruction, GivenCamerasAreExportedExactlyAndTheirRaysCarryTheRescaledDepth) {
+  Scene sc;
+  BuildModelOptions o;
+  o.conf_percentile = 0;
+  o.max_points = 0;
+  o.shared_camera = true;
+  const std::vector<double> params{1520.4, 1525.9, 302.32, 246.87, -0.05, 0.01, 0.001, -0.002};
+  std::vector<KnownIntrinsics> known(2);
+  for (KnownIntrinsics& k : known) {
+    colmap::Camera cam;
+    cam.camera_id = 1;
+    cam.model_id = colmap::CameraModelId::kOpenCV;
+    cam.width = 640;
+    cam.height = 480;
+    cam.params = params;
+    k = {cam, 0, true, "--camera-params"};
+  }
+  BuildModelStats st;
+  const colmap::Reconstruction rec = BuildReconstruction(o, sc.pred, sc.geom, sc.names, &st, known);
+  ASSERT_EQ(rec.cameras.size(), 1u);
+  EXPECT_EQ(rec.cameras.at(1).model_id, colmap::CameraModelId::kOpenCV);
+  EXPECT_EQ(rec.cameras.at(1).params, params);  // bit for bit
+  EXPECT_TRUE(colmap::ValidateReconstruction(rec).empty());
+  // Every observation is where its point projects through the given (distorted) camera.
+  double worst = 0;
+  for (const auto& [id, pt] : rec.points3D)
+    for (const auto& el : pt.track) {
+      const colmap::Image& img = rec.images.at(el.image_id);
+      worst = std::max(worst, (ProjectOpenCv(params, img.cam_from_world * pt.xyz) - img.points2D[el.point2D_idx].xy).norm());
+    }
+  EXPECT_LT(worst, 1e-6);
+  // The point of network pixel (100, 50) of frame 1 lies at the network's depth times the known
+  // focal over the network's.
+  const double scale = std::sqrt(1520.4 * 1525.9) / SceneNetworkFocal();
+  const colmap::Image& img = rec.images.at(2);
+  const colmap::Point2D& obs = img.points2D[50 * 518 + 100];
+  const double d = 2.0f + 100 / 1000.0f;  // as the float map holds it
+  EXPECT_NEAR((img.cam_from_world * rec.points3D.at(obs.point3D_id).xyz).z(), d * scale, 1e-9);
+  ASSERT_EQ(st.focals.size(), 2u);
+  EXPECT_NEAR(st.focals[1].first, std::sqrt(1520.4 * 1525.9), 1e-9);
+  EXPECT_NEAR(st.focals[1].second, SceneNetworkFocal(), 1e-9);
+}
+
+TEST(BuildReconstruction, KnownFocalReplacesTheNetworksAndRescalesItsFrameOnly) {
+  Scene sc;
+  BuildModelOptions o;
+  o.conf_percentile = 0;
+  o.max_points = 0;
+  std::vector<KnownIntrinsics> known(2);
+  known[0] = {std::nullopt, 800, false, "EXIF"};  // frame 1 keeps the network's camera
+  BuildModelStats st;
+  const colmap::Reconstruction rec = BuildReconstruction(o, sc.pred, sc.geom, sc.names, &st, known);
+  const colmap::Camera& cam = rec.cameras.at(1);
+  EXPECT_EQ(cam.params[0], 800);
+  EXPECT_EQ(cam.params[1], 800);
+  EXPECT_NEAR(cam.params[2], 259.5 * 640 / 518.0, 1e-9);  // the network's principal point
+  EXPECT_NEAR(rec.cameras.at(2).params[0], 450 * 640 / 518.0, 1e-9);
+  const double d = 2.0f + 100 / 1000.0f;  // as the float map holds it
+  for (int f = 0; f < 2; ++f) {
+    const colmap::Image& img = rec.images.at(f + 1);
+    const colmap::Point2D& obs = img.points2D[50 * 518 + 100];
+    const Eigen::Vector3d xc = img.cam_from_world * rec.points3D.at(obs.point3D_id).xyz;
+    EXPECT_NEAR(xc.z(), f == 0 ? d * 800 / SceneNetworkFocal() : d, 1e-9) << f;
+  }
+  for (const auto& [id, p] : rec.points3D) EXPECT_LT(p.error, 1e-6) << id;
+  EXPECT_EQ(st.focals[1].first, 0);  // not known
+}
+
 TEST(BuildReconstruction, ColoursFromTheOriginalsAndNothingFromPadding) {
   image::VggtPreprocessOptions po;
   po.mode = image::VggtMode::kPad;

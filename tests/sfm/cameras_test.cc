@@ -4,6 +4,7 @@
 
 #include <cmath>
 
+#include "core/check.h"
 #include "image/preprocess.h"
 
 namespace gth::sfm {
@@ -94,6 +95,53 @@ TEST(UnprojectPixel, InvertsProjection) {
   EXPECT_NEAR(xc.z(), 2.5, 1e-12);
   EXPECT_NEAR(c.fx * xc.x() / xc.z() + c.cx, 100, 1e-9);
   EXPECT_NEAR(c.fy * xc.y() / xc.z() + c.cy, 50, 1e-9);
+}
+
+// The message of the gth::Error `fn` throws ("" when none).
+template <typename Fn>
+std::string ErrorOf(Fn fn) {
+  try {
+    fn();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(ParseCameraParams, ColmapsOrderPerModelAndOneLineOtherwise) {
+  using colmap::CameraModelId;
+  EXPECT_EQ(ParseCameraParams("1520.4, 1525.9,302.32 ,246.87", CameraModelId::kPinhole),
+            (std::vector<double>{1520.4, 1525.9, 302.32, 246.87}));
+  EXPECT_EQ(ParseCameraParams("800,320,240", CameraModelId::kSimplePinhole), (std::vector<double>{800, 320, 240}));
+  EXPECT_EQ(ParseCameraParams("800,320,240,-0.1", CameraModelId::kSimpleRadial).size(), 4u);
+  EXPECT_EQ(ParseCameraParams("800,320,240,-0.1,0.01", CameraModelId::kRadial).size(), 5u);
+  EXPECT_EQ(ParseCameraParams("800,810,320,240,-0.1,0.01,0.001,0", CameraModelId::kOpenCV).size(), 8u);
+  EXPECT_EQ(ErrorOf([] { ParseCameraParams("1520.4,302.32,246.87", CameraModelId::kPinhole); }),
+            "--camera-params: PINHOLE takes 4 values (fx,fy,cx,cy), got 3");
+  EXPECT_EQ(ErrorOf([] { ParseCameraParams("800,3x0,240", CameraModelId::kSimplePinhole); }),
+            "--camera-params: '3x0' is not a number (give f,cx,cy, comma-separated)");
+  EXPECT_EQ(ErrorOf([] { ParseCameraParams("800,,240", CameraModelId::kSimplePinhole); }),
+            "--camera-params: '' is not a number (give f,cx,cy, comma-separated)");
+  EXPECT_EQ(ErrorOf([] { ParseCameraParams("-800,320,240", CameraModelId::kSimplePinhole); }),
+            "--camera-params: the focal length must be positive, got -800");
+  EXPECT_NE(ErrorOf([] { ParseCameraParams("800,320,nan", CameraModelId::kSimplePinhole); }), "");
+  EXPECT_NE(ErrorOf([] { ParseCameraParams("800,320,240", CameraModelId::kOpenCVFisheye); }).find("is not one of"),
+            std::string::npos);
+}
+
+TEST(FocalDisagreementWarning, OneLineBeyondTheBoundOnly) {
+  const std::vector<std::string> names{"a.jpg", "b.jpg", "c.jpg"};
+  // Within 20% either way, or unknown: nothing.
+  EXPECT_EQ(FocalDisagreementWarning({{1000, 1190}, {1000, 840}, {0, 5000}}, names), "");
+  const std::vector<std::pair<double, double>> focals{{1000, 1300}, {1000, 1100}, {1000, 600}};
+  const FocalComparison c = CompareFocals(focals);
+  EXPECT_EQ(c.known, 3);
+  EXPECT_EQ(c.over, 2);
+  EXPECT_EQ(c.at, 2);
+  EXPECT_NEAR(c.largest, 1000 / 600.0 - 1, 1e-12);
+  EXPECT_EQ(FocalDisagreementWarning(focals, names),
+            "the network's focal length differs from the known one by more than 20% in 2 of 3 image(s) (most: "
+            "c.jpg, known 1000.0 px, network 600.0 px): the known camera is used (docs/cameras.md)");
 }
 
 }  // namespace

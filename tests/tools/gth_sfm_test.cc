@@ -583,6 +583,136 @@ TEST_F(GthSfm, ExifOrientationIsNotAppliedAsInColmap) {
   EXPECT_NE(report["warnings"].dump().find("the stored pixels are used, not rotated"), std::string::npos);
 }
 
+// ------------------------------------------------------------------ known cameras and poses
+
+// The PARAMS of camera `id` in a cameras.txt, as printed.
+std::vector<std::string> PrintedParams(const fs::path& cameras_txt, int id) {
+  std::istringstream in(ReadTextFile(cameras_txt.string()));
+  for (std::string line; std::getline(in, line);) {
+    std::istringstream words(line);
+    std::string first, model, w, h;
+    if (!(words >> first >> model >> w >> h) || first != std::to_string(id)) continue;
+    std::vector<std::string> params;
+    for (std::string p; words >> p;) params.push_back(p);
+    return params;
+  }
+  return {};
+}
+
+// The example: the temple's calibration for every image. cameras.txt holds it to the
+// printed digits, and every observation of sparse/0 reprojects onto its point through it.
+TEST_F(GthSfm, GivenIntrinsicsComeOutExactlyAndTheObservationsReprojectWithThem) {
+  const fs::path out = tmp_.path() / "known";
+  std::string log;
+  ASSERT_EQ(Sfm(Images(4).string() + " -o " + out.string() + TinyModel() +
+                    " --k 2 --max-points 3000 --text --min-track-length 1 --camera-model PINHOLE --shared-camera"
+                    " --camera-params \"1520.4,1525.9,302.32,246.87\"",
+                &log),
+            0)
+      << log;
+  const std::vector<std::string> printed = PrintedParams(out / "sparse/0/cameras.txt", 1);
+  ASSERT_EQ(printed.size(), 4u);
+  const std::vector<double> given{1520.4, 1525.9, 302.32, 246.87};
+  for (size_t i = 0; i < 4; ++i) EXPECT_EQ(std::strtod(printed[i].c_str(), nullptr), given[i]) << printed[i];
+  const colmap::Reconstruction rec = colmap::ReadReconstruction((out / "sparse/0").string());
+  ASSERT_EQ(rec.cameras.size(), 1u);
+  ASSERT_GT(rec.points3D.size(), 100u);
+  double worst = 0;
+  for (const auto& [id, pt] : rec.points3D)
+    for (const colmap::TrackElement& el : pt.track) {
+      const colmap::Image& img = rec.images.at(el.image_id);
+      const Eigen::Vector3d x = img.cam_from_world * pt.xyz;
+      const Eigen::Vector2d uv(1520.4 * x.x() / x.z() + 302.32, 1525.9 * x.y() / x.z() + 246.87);
+      worst = std::max(worst, (uv - img.points2D.at(el.point2D_idx).xy).norm());
+    }
+  EXPECT_LT(worst, 1e-3);
+  // The tiny network's focal length is far from the temple's: one warning line says so.
+  size_t lines = 0;
+  for (size_t at = log.find("differs from the known one by more than 20%"); at != std::string::npos;
+       at = log.find("differs from the known one by more than 20%", at + 1))
+    ++lines;
+  EXPECT_EQ(lines, 1u) << log;
+  const nlohmann::json report = nlohmann::json::parse(ReadTextFile((out / "report.json").string()));
+  EXPECT_EQ(report["known"]["cameras"]["source"], "--camera-params");
+  EXPECT_EQ(report["known"]["cameras"]["images"], 4);
+  EXPECT_EQ(report["known"]["cameras"]["focal_vs_network"]["beyond_bound"], 4);
+}
+
+// --cameras: each image's camera from a COLMAP model by name (the temple's ground truth), and its
+// poses as priors: without --refine the model is moved into their frame by the similarity of the
+// camera centres, which puts the centres' centroid on the priors'.
+TEST_F(GthSfm, CamerasPerImageAndPosePriorsFromAColmapModel) {
+  const fs::path gt = SourcePath("data/examples/templeSparseRing/gt");
+  const fs::path out = tmp_.path() / "per_image";
+  std::string log;
+  ASSERT_EQ(Sfm(Images(4).string() + " -o " + out.string() + TinyModel() + " --k 2 --max-points 1000 --cameras " +
+                    gt.string() + " --pose-priors " + gt.string(),
+                &log),
+            0)
+      << log;
+  const colmap::Reconstruction truth = colmap::ReadCamerasAndImages(gt.string());
+  const colmap::Reconstruction rec = colmap::ReadReconstruction((out / "sparse/0").string());
+  ASSERT_EQ(rec.images.size(), 4u);
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero(), truth_centroid = Eigen::Vector3d::Zero();
+  for (const auto& [id, img] : rec.images) {
+    const colmap::Image* t = nullptr;
+    for (const auto& [tid, timg] : truth.images)
+      if (timg.name == img.name) t = &timg;
+    ASSERT_TRUE(t) << img.name;
+    EXPECT_EQ(rec.cameras.at(img.camera_id).params, truth.cameras.at(t->camera_id).params) << img.name;
+    centroid += img.ProjectionCenter() / 4;
+    truth_centroid += t->ProjectionCenter() / 4;
+  }
+  EXPECT_LT((centroid - truth_centroid).norm(), 1e-6 * (1 + truth_centroid.norm()));
+  const nlohmann::json report = nlohmann::json::parse(ReadTextFile((out / "report.json").string()));
+  EXPECT_EQ(report["known"]["pose_priors"]["images"], 4);
+  EXPECT_NE(report["known"]["cameras"]["source"].get<std::string>().find("--cameras"), std::string::npos);
+}
+
+// The EXIF focal length (FocalLengthIn35mmFilm) replaces the network's where no camera is given.
+TEST_F(GthSfm, ExifFocalLengthReplacesTheNetworks) {
+  const fs::path dir = tmp_.path() / "exif_focal";
+  fs::create_directories(dir);
+  std::vector<uint8_t> jpeg;
+  cv::imencode(".jpg", cv::imread(TempleImage(1)), jpeg);
+  image::testing::ExifTags tags;
+  tags.focal_35mm = 50;
+  image::testing::WriteBytes((dir / "a.jpg").string(),
+                             image::testing::InsertJpegApp1(jpeg, image::testing::CameraExifBlock(tags, false)));
+  for (const char* use : {"prior", "off"}) {
+    const fs::path out = tmp_.path() / (std::string("exif_focal_") + use);
+    std::string log;
+    ASSERT_EQ(Sfm(dir.string() + " -o " + out.string() + TinyModel() + " --max-points 100 --exif-focal " + use, &log), 0)
+        << log;
+    const colmap::Reconstruction rec = colmap::ReadReconstruction((out / "sparse/0").string());
+    const double want = 50 * std::hypot(640, 480) / std::hypot(36, 24);
+    if (std::string(use) == "prior")
+      EXPECT_NEAR(rec.cameras.at(1).params[0], want, 1e-9);
+    else
+      EXPECT_GT(std::abs(rec.cameras.at(1).params[0] - want), 1);
+  }
+}
+
+// Bad known cameras: a usage error (exit 2) for the options, one line naming the folder or the
+// image (exit 1) for a model that does not fit; no output folder either way.
+TEST_F(GthSfm, BadKnownCamerasAreOneLineBeforeAnyCompute) {
+  const std::string images = Images(2).string() + TinyModel();
+  const std::string gt = SourcePath("data/examples/templeSparseRing/gt");
+  ExpectRefused(images + " --camera-params 1520.4,302.32,246.87", "PINHOLE takes 4 values (fx,fy,cx,cy), got 3", 2);
+  ExpectRefused(images + " --camera-model SIMPLE_PINHOLE --camera-params 1520,302,246,1", "takes 3 values (f,cx,cy)",
+                2);
+  ExpectRefused(images + " --camera-params 1,2,3,4 --cameras " + gt, "both give the cameras", 2);
+  ExpectRefused(images + " --cameras " + gt + " --shared-camera", "--shared-camera does not apply", 2);
+  ExpectRefused(images + " --camera-params 1,2,3,4 --points pointmap", "need --points depth", 2);
+  ExpectRefused(images + " --cameras " + (tmp_.path() / "none").string(), "--cameras " + (tmp_.path() / "none").string() + ": not a folder");
+  const fs::path other = Images(2) / "other.png";
+  fs::copy_file(TempleImage(3), other);
+  ExpectRefused(Images(2).string() + TinyModel() + " --cameras " + gt, "no image 'other.png' in the model");
+  fs::remove(other);
+  ExpectRefused(images + " --pose-priors " + (tmp_.path() / "none.txt").string(), "no such file or folder");
+  ExpectRefused(images + " --pose-priors gps", "0 of 2 images have a pose prior");
+}
+
 // Pi3 holds its two decoder layers in memory: --retain disk says it has no effect, and the report
 // does not claim a temporary file.
 TEST_F(GthSfm, Pi3RetainIsReportedTruthfully) {
