@@ -11,10 +11,12 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <string>
 
 #include "colmap_plugin/reconstruction_io.h"
 #include "core/fs.h"
+#include "image/image_test_util.h"
 #include "test_util.h"
 
 namespace fs = std::filesystem;
@@ -203,6 +205,56 @@ TEST_F(GthSfmImport, BadInputIsOneLineNamingTheArray) {
   EXPECT_NE(out.find("frame_00.bmp: not a predictions file (.npz, .npy or .safetensors)"), std::string::npos) << out;
   EXPECT_FALSE(fs::exists(dir / "out"));
   ExpectRefused(dir, "--mode crop --target-size 504", {"maps are 518x518", "crop mode at 504 gives 504x504"});
+}
+
+// GPS priors put the model in east-north-up metres: the scene's images become PNGs whose EXIF
+// GPS places each camera at ten times its true centre (metres) around a point in Zurich, and the
+// model (no refinement: the similarity of the camera centres alone) must have its cameras there,
+// relative to the first image's fix. The expected positions come from the WGS84 radii of
+// curvature here, not from the library's conversion.
+TEST_F(GthSfmImport, GpsPriorsPutTheModelInEastNorthUpMetres) {
+  const fs::path dir = Make("vggt_raw_crop");
+  std::ifstream in(dir / "truth.json");
+  const nlohmann::json truth = nlohmann::json::parse(in);
+  const double lat0 = 47.3769, lon0 = 8.5417, alt0 = 408, a = 6378137, f = 1 / 298.257223563;
+  const double e2 = f * (2 - f), s2 = std::pow(std::sin(lat0 * M_PI / 180), 2);
+  const double meridian = a * (1 - e2) / std::pow(1 - e2 * s2, 1.5), normal = a / std::sqrt(1 - e2 * s2);
+  std::vector<Eigen::Vector3d> enu;
+  for (const nlohmann::json& t : truth["cameras"]) {
+    Eigen::Matrix3d r;
+    Eigen::Vector3d tr;
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 0; j < 3; ++j) r(i, j) = t["R"][i][j].get<double>();
+      tr(i) = t["t"][i].get<double>();
+    }
+    enu.push_back(-10 * r.transpose() * tr);  // metres
+    image::testing::ExifTags tags;
+    tags.gps = true;
+    tags.latitude_deg = lat0 + enu.back().y() / meridian * 180 / M_PI;
+    tags.longitude_deg = lon0 + enu.back().x() / (normal * std::cos(lat0 * M_PI / 180)) * 180 / M_PI;
+    tags.altitude_m = alt0 + enu.back().z();
+    const fs::path bmp = dir / "images" / t["name"].get<std::string>();
+    cv::Mat rgb;
+    cv::cvtColor(cv::imread(bmp.string()), rgb, cv::COLOR_BGR2RGB);
+    const image::testing::Bytes png = image::testing::EncodePng(
+        image::testing::Bytes(rgb.data, rgb.data + rgb.total() * 3), rgb.cols, rgb.rows, 3);
+    image::testing::WriteBytes(fs::path(bmp).replace_extension(".png").string(),
+                               image::testing::InsertPngChunk(png, "eXIf", image::testing::CameraExifBlock(tags, false)));
+    fs::remove(bmp);
+  }
+  const fs::path o = dir / "out";
+  std::string out;
+  ASSERT_EQ(Import(dir, "-o " + o.string() + " --pose-priors gps", &out), 0) << out;
+  const colmap::Reconstruction rec = colmap::ReadReconstruction((o / "sparse/0").string());
+  ASSERT_EQ(rec.images.size(), enu.size());
+  for (const auto& [id, img] : rec.images) {
+    const Eigen::Vector3d want = enu[id - 1] - enu[0];  // the first image's fix is the origin
+    EXPECT_LT((img.ProjectionCenter() - want).norm(), 0.005) << img.name << ": " << img.ProjectionCenter().transpose()
+                                                             << " for " << want.transpose();
+  }
+  const nlohmann::json report = nlohmann::json::parse(ReadTextFile((o / "report.json").string()));
+  EXPECT_EQ(report["known"]["pose_priors"]["images"], 4);
+  EXPECT_EQ(report["known"]["pose_priors"]["position_sigma"], 3);
 }
 
 // report.html's 3D view in headless Chromium: the canvas (full window, #view3d) is not blank,
