@@ -65,9 +65,9 @@ TEST(EnuFromGeodetic, MatchesTheClosedFormOfSmallOffsets) {
 }
 
 TEST(PriorFrame, RecoversASimilarityAndRefusesCollinearCentres) {
-  testing::RingOptions ring;
+  synth::RingOptions ring;
   ring.num_images = 6;
-  const colmap::Reconstruction gt = testing::MakeRing(ring);
+  const colmap::Reconstruction gt = synth::MakeRing(ring);
   Sim3d sim;
   sim.scale = 0.37;
   sim.rotation = AxisAngle(Eigen::Vector3d(1, 2, 3).normalized(), 0.7);
@@ -102,9 +102,9 @@ TEST(PriorFrame, RecoversASimilarityAndRefusesCollinearCentres) {
 
 TEST(PosePriorFiles, ModelsByNameAndTumTrajectoriesByOrder) {
   TempDirectory dir("pose_prior_files");
-  testing::RingOptions ring;
+  synth::RingOptions ring;
   ring.num_images = 4;
-  const colmap::Reconstruction gt = testing::MakeRing(ring);
+  const colmap::Reconstruction gt = synth::MakeRing(ring);
   colmap::Reconstruction partial = gt;
   partial.images.erase(2);
   colmap::WriteReconstruction((dir.path() / "model").string(), partial, colmap::Format::kText);
@@ -139,9 +139,9 @@ TEST(PosePriorFiles, ModelsByNameAndTumTrajectoriesByOrder) {
 }
 
 TEST(KnownIntrinsics, PreparationLeavesHeldCamerasAlone) {
-  testing::RingOptions ring;
+  synth::RingOptions ring;
   ring.num_images = 4;
-  colmap::Reconstruction rec = testing::MakeRing(ring);  // four equal PINHOLE cameras
+  colmap::Reconstruction rec = synth::MakeRing(ring);  // four equal PINHOLE cameras
   rec.cameras.at(2).params[0] = 421;
   const colmap::Reconstruction before = rec;
   EXPECT_EQ(ShareIntrinsics({}, &rec, {1, 2}), 1);  // cameras 3 and 4 merge, 1 and 2 stay
@@ -160,16 +160,16 @@ class KnownGeometryScene : public ::testing::Test {
  public:
   static void SetUpTestSuite() {
     dir_ = new TempDirectory("known_geometry");
-    testing::RingOptions ring;
+    synth::RingOptions ring;
     ring.num_images = 8;
     ring.arc_deg = 140;
     ring.width = 480;
     ring.height_px = 360;
     ring.shared_camera = true;
     ring.model = colmap::CameraModelId::kOpenCV;
-    gt_ = new colmap::Reconstruction(testing::MakeRing(ring));
+    gt_ = new colmap::Reconstruction(synth::MakeRing(ring));
     gt_->cameras.at(1).params = {322.5, 318.25, 243.1, 177.6, -0.08, 0.012, 0.0015, -0.0007};
-    testing::RenderTexturedScene(testing::MakeTexturedScene(8), *gt_, dir_->path().string());
+    synth::RenderTexturedScene(synth::MakeTexturedScene(8), *gt_, dir_->path().string());
   }
   static void TearDownTestSuite() {
     delete gt_;
