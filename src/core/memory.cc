@@ -8,7 +8,9 @@
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
+#include <mutex>
 #include <sstream>
+#include <vector>
 
 #include "core/check.h"
 
@@ -136,11 +138,48 @@ int64_t AvailableMemoryBytes() {
   return system < 0 ? cgroup : std::min(system, cgroup);
 }
 
+namespace {
+std::mutex& WindowsMutex() {
+  static std::mutex m;
+  return m;
+}
+std::vector<PeakRssWindow*>& OpenWindows() {
+  static std::vector<PeakRssWindow*> windows;
+  return windows;
+}
+}  // namespace
+
 bool ResetPeakRss() {
+  std::lock_guard<std::mutex> lock(WindowsMutex());
+  const int64_t peak = PeakRssBytes();
+  for (PeakRssWindow* w : OpenWindows()) w->folded_ = std::max(w->folded_, peak);
   std::FILE* f = std::fopen("/proc/self/clear_refs", "w");
   if (!f) return false;
   bool ok = std::fputs("5", f) >= 0;
   return std::fclose(f) == 0 && ok;
+}
+
+PeakRssWindow::PeakRssWindow() {
+  ResetPeakRss();
+  std::lock_guard<std::mutex> lock(WindowsMutex());
+  OpenWindows().push_back(this);
+}
+
+PeakRssWindow::~PeakRssWindow() {
+  std::lock_guard<std::mutex> lock(WindowsMutex());
+  std::vector<PeakRssWindow*>& windows = OpenWindows();
+  windows.erase(std::find(windows.begin(), windows.end(), this));
+}
+
+int64_t PeakRssWindow::Peak() const {
+  std::lock_guard<std::mutex> lock(WindowsMutex());
+  return std::max(folded_, PeakRssBytes());
+}
+
+void PeakRssWindow::Restart() {
+  ResetPeakRss();
+  std::lock_guard<std::mutex> lock(WindowsMutex());
+  folded_ = 0;
 }
 
 }  // namespace gth

@@ -33,7 +33,27 @@ void AdviseNotNeeded(const void* data, int64_t bytes);
 // of them; v2 (memory.max, memory.current, memory.stat) and v1 (memory.limit_in_bytes,
 // memory.usage_in_bytes, memory.stat's total_inactive_file). -1 when no limit is set.
 int64_t CgroupMemoryHeadroomBytes(const std::string& sys_fs_cgroup, const std::string& proc_self_cgroup);
-// Resets the peak (writes 5 to /proc/self/clear_refs); returns false where not permitted.
+// Resets the peak (writes 5 to /proc/self/clear_refs); returns false where not permitted. Each
+// open PeakRssWindow keeps the peak so far first.
 bool ResetPeakRss();
+
+// The peak resident memory of one stretch of a run (a stage): opening (or restarting) a window
+// resets the process's peak, and every reset first folds the peak so far into each open window,
+// so that windows nest (a run, its stages and their sub-stages) and each still sees the highest
+// point of its own stretch. Where the reset is refused, the process's peak so far (an upper
+// bound). Thread-safe.
+class PeakRssWindow {
+ public:
+  PeakRssWindow();
+  ~PeakRssWindow();
+  PeakRssWindow(const PeakRssWindow&) = delete;
+  PeakRssWindow& operator=(const PeakRssWindow&) = delete;
+  int64_t Peak() const;  // bytes, since opened or restarted
+  void Restart();        // a new stretch from now
+
+ private:
+  friend bool ResetPeakRss();
+  int64_t folded_ = 0;  // the highest peak of this stretch before the last reset
+};
 
 }  // namespace gth

@@ -12,6 +12,7 @@
 #include "core/fs.h"
 #include "core/geometry.h"
 #include "core/log.h"
+#include "core/memory.h"
 #include "core/stats.h"
 #include "core/timer.h"
 #include "image/exif.h"
@@ -410,14 +411,20 @@ Correspondences FindCorrespondences(const RefineOptions& options,
   RefineReport& report = run->report;
   Correspondences c;
   Timer timer;
+  PeakRssWindow window;
+  // Ends a stage: its seconds and its peak memory; the next stage starts.
+  auto done = [&](const char* name, double* seconds) {
+    *seconds = timer.Seconds();
+    report.peak_rss_bytes[name] = window.Peak();
+    timer.Restart();
+    window.Restart();
+  };
   c.features = ExtractFeatures(options.sift, image_dir, rec);
-  report.seconds.features = timer.Seconds();
+  done("features", &report.seconds.features);
   for (auto& [id, f] : c.features)
     run->frames.at(id)->num_features = static_cast<int>(f.keypoints.size());
-
-  timer.Restart();
   c.pairs = SelectPairs(options.pairs, rec, c.features);
-  report.seconds.pairs = timer.Seconds();
+  done("pairs", &report.seconds.pairs);
   report.num_pairs_selected = static_cast<int>(c.pairs.size());
   for (const ImagePair& p : c.pairs) {
     ++run->frames.at(p.image_id1)->num_pairs;
@@ -425,15 +432,11 @@ Correspondences FindCorrespondences(const RefineOptions& options,
   }
   GTH_LOG(kInfo) << "refine: " << c.pairs.size() << " pairs selected for " << rec.images.size()
                  << " images";
-
-  timer.Restart();
   c.matches = MatchPairs(options.matching, c.pairs, c.features);
-  report.seconds.matching = timer.Seconds();
+  done("matching", &report.seconds.matching);
   for (const PairMatches& m : c.matches) report.num_pairs_matched += !m.matches.empty();
-
-  timer.Restart();
   c.verified = VerifyMatches(options.verification, rec, c.features, c.matches);
-  report.seconds.verification = timer.Seconds();
+  done("verification", &report.seconds.verification);
   for (const VerifiedPair& v : c.verified) {
     if (v.method == VerificationMethod::kRejected) continue;
     ++report.num_pairs_verified;
@@ -449,10 +452,8 @@ Correspondences FindCorrespondences(const RefineOptions& options,
                  << " pairs verified (" << report.num_pairs_initial_pose << " by the initial pose, "
                  << report.num_pairs_refined_pose << " by the re-estimated pose, "
                  << report.num_pairs_ransac << " by RANSAC)";
-
-  timer.Restart();
   c.tracks = BuildTracks(c.verified, options.triangulation.min_track_length);
-  report.seconds.tracks = timer.Seconds();
+  done("tracks", &report.seconds.tracks);
   report.num_tracks = static_cast<int>(c.tracks.size());
   return c;
 }
@@ -470,9 +471,11 @@ void TriangulateFromInitialPoses(const RefineOptions& options,
     }
   }
   Timer timer;
+  PeakRssWindow window;
   run->report.initial_triangulation =
       Triangulate(options.triangulation, c.tracks, rec, {}, &c.features);
   run->report.seconds.triangulation = timer.Seconds();
+  run->report.peak_rss_bytes["triangulation"] = window.Peak();
   run->ExcludeWeak(options.acceptance.min_observations);
   const ReprojectionStats initial = ComputeReprojectionStats(*rec);
   run->report.initial_rms_px = initial.rms_px;
@@ -758,6 +761,7 @@ RefineReport RefineReconstruction(const RefineOptions& options,
   const KnownGeometry none;
   if (!known) known = &none;
   Timer total;
+  PeakRssWindow whole;
   CheckModel(image_dir, *rec);  // before any work
   RefineRun run(rec);
   for (camera_t id : known->fixed_intrinsics)
@@ -775,7 +779,9 @@ RefineReport RefineReconstruction(const RefineOptions& options,
   Correspondences correspondences = FindCorrespondences(options, image_dir, &run);  // 1-5
   TriangulateFromInitialPoses(options, correspondences, &run);                      // 6
   Timer adjustment;
+  PeakRssWindow adjustment_peak;
   AdjustInRounds(options, &correspondences, &run);  // 7-8
+  run.report.peak_rss_bytes["bundle_adjustment"] = adjustment_peak.Peak();
   ApplyRadialRule(options, &run);
   AcceptFrames(options.acceptance, &run);  // 9
   RefineReport& report = run.report;
@@ -795,6 +801,7 @@ RefineReport RefineReconstruction(const RefineOptions& options,
   if (matches) *matches = {std::move(correspondences.features), std::move(correspondences.matches),
                            std::move(correspondences.verified)};
   report.seconds.total = total.Seconds();
+  report.peak_rss_bytes["total"] = whole.Peak();
   return std::move(run.report);
 }
 

@@ -132,6 +132,9 @@ struct RefineReport {
   double median_rotation_change_deg = 0;  // accepted frames, after the alignment
   std::vector<BundleAdjustmentSummary> adjustments;  // one per pass
   StageSeconds seconds;
+  // Peak resident memory of each stage (the names of StageSeconds; bundle_adjustment is the
+  // rounds of adjustment with their re-verification and re-triangulation), and of the whole.
+  std::map<std::string, int64_t> peak_rss_bytes;
   std::vector<std::string> warnings;  // model-level problems (no images, no points, ...)
 
   // The whole report as pretty-printed JSON (what refine_report.json holds).

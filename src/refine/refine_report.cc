@@ -150,6 +150,7 @@ std::string RefineReport::ToJson() const {
                   {"triangulation", seconds.triangulation},
                   {"bundle_adjustment", seconds.bundle_adjustment},
                   {"total", seconds.total}};
+  j["peak_rss_bytes"] = peak_rss_bytes;
   json frame_list = json::array();
   for (const FrameReport& f : frames) frame_list.push_back(FrameJson(f));
   j["frames"] = frame_list;

@@ -566,12 +566,14 @@ colmap::Reconstruction DropShortTracks(const colmap::Reconstruction& rec, int mi
   return out;
 }
 
-void WriteSparseModel(const std::string& dir, const colmap::Reconstruction& model, bool text, bool database) {
+void WriteSparseModel(const std::string& dir, const colmap::Reconstruction& model, bool text) {
   const std::filesystem::path sparse = std::filesystem::path(dir) / "sparse" / "0";
   std::filesystem::create_directories(sparse);
   colmap::WriteReconstruction(sparse.string(), model,
                               text ? colmap::Format::kText : colmap::Format::kBinary);
-  if (!database) return;
+}
+
+void WriteTrackDatabase(const std::string& dir, const colmap::Reconstruction& model) {
   colmap::DatabaseFromReconstructionOptions dbo;
   dbo.matches_from_tracks = true;
   colmap::WriteDatabase(dir + "/database.db", colmap::DatabaseFromReconstruction(model, dbo));

@@ -99,9 +99,10 @@ void ColourPoints(colmap::Reconstruction* rec, const std::function<image::RgbIma
 // re-indexed so tracks and observations stay consistent.
 colmap::Reconstruction DropShortTracks(const colmap::Reconstruction& rec, int min_track_length);
 
-// Writes `model` into `dir`: sparse/0 (binary or text) and, with `database`, database.db
-// (cameras, images, the keypoints behind every observation, and the matches and two-view
-// geometries the tracks imply, with the model's ids).
-void WriteSparseModel(const std::string& dir, const colmap::Reconstruction& model, bool text, bool database);
+// Writes `model` into `dir`/sparse/0 (binary or text).
+void WriteSparseModel(const std::string& dir, const colmap::Reconstruction& model, bool text);
+// Writes `dir`/database.db: cameras, images, the keypoints behind every observation of `model`,
+// and the matches and two-view geometries its tracks imply, with the model's ids.
+void WriteTrackDatabase(const std::string& dir, const colmap::Reconstruction& model);
 
 }  // namespace gth::sfm

@@ -484,7 +484,6 @@ std::vector<image::ImageGeometry> ImportGeometry(const std::vector<std::array<in
 
 nlohmann::json RunImport(const ImportOptions& io) {
   io.Check();
-  Timer total, t;
   SfmOptions o = io.sfm;
   RunLog log;
   Stages stages(&log);
@@ -503,7 +502,7 @@ nlohmann::json RunImport(const ImportOptions& io) {
   GTH_USER_CHECK(static_cast<int64_t>(inputs.paths.size()) == plan.dims.s)
       << o.inputs.image_dir << ": " << inputs.paths.size() << " readable images for " << plan.dims.s
       << " frames of predictions";
-  stages.Done("decode", &t);
+  stages.Done("decode");
   const KnownCameras known = ReadKnownCameras(o.cameras, o.pose_priors, o.model, inputs);
   ImportLayout layout = ImportLayout::kAuto;
   const std::vector<image::ImageGeometry> geometry =
@@ -518,20 +517,18 @@ nlohmann::json RunImport(const ImportOptions& io) {
     CheckSavedInput(arrays, plan, geometry, inputs.paths, checks.Reread(), &log);
   }
   ImportedPredictions imported = ReadPredictions(arrays, plan, geometry, o.model.max_track_views > 0, &log);
-  stages.Done("read_predictions", &t);
+  stages.Done("read_predictions");
   const Eigen::MatrixXf related = ViewingDirectionSimilarity(imported.predictions.cameras);
   ModelResult model = BuildModel(o.model, checks.Reread(), std::move(imported.predictions), geometry,
                                  inputs.paths, inputs.names, related, known, &log);
-  stages.Done("build_model", &t);
+  stages.Done("build_model");
   nlohmann::json refine;
   if (o.refine) {
     refine = RefineModel(o.refine_options, o.inputs.image_dir, o.output.text, out.path(), known, &model, &log);
-    stages.Done("refine", &t);
+    stages.Done("refine");
   } else {
     MoveToPosePriors(known.poses, &model);
   }
-  nlohmann::json timings = stages.json_;
-  timings["total"] = total.Seconds();
   const Descriptors descriptors{Eigen::MatrixXf(), "none (imported predictions)", false};
   nlohmann::json imported_json = {{"predictions", io.predictions},
                                    {"format", arrays.format()},
@@ -546,7 +543,7 @@ nlohmann::json RunImport(const ImportOptions& io) {
                        {},      nullptr,
                        nullptr, model,
                        known,   refine,
-                       timings,
+                       &stages,
                        imported_json};
   const nlohmann::json report = WriteOutputs(o, out.path(), run, &log);
   out.Commit();

@@ -92,7 +92,6 @@ void RunSfmRank(const SfmOptions& o, const Processes& ps) {
 // Rank 0's (or the only process's) run: the stages of stages.h in order. `checkpoint` is set once
 // the streamed pass's folder is held, so that the caller can say what a failure kept.
 nlohmann::json RunSfmRoot(const SfmOptions& o, const Processes& ps, std::unique_ptr<FrameCheckpoint>& checkpoint) {
-  Timer total, t;
   RunLog log;
   Stages stages(&log);
   const InputChecks checks = InputChecksFor(o);
@@ -102,7 +101,7 @@ nlohmann::json RunSfmRoot(const SfmOptions& o, const Processes& ps, std::unique_
                        o.descriptors.config});
   auto pixels = std::make_unique<PlacedPixels>(out.path() / ".network_input_pixels");
   const InputImages inputs = ReadInputs(o.inputs, checks, pixels.get(), &log);
-  stages.Done("decode", &t);
+  stages.Done("decode");
   const KnownCameras known = ReadKnownCameras(o.cameras, o.pose_priors, o.model, inputs);
   GTH_USER_CHECK(ps.size() == 1 || inputs.paths.size() >= 2)
       << o.inputs.image_dir << ": an MPI job needs at least two images (one is the anchor)";
@@ -113,33 +112,31 @@ nlohmann::json RunSfmRoot(const SfmOptions& o, const Processes& ps, std::unique_
   }
   // A wrong or truncated weights file stops here, before any compute.
   const std::unique_ptr<Network> net = LoadNetwork(o.network.kind, o.network.weights, o.network.config, o.network.bf16);
-  stages.Done("load_weights", &t);
+  stages.Done("load_weights");
   const InputFrames frames(inputs.paths, inputs.sizes, checks.network_input, pixels.get());
   const MemoryPlan memory = PlanMemory(o, *net, frames.source, inputs.largest_original, &log);
   // Streamed: finished frames are checkpointed beside the output (and read back after a kill).
   if (memory.streams)
     checkpoint = std::make_unique<FrameCheckpoint>(checkpoint_dir, CheckpointManifest(o, inputs.paths),
                                                    o.network.resume, true);
-  t.Restart();
+  stages.Restart();
   Descriptors descriptors = ComputeDescriptors(o.descriptors, o.hunt.enabled, *pixels);
-  if (descriptors.similarity.size()) stages.Done("descriptors", &t);
+  if (descriptors.similarity.size()) stages.Done("descriptors");
   hunt::GlobalAttentionPlanner planner(o.hunt, Eigen::MatrixXf(), net->global_layers(), net->block_config());
   ForwardResult forward = RunForward(ForwardOptions(o.network, o.memory, o.model.points, frames.geometry), *net,
                                      frames, memory, checkpoint.get(), &planner, &descriptors, &log);
-  stages.Done("forward", &t);
+  stages.Done("forward");
   ModelResult model = BuildModel(o.model, checks.Reread(), std::move(forward.predictions),
                                  frames.geometry, frames.paths, inputs.names, descriptors.similarity, known, &log);
-  stages.Done("build_model", &t);
+  stages.Done("build_model");
   pixels.reset();  // the network's input is done with
   nlohmann::json refine;
   if (o.refine) {
     refine = RefineModel(o.refine_options, o.inputs.image_dir, o.output.text, out.path(), known, &model, &log);
-    stages.Done("refine", &t);
+    stages.Done("refine");
   } else {
     MoveToPosePriors(known.poses, &model);
   }
-  nlohmann::json timings = stages.json_;
-  timings["total"] = total.Seconds();
   std::vector<int> anchors;
   if (!planner.neighbors().empty() && hunt::IsShared(planner.neighbors())) anchors = planner.neighbors()[0];
   std::vector<std::string> layer_plan;
@@ -149,7 +146,7 @@ nlohmann::json RunSfmRoot(const SfmOptions& o, const Processes& ps, std::unique_
                        layer_plan,    &memory,
                        &forward,      model,
                        known,         refine,
-                       timings,
+                       &stages,
                        nullptr};
   const nlohmann::json report = WriteOutputs(o, out.path(), run, &log);
   out.Commit();

@@ -68,11 +68,31 @@ nlohmann::json RunLog::GroupsJson() const {
   return groups;
 }
 
-void Stages::Done(const std::string& name, Timer* t) {
+void Stages::Done(const std::string& name) {
   log_->Flush();
-  json_[name] = t->Seconds();
-  GTH_LOG(kInfo) << "[" << name << "] " << t->Seconds() << " s";
-  t->Restart();
+  const double seconds = stage_.Seconds();
+  const int64_t peak = stage_peak_.Peak();
+  seconds_[name] = seconds;
+  peaks_[name] = peak;
+  GTH_LOG(kInfo) << "[" << name << "] " << seconds << " s, peak memory " << Gb(peak);
+  Restart();
+}
+
+void Stages::Restart() {
+  stage_.Restart();
+  stage_peak_.Restart();
+}
+
+nlohmann::json Stages::SecondsJson() const {
+  nlohmann::json j = seconds_;
+  j["total"] = total_.Seconds();
+  return j;
+}
+
+nlohmann::json Stages::PeaksJson() const {
+  nlohmann::json j = peaks_;
+  j["total"] = run_peak_.Peak();
+  return j;
 }
 
 std::string Gb(int64_t bytes) {
@@ -692,7 +712,6 @@ nlohmann::json CountsJson(const RunSummary& run) {
 // How the forward pass ran and the memory it took (report.json "execution", "memory").
 void ExecutionJson(const RunSummary& run, nlohmann::json* report) {
   if (!run.forward || !run.memory) {
-    (*report)["memory"] = {{"peak_rss_bytes", PeakRssBytes()}};
     return;
   }
   const NetworkRunStats& st = run.forward->stats;
@@ -708,8 +727,7 @@ void ExecutionJson(const RunSummary& run, nlohmann::json* report) {
                                              : run.memory->on_disk      ? "temporary file"
                                                                         : "memory"},
                          {"available_bytes", run.memory->available},
-                         {"forward_peak_rss_bytes", run.forward->peak_rss},
-                         {"peak_rss_bytes", PeakRssBytes()}};
+                         {"forward_peak_rss_bytes", run.forward->peak_rss}};
 }
 
 }  // namespace
@@ -721,7 +739,12 @@ nlohmann::json WriteOutputs(const SfmOptions& o, const fs::path& out, const RunS
   const Eigen::MatrixXf& similarity = run.descriptors.similarity;
   const int min_track = run.model.min_track;
   colmap::WritePly((out / "points.ply").string(), rec);
-  WriteSparseModel(out.string(), model, o.output.text, !run.model.database_written);
+  WriteSparseModel(out.string(), model, o.output.text);
+  run.stages->Done("write_model");
+  if (!run.model.database_written) {
+    WriteTrackDatabase(out.string(), model);
+    run.stages->Done("database");
+  }
   const size_t model_points = model.points3D.size();
   if (model_points == 0 && !rec.points3D.empty())
     log->Warn("no point was seen in " + std::to_string(min_track) +
@@ -758,12 +781,15 @@ nlohmann::json WriteOutputs(const SfmOptions& o, const fs::path& out, const RunS
   report["counts"] = CountsJson(run);
   report["warnings"] = log->TextsJson();
   report["warning_groups"] = log->GroupsJson();
-  report["timings"] = run.timings;
+  report["timings"] = run.stages->SecondsJson();
+  report["memory"]["stage_peak_rss_bytes"] = run.stages->PeaksJson();
+  report["memory"]["peak_rss_bytes"] = run.stages->RunPeakBytes();
   WriteTextFileAtomic((out / "report.json").string(),
                       report.dump(1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n");
   ReportData rd{report, similarity, run.anchors, run.inputs.names, build.confidence_sample, build.confidence_cutoff,
                 &model, &rec, log->warnings()};
   WriteTextFileAtomic((out / "report.html").string(), RenderReportHtml(rd));
+  run.stages->Done("report");  // logged only: the report cannot hold its own time
   return report;
 }
 

@@ -16,6 +16,7 @@
 
 #include "colmap_plugin/reconstruction.h"
 #include "core/log.h"
+#include "core/memory.h"
 #include "core/timer.h"
 #include "hunt/plan.h"
 #include "image/list.h"
@@ -55,15 +56,22 @@ class RunLog {
 class Stages {
  public:
   explicit Stages(RunLog* log) : log_(log) {}
-  // Flushes the stage's warnings, records and logs `name`'s seconds on *t, then restarts it for
-  // the next stage.
-  void Done(const std::string& name, Timer* t);
-  nlohmann::json json_ = nlohmann::json::object();
+  // Flushes the stage's warnings, records and logs its seconds and peak resident memory, and
+  // starts the next stage.
+  void Done(const std::string& name);
+  void Restart();  // the next stage starts now (what came since Done is nobody's)
+  // {stage: seconds, ..., "total": since construction}.
+  nlohmann::json SecondsJson() const;
+  // {stage: peak resident bytes, ..., "total": the run's}.
+  nlohmann::json PeaksJson() const;
+  int64_t RunPeakBytes() const { return run_peak_.Peak(); }
 
  private:
   RunLog* log_;
+  Timer total_, stage_;
+  PeakRssWindow run_peak_, stage_peak_;
+  nlohmann::json seconds_ = nlohmann::json::object(), peaks_ = nlohmann::json::object();
 };
-
 // Sizes in the log: GB, or MB below 0.1 GB (so a small anchor cache does not read "0.0 GB").
 std::string Gb(int64_t bytes);
 
@@ -225,7 +233,7 @@ struct RunSummary {
   const ModelResult& model;
   const KnownCameras& known;
   nlohmann::json refine;  // null without refinement
-  nlohmann::json timings;
+  Stages* stages;  // the run's clock: WriteOutputs times its own stages and reports them all
   nlohmann::json imported;  // gth-sfm import: what was read (null otherwise)
 };
 nlohmann::json WriteOutputs(const SfmOptions& o, const std::filesystem::path& out, const RunSummary& run, RunLog* log);

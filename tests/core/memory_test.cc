@@ -1,11 +1,14 @@
 // The memory this process may use: cgroup limits (a container's, a Slurm job's) cap the system's
-// MemAvailable. Checked on fake cgroup trees with known numbers.
+// MemAvailable. Checked on fake cgroup trees with known numbers. And the peak of a stretch of a
+// run (PeakRssWindow), on memory touched and given back.
 #include "core/memory.h"
 
 #include <gtest/gtest.h>
 
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <vector>
 
 #include "core/fs.h"
 
@@ -66,6 +69,37 @@ TEST(AvailableMemory, NeverAboveTheSystemFigure) {
   while (in >> key >> kb >> unit)
     if (key == "MemAvailable:") break;
   EXPECT_LE(a, kb * 1024 + (int64_t{64} << 20));  // the figure moves between the two reads
+}
+
+// Touches `bytes` of fresh memory, then gives it back: the peak rises by about that much and the
+// current resident set does not stay there.
+void TouchAndFree(size_t bytes) {
+  std::vector<char> block(bytes);
+  std::memset(block.data(), 1, block.size());
+  volatile char sink = block[bytes / 2];
+  (void)sink;
+}
+
+TEST(PeakRssWindow, NestedWindowsEachSeeTheirOwnStretch) {
+  if (!ResetPeakRss()) GTEST_SKIP() << "the kernel refuses to reset the peak (/proc/self/clear_refs)";
+  constexpr int64_t kBlock = 256 << 20;
+  PeakRssWindow run;
+  const int64_t base = CurrentRssBytes();
+  {
+    PeakRssWindow stage;
+    TouchAndFree(kBlock);
+    EXPECT_GE(stage.Peak(), base + kBlock * 9 / 10);
+    // A reset elsewhere (a sub-stage's window, ResetPeakRss) keeps the open windows' peaks.
+    PeakRssWindow sub_stage;
+    EXPECT_LT(sub_stage.Peak(), base + kBlock / 2);
+    ResetPeakRss();
+    EXPECT_GE(stage.Peak(), base + kBlock * 9 / 10);
+    stage.Restart();
+    EXPECT_LT(stage.Peak(), base + kBlock / 2);
+  }
+  EXPECT_GE(run.Peak(), base + kBlock * 9 / 10);
+  run.Restart();
+  EXPECT_LT(run.Peak(), base + kBlock / 2);
 }
 
 }  // namespace

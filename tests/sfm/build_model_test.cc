@@ -283,7 +283,8 @@ TEST(WriteModelFiles, ColmapTriangulatesFromOurDatabaseAndModel) {
   EXPECT_LT(multi_view.points3D.size(), rec.points3D.size());  // the single-view points are dropped
   EXPECT_GT(multi_view.points3D.size(), 200u);
   EXPECT_TRUE(colmap::ValidateReconstruction(multi_view).empty());
-  WriteSparseModel(tmp.path().string(), multi_view, false, true);
+  WriteSparseModel(tmp.path().string(), multi_view, false);
+  WriteTrackDatabase(tmp.path().string(), multi_view);
   const colmap::Database db = colmap::ReadDatabase((tmp.path() / "database.db").string());
   EXPECT_EQ(db.images.size(), 3u);
   const colmap::Reconstruction model = colmap::ReadReconstruction((tmp.path() / "sparse/0").string());
