@@ -184,6 +184,12 @@ void SynthOptions::Check() const {
       << "x" << height;
   GTH_USER_CHECK(std::isfinite(focal) && focal >= 0) << "--focal: must be positive";
   GTH_USER_CHECK(num_points >= 0) << "--points: must not be negative";
+  if (initial) {
+    GTH_USER_CHECK(std::isfinite(initial->rotation_deg) && initial->rotation_deg >= 0 &&
+                   std::isfinite(initial->center_percent) && initial->center_percent >= 0 &&
+                   std::isfinite(initial->focal_percent) && initial->focal_percent > -100)
+        << "--initial: rotation and centre errors must not be negative, the focal error above -100%";
+  }
 }
 
 SynthSummary GenerateSequence(const SynthOptions& options) {
@@ -230,6 +236,13 @@ SynthSummary GenerateSequence(const SynthOptions& options) {
   summary.num_points = static_cast<int>(rec.points3D.size());
   summary.num_observations = rec.NumObservations();
   colmap::WriteReconstruction(gt_dir.string(), rec, colmap::Format::kText);
+  if (options.initial) {
+    const fs::path initial_dir = out.path() / "initial";
+    fs::create_directories(initial_dir);
+    colmap::WriteReconstruction(initial_dir.string(),
+                                MakeInitialModel(rec, options.Focal(), *options.initial, options.seed),
+                                colmap::Format::kText);
+  }
   sheet.Write((out.path() / "contact_sheet.png").string());
   WriteTextFileAtomic((out.path() / "synth.json").string(), SummaryJson(options, scene, summary));
   out.Commit();

@@ -10,6 +10,9 @@
 //                                every frame's cam_from_world, and surface points sampled
 //                                uniformly with the frames that see them (their exact
 //                                projections)
+//   initial/                     with SynthOptions::initial: the truth as a feed-forward model
+//                                gives it (synth/initial_model.h), a COLMAP text model without
+//                                points, for the refinement's benchmarks
 //   synth.json                   what was made: the options, counts and the path's statistics
 //   contact_sheet.png            eight frames evenly spaced, at a quarter of their size
 //
@@ -18,8 +21,10 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <string>
 
+#include "synth/initial_model.h"
 #include "synth/trajectory.h"
 
 namespace gth::synth {
@@ -34,6 +39,7 @@ struct SynthOptions {
   uint64_t seed = 1;
   bool depth = true;      // write depth/
   int num_points = 1000;  // surface points sampled for points3D.txt (0: none)
+  std::optional<InitialModelError> initial;  // write initial/ with these errors (seeded by `seed`)
   static constexpr int kMinFrames = 10, kMaxFrames = 5000;
   static constexpr int kMinSize = 32, kMaxSize = 4096;
   // Throws gth::Error naming the option.

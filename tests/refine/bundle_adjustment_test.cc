@@ -23,7 +23,7 @@ namespace {
 using synth::MakeRing;
 using synth::RingOptions;
 using testing::ComparePoses;
-using testing::PerturbPoses;
+using synth::PerturbPoses;
 
 // Perturbs every point by Gaussian noise of `sigma` (world units).
 void PerturbPoints(double sigma, uint64_t seed, colmap::Reconstruction* rec) {
@@ -52,7 +52,7 @@ TEST(BundleAdjust, RecoversPosesFromThreeDegreePerturbationWithExactPoints) {
   const testing::PoseErrors errors = ComparePoses(rec, gt);
   EXPECT_EQ(errors.num_images, ring.num_images);
   EXPECT_LT(errors.max_rotation_deg, 1e-4);
-  EXPECT_LT(errors.max_position, 1e-5 * testing::SceneScale(gt));
+  EXPECT_LT(errors.max_position, 1e-5 * synth::SceneScale(gt));
   // Nothing is an outlier in exact data.
   EXPECT_EQ(summary.num_observations, static_cast<int>(gt.NumObservations()));
 }
@@ -73,7 +73,7 @@ TEST(BundleAdjust, NoisyObservationsGiveSubTenthDegreeErrors) {
   EXPECT_LT(summary.final_rms_px, 0.75);
   const testing::PoseErrors errors = ComparePoses(rec, gt);
   EXPECT_LT(errors.max_rotation_deg, 0.1);
-  EXPECT_LT(errors.max_position, 0.01 * testing::SceneScale(gt));
+  EXPECT_LT(errors.max_position, 0.01 * synth::SceneScale(gt));
   EXPECT_NEAR(rec.cameras.at(1).params[0], ring.focal, 0.005 * ring.focal);
 }
 
@@ -131,7 +131,7 @@ TEST(BundleAdjust, PriorsHoldTheGaugeWithoutBiasingWellObservedPoses) {
   colmap::Reconstruction initial = gt;
   PerturbPoses(3.0, 0.1 * testing::MedianBaseline(gt), 5, &initial);
   PerturbPoints(0.02, 6, &initial);
-  const AdjustmentPriors priors = PriorsOf(initial, testing::SceneScale(initial));
+  const AdjustmentPriors priors = PriorsOf(initial, synth::SceneScale(initial));
   auto raw_rotation_error = [&](const colmap::Reconstruction& rec) {
     double mean = 0;
     for (const auto& [id, image] : rec.images) {
@@ -146,7 +146,7 @@ TEST(BundleAdjust, PriorsHoldTheGaugeWithoutBiasingWellObservedPoses) {
   ASSERT_TRUE(summary.usable);
   EXPECT_TRUE(summary.gauge.empty());  // nothing held
   EXPECT_LT(ComparePoses(with, gt).max_rotation_deg, 0.1);
-  EXPECT_LT(ComparePoses(with, gt).max_position, 0.01 * testing::SceneScale(gt));
+  EXPECT_LT(ComparePoses(with, gt).max_position, 0.01 * synth::SceneScale(gt));
   EXPECT_LT(raw_rotation_error(with), 1.5);
   EXPECT_GT(raw_rotation_error(without), 2.5);
   EXPECT_NEAR(with.cameras.at(1).params[0], ring.focal, 0.005 * ring.focal);
@@ -176,7 +176,7 @@ TEST(BundleAdjust, APriorHoldsAPoseTheObservationsLeaveFree) {
                 track.end());
   }
   const colmap::Rigid3d initial = rec.images.at(2).cam_from_world;
-  const AdjustmentPriors priors = PriorsOf(rec, testing::SceneScale(rec));
+  const AdjustmentPriors priors = PriorsOf(rec, synth::SceneScale(rec));
   BundleAdjustmentOptions options;
   options.refine_focal_length = false;
   BundleAdjust(options, &rec, {}, &priors);
@@ -196,7 +196,7 @@ TEST(BundleAdjust, TheFocalPriorIsSoftWhereTheGeometryDeterminesTheFocal) {
   rec.cameras.at(1).params[0] *= 1.05;
   rec.cameras.at(1).params[1] *= 1.05;
   PerturbPoses(2.0, 0.05 * testing::MedianBaseline(gt), 10, &rec);
-  const AdjustmentPriors priors = PriorsOf(rec, testing::SceneScale(rec));
+  const AdjustmentPriors priors = PriorsOf(rec, synth::SceneScale(rec));
   BundleAdjust(BundleAdjustmentOptions(), &rec, {}, &priors);
   EXPECT_NEAR(rec.cameras.at(1).params[0], ring.focal, 0.005 * ring.focal);
 }

@@ -28,7 +28,7 @@ class RefineCli : public ::testing::Test {
     colmap::Reconstruction rec = synth::MakeRing(ring);
     synth::RenderTexturedScene(synth::MakeTexturedScene(6), rec,
                                (dir_->path() / "images").string());
-    testing::PerturbPoses(2.0, 0.05, 7, &rec);
+    synth::PerturbPoses(2.0, 0.05, 7, &rec);
     colmap::WriteReconstruction((dir_->path() / "model").string(), rec, colmap::Format::kText);
   }
   static void TearDownTestSuite() { delete dir_; }

@@ -34,7 +34,7 @@ class RefineDatabase : public ::testing::Test {
     gt_ = new colmap::Reconstruction(synth::MakeRing(ring));
     synth::RenderTexturedScene(synth::MakeTexturedScene(3), *gt_, Images());
     refined_ = new colmap::Reconstruction(*gt_);
-    testing::PerturbPoses(2.0, 0.05, 11, refined_);
+    synth::PerturbPoses(2.0, 0.05, 11, refined_);
     matches_ = new RefineMatches;
     RefineReconstruction(RefineOptions(), Images(), refined_, matches_);
     db_ = new colmap::Database(RefinementDatabase(*refined_, *matches_));

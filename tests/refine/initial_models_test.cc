@@ -71,30 +71,8 @@ double MeanFocal(const colmap::Reconstruction& rec) {
 }
 
 // The ground truth as a feed-forward model would give it (see the file comment).
-colmap::Reconstruction MakeInitialModel(const colmap::Reconstruction& gt, const Case& c,
-                                        uint64_t seed) {
-  colmap::Reconstruction rec;
-  const double focal = MeanFocal(gt) * (1 + c.focal_percent / 100);
-  colmap::camera_t next = 1;
-  for (const auto& [id, gt_image] : gt.images) {
-    const colmap::Camera& gt_camera = gt.cameras.at(gt_image.camera_id);
-    colmap::Camera camera;
-    camera.camera_id = next++;
-    camera.model_id = colmap::CameraModelId::kPinhole;
-    camera.width = gt_camera.width;
-    camera.height = gt_camera.height;
-    camera.params = {focal, focal, gt_camera.width / 2.0, gt_camera.height / 2.0};
-    rec.cameras[camera.camera_id] = camera;
-    colmap::Image image;
-    image.image_id = id;
-    image.name = gt_image.name;
-    image.camera_id = camera.camera_id;
-    image.cam_from_world = gt_image.cam_from_world;
-    rec.images[id] = image;
-  }
-  testing::PerturbPoses(c.rotation_deg, c.center_percent / 100 * testing::SceneScale(gt), seed,
-                        &rec);
-  return rec;
+colmap::Reconstruction MakeInitialModel(const colmap::Reconstruction& gt, const Case& c, uint64_t seed) {
+  return synth::MakeInitialModel(gt, MeanFocal(gt), {c.rotation_deg, c.center_percent, c.focal_percent}, seed);
 }
 
 struct Row {

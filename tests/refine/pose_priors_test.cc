@@ -188,7 +188,7 @@ class KnownGeometryScene : public ::testing::Test {
   // rotation, translation), as a network's model is: the camera given exactly.
   static colmap::Reconstruction InitialModel() {
     colmap::Reconstruction rec = *gt_;
-    testing::PerturbPoses(2.0, 0.05 * testing::MedianBaseline(*gt_), 3, &rec);
+    synth::PerturbPoses(2.0, 0.05 * testing::MedianBaseline(*gt_), 3, &rec);
     Sim3d network_from_true;
     network_from_true.scale = 0.31;
     network_from_true.rotation = AxisAngle(Eigen::Vector3d(0.3, -1, 0.2).normalized(), 2.1);
@@ -250,7 +250,7 @@ TEST_F(KnownGeometryScene, AModelsPosesPutTheRefinedModelInTheirFrame) {
   colmap::Reconstruction rec;
   RefineWith(priors, 0.05, &rec);
   ExpectCameraAsGiven(rec);
-  ExpectInTheTrueFrame(rec, 0.005 * testing::SceneScale(*gt_), 0.2);
+  ExpectInTheTrueFrame(rec, 0.005 * synth::SceneScale(*gt_), 0.2);
 }
 
 TEST_F(KnownGeometryScene, ATumTrajectoryPutsTheRefinedModelInItsFrame) {
@@ -273,7 +273,7 @@ TEST_F(KnownGeometryScene, ATumTrajectoryPutsTheRefinedModelInItsFrame) {
   colmap::Reconstruction rec;
   RefineWith(priors, 0.05, &rec);
   ExpectCameraAsGiven(rec);
-  ExpectInTheTrueFrame(rec, 0.005 * testing::SceneScale(*gt_), 0.2);
+  ExpectInTheTrueFrame(rec, 0.005 * synth::SceneScale(*gt_), 0.2);
 }
 
 // Positions alone, as GPS gives them: the orientations are the initial model's (moved into the
@@ -288,7 +288,7 @@ TEST_F(KnownGeometryScene, PositionsAlonePutTheRefinedModelInTheirFrame) {
   colmap::Reconstruction rec;
   RefineWith(priors, 0.005, &rec);
   ExpectCameraAsGiven(rec);
-  ExpectInTheTrueFrame(rec, 0.005 * testing::SceneScale(*gt_), 0.3);
+  ExpectInTheTrueFrame(rec, 0.005 * synth::SceneScale(*gt_), 0.3);
 }
 
 }  // namespace

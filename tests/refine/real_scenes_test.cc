@@ -75,7 +75,7 @@ Row RunScene(const std::string& scene, uint64_t seed, bool perturb = true) {
   row.colmap_own = testing::ComparePoses(baseline, gt);
 
   colmap::Reconstruction perturbed = baseline;
-  if (perturb) testing::PerturbPoses(3.0, 0.1 * testing::MedianBaseline(baseline), seed, &perturbed);
+  if (perturb) synth::PerturbPoses(3.0, 0.1 * testing::MedianBaseline(baseline), seed, &perturbed);
   row.perturbed = testing::ComparePoses(perturbed, gt);
 
   // Ours: same camera model as COLMAP's (one SIMPLE_RADIAL camera), focal and k refined.

@@ -80,8 +80,8 @@ synth::TexturedScene* RingScene::scene_ = nullptr;
 TEST_F(RingScene, RecoversPosesFromThreeDegreesAndTenPercentOfTheBaseline) {
   colmap::Reconstruction rec = *gt_;
   const double baseline = testing::MedianBaseline(*gt_);
-  const double scale = testing::SceneScale(*gt_);
-  testing::PerturbPoses(3.0, 0.1 * baseline, 5, &rec);
+  const double scale = synth::SceneScale(*gt_);
+  synth::PerturbPoses(3.0, 0.1 * baseline, 5, &rec);
   const testing::PoseErrors before = testing::ComparePoses(rec, *gt_);
   ASSERT_GT(before.mean_rotation_deg, 2.0);
 
@@ -239,7 +239,7 @@ TEST_F(RingScene, GuidedMatchesThatContradictThePointsAreDropped) {
   const int checked = run(part, GuidedMatchingOptions().transfer_min_ratio, &pairs_checked);
   EXPECT_EQ(pairs_checked, pairs_unchecked);
   EXPECT_GT(checked, 0.97 * unchecked) << checked << " of " << unchecked;
-  const Eigen::Vector3d shift = 0.1 * testing::SceneScale(*gt_) * Eigen::Vector3d(1, 0, 0);
+  const Eigen::Vector3d shift = 0.1 * synth::SceneScale(*gt_) * Eigen::Vector3d(1, 0, 0);
   colmap::Reconstruction some = part;
   int k = 0;
   for (auto& [id, point] : some.points3D) {
@@ -266,7 +266,7 @@ TEST_F(RingScene, AFrameShowingAnotherViewIsHeldAtItsPriorPose) {
     fs::copy_file(dir_->path() / gt_->images.at(source).name, dir.path() / image.name);
   }
   colmap::Reconstruction rec = *gt_;
-  testing::PerturbPoses(3.0, 0.1 * testing::MedianBaseline(*gt_), 8, &rec);
+  synth::PerturbPoses(3.0, 0.1 * testing::MedianBaseline(*gt_), 8, &rec);
   // The global check, with its threshold under the 3 degrees every frame moves: it warns.
   RefineOptions options;
   options.acceptance.warn_rotation_change_deg = 1.0;
@@ -311,7 +311,7 @@ TEST(RefineRadial, TheRuleAddsDistortionWhenTheImagesHaveIt) {
   colmap::Reconstruction rec = gt;
   rec.cameras.at(1).model_id = colmap::CameraModelId::kPinhole;
   rec.cameras.at(1).params = {320, 320, 240, 180};
-  testing::PerturbPoses(2.0, 0.05 * testing::MedianBaseline(gt), 9, &rec);
+  synth::PerturbPoses(2.0, 0.05 * testing::MedianBaseline(gt), 9, &rec);
   const RefineReport report = RefineReconstruction(RefineOptions(), dir.path().string(), &rec);
   std::printf("%s", report.Summary().c_str());
   EXPECT_EQ(report.radial_decision.rfind("added", 0), 0u) << report.radial_decision;
@@ -345,7 +345,7 @@ TEST(RefineDegenerate, AFrameThatMatchesNothingKeepsItsInitialPose) {
   cv::imwrite((s.dir.path() / s.gt.images.at(4).name).string(),
               cv::Mat(360, 480, CV_8UC3, cv::Scalar(128, 128, 128)));
   colmap::Reconstruction rec = s.gt;
-  testing::PerturbPoses(3.0, 0.1 * testing::MedianBaseline(s.gt), 6, &rec);
+  synth::PerturbPoses(3.0, 0.1 * testing::MedianBaseline(s.gt), 6, &rec);
   const colmap::Rigid3d initial = rec.images.at(4).cam_from_world;
   const testing::PoseErrors initial_errors = testing::ComparePoses(rec, s.gt);
   const RefineReport report = RefineReconstruction(RefineOptions(), s.dir.path().string(), &rec);

@@ -15,16 +15,6 @@
 
 namespace gth::refine::testing {
 
-namespace {
-
-Eigen::Vector3d RandomUnit(std::mt19937_64& rng) {
-  std::normal_distribution<double> n(0, 1);
-  Eigen::Vector3d v = gth::testing::Draw3([&] { return n(rng); }, [&] { return n(rng); }, [&] { return n(rng); });
-  return v.normalized();
-}
-
-}  // namespace
-
 void AddProjectedPoints(
     int num_points, double extent, double noise_px, uint64_t seed, colmap::Reconstruction* rec) {
   std::mt19937_64 rng(seed);
@@ -71,31 +61,6 @@ double MedianBaseline(const colmap::Reconstruction& rec) {
   if (nearest.empty()) return 0;
   std::sort(nearest.begin(), nearest.end());
   return nearest[nearest.size() / 2];
-}
-
-double SceneScale(const colmap::Reconstruction& rec) {
-  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-  for (const auto& [id, image] : rec.images) mean += CameraCenter(image.cam_from_world);
-  mean /= std::max<size_t>(1, rec.images.size());
-  double sum = 0;
-  for (const auto& [id, image] : rec.images) {
-    sum += (CameraCenter(image.cam_from_world) - mean).squaredNorm();
-  }
-  return std::sqrt(sum / std::max<size_t>(1, rec.images.size()));
-}
-
-void PerturbPoses(double rotation_deg,
-                  double translation,
-                  uint64_t seed,
-                  colmap::Reconstruction* rec) {
-  std::mt19937_64 rng(seed);
-  for (auto& [id, image] : rec->images) {
-    const Eigen::Vector3d center = CameraCenter(image.cam_from_world);
-    const Eigen::Quaterniond delta(Eigen::AngleAxisd(rotation_deg * M_PI / 180, RandomUnit(rng)));
-    image.cam_from_world.rotation = (delta * image.cam_from_world.rotation).normalized();
-    const Eigen::Vector3d moved = center + translation * RandomUnit(rng);
-    image.cam_from_world.translation = -(image.cam_from_world.rotation * moved);
-  }
 }
 
 std::string SharedDataDir() {

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "colmap_plugin/reconstruction.h"
+#include "synth/initial_model.h"
 #include "synth/render.h"
 #include "synth/scene.h"
 #include "synth/trajectory.h"
@@ -25,15 +26,6 @@ void AddProjectedPoints(
 // Median over cameras of the distance to the nearest other camera (centres at the same point
 // excluded when possible).
 double MedianBaseline(const colmap::Reconstruction& rec);
-// RMS distance of the camera centres from their centroid.
-double SceneScale(const colmap::Reconstruction& rec);
-
-// Rotates every camera by exactly `rotation_deg` about a random axis and moves its centre by
-// exactly `translation` in a random direction (cam_from_world updated accordingly).
-void PerturbPoses(double rotation_deg,
-                  double translation,
-                  uint64_t seed,
-                  colmap::Reconstruction* rec);
 
 // The real scenes with ground truth: $GTH_SHARED_DATA, else ../shared/data beside the sources.
 std::string SharedDataDir();

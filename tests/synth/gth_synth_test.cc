@@ -15,6 +15,7 @@
 #include "colmap_plugin/reconstruction_io.h"
 #include "core/fs.h"
 #include "core/npy.h"
+#include "synth/initial_model.h"
 #include "synth/scene.h"
 #include "test_util.h"
 
@@ -233,6 +234,35 @@ TEST_F(GthSynth, AnExistingOutputIsAnErrorUnlessOverwritten) {
   EXPECT_EQ(Bytes(d / "gt" / "images.txt"), Bytes(Path("a") / "gt" / "images.txt"));
   EXPECT_EQ(RunSynth("--help", &log), 0);
   EXPECT_NE(log.find("--trajectory"), std::string::npos) << log;
+}
+
+// --initial: the truth as a feed-forward model gives it, with the errors asked for exactly.
+TEST_F(GthSynth, TheInitialModelHasTheErrorsAskedFor) {
+  const fs::path d = Path("initial");
+  ASSERT_EQ(RunSynth(Args(d, kSeed) + " --no-depth --initial 4:8:-5"), 0);
+  const colmap::Reconstruction gt = colmap::ReadReconstruction((d / "gt").string());
+  const colmap::Reconstruction initial = colmap::ReadReconstruction((d / "initial").string());
+  ASSERT_EQ(initial.images.size(), gt.images.size());
+  EXPECT_TRUE(initial.points3D.empty());
+  const double scale = SceneScale(gt);
+  const double true_focal = gt.cameras.begin()->second.params[0];
+  for (const auto& [id, image] : initial.images) {
+    const colmap::Image& truth = gt.images.at(id);
+    EXPECT_EQ(image.name, truth.name);
+    const double angle =
+        truth.cam_from_world.rotation.angularDistance(image.cam_from_world.rotation) * 180 / M_PI;
+    EXPECT_NEAR(angle, 4, 1e-6) << image.name;
+    auto centre = [](const colmap::Rigid3d& p) { return Eigen::Vector3d(-(p.rotation.inverse() * p.translation)); };
+    EXPECT_NEAR((centre(image.cam_from_world) - centre(truth.cam_from_world)).norm(), 0.08 * scale, 1e-6 * scale);
+    const colmap::Camera& camera = initial.cameras.at(image.camera_id);
+    EXPECT_EQ(camera.model_id, colmap::CameraModelId::kPinhole);
+    EXPECT_NEAR(camera.params[0], 0.95 * true_focal, 1e-9 * true_focal);
+    EXPECT_EQ(camera.params[2], kWidth / 2.0);
+  }
+  std::string log;
+  EXPECT_EQ(RunSynth(Args(Path("bad"), kSeed) + " --initial 4:8", &log), 2);
+  EXPECT_NE(log.find("--initial"), std::string::npos) << log;
+  EXPECT_FALSE(fs::exists(Path("bad")));
 }
 
 }  // namespace

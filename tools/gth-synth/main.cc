@@ -39,6 +39,7 @@ struct Args {
   gth::synth::SynthOptions options;
   std::string trajectory = "orbit";
   bool no_depth = false;
+  std::string initial;  // R:C:F
   int threads = 0;
   bool quiet = false;
 };
@@ -71,6 +72,10 @@ void AddOptions(CLI::App* app, Args* a) {
                   "Surface points sampled for gt/points3D.txt (default 1000; 0: none)")
       ->check(gth::tools::kNonNegativeInteger);
   app->add_flag("--no-depth", a->no_depth, "Do not write depth/");
+  app->add_option("--initial", a->initial,
+                  "Also write DIR/initial: the truth as a feed-forward model gives it, for refinement "
+                  "benchmarks: every rotation turned by exactly R degrees, every centre moved by C% of "
+                  "the scene scale, the focal off by F% (R:C:F, e.g. 5:6:0)");
   app->add_option("--threads", a->threads, "Worker threads (default: all cores)")
       ->check(gth::tools::kPositiveInteger);
   app->add_flag("--quiet", a->quiet, "No progress or summary on stderr (errors only)");
@@ -90,6 +95,17 @@ int main(int argc, char** argv) {
     gth::synth::SynthOptions& o = a.options;
     o.trajectory = *gth::synth::TrajectoryFromName(a.trajectory);  // checked by the parser
     o.depth = !a.no_depth;
+    if (!a.initial.empty()) {
+      gth::synth::InitialModelError e;
+      char rest = 0;
+      if (std::sscanf(a.initial.c_str(), "%lf:%lf:%lf%c", &e.rotation_deg, &e.center_percent, &e.focal_percent,
+                      &rest) != 3) {
+        std::fprintf(stderr, "%s: --initial: expected R:C:F (degrees, centre %%, focal %%), got '%s'\n", kProgram,
+                     a.initial.c_str());
+        return 2;
+      }
+      o.initial = e;
+    }
     const gth::synth::SynthSummary s = gth::synth::GenerateSequence(o);
     if (!a.quiet) {
       std::fprintf(stderr,
