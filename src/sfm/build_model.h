@@ -39,6 +39,10 @@ struct BuildModelOptions {
   // agrees within `track_depth_tolerance` (relative) and whose confidence passes the filters.
   // 0: one observation per point.
   int max_track_views = 4;
+  // Frames tried for a point's track (at least max_track_views), the most related first: bounds
+  // the cost of a point and the candidate lists whatever the number of frames (trying every frame
+  // made building the model quadratic in them: 8 s at 100 frames, 62 s at 300).
+  int max_track_candidates = 32;
   double track_depth_tolerance = 0.03;
   // Points seen in fewer views stay out of the sparse model (points.ply keeps them): COLMAP's
   // models never hold single-view points and its bundle adjusters assert on them.

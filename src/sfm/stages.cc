@@ -548,15 +548,20 @@ ModelResult BuildModel(const BuildModelOptions& o, const image::LoadOptions& col
                        const std::vector<std::string>& paths, const std::vector<std::string>& names,
                        const Eigen::MatrixXf& similarity, const KnownCameras& known, RunLog* log) {
   const int s = static_cast<int>(paths.size());
-  // Track candidates: each frame's most similar other frames.
+  // Track candidates: each frame's most similar other frames (the nearer frame first among equals).
   for (int f = 0; f < s; ++f) {
     std::vector<int> others;
     for (int j = 0; j < s; ++j)
       if (j != f) others.push_back(j);
-    std::stable_sort(others.begin(), others.end(), [&](int a, int b) {
-      return similarity.size() ? similarity(f, a) > similarity(f, b) : std::abs(a - f) < std::abs(b - f);
-    });
-    fp.track_candidates.push_back(others);
+    const auto more_related = [&](int a, int b) {
+      const float ka = similarity.size() ? similarity(f, a) : -std::abs(a - f);
+      const float kb = similarity.size() ? similarity(f, b) : -std::abs(b - f);
+      return ka != kb ? ka > kb : a < b;
+    };
+    const size_t kept = std::min<size_t>(others.size(), std::max(o.max_track_views, o.max_track_candidates));
+    std::partial_sort(others.begin(), others.begin() + kept, others.end(), more_related);
+    others.resize(kept);
+    fp.track_candidates.push_back(std::move(others));
   }
   ModelResult r;
   r.all_points = BuildReconstruction(o, fp, geometry, names, &r.stats, known.intrinsics);
