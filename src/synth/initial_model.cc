@@ -13,9 +13,11 @@ namespace {
 
 Eigen::Vector3d RandomUnit(std::mt19937_64& rng) {
   std::normal_distribution<double> n(0, 1);
-  const double x = n(rng);  // in this order: the draws are sequenced
-  const double y = n(rng);
+  // z, y, x: the order the refinement bench drew them in before this moved here, so that its
+  // initial models stay the same.
   const double z = n(rng);
+  const double y = n(rng);
+  const double x = n(rng);
   return Eigen::Vector3d(x, y, z).normalized();
 }
 
