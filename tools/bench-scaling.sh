@@ -31,6 +31,7 @@ cd "$root"
 for program in gth-synth gth-sfm gth-refine; do
   [[ -x build/bin/$program ]] || { echo "bench-scaling: build/bin/$program not found; build first" >&2; exit 1; }
 done
+((table_only)) && [[ -z $work ]] && { echo "bench-scaling: --table needs --work DIR" >&2; exit 2; }
 work="${work:-$(mktemp -d /tmp/gth-bench-scaling.XXXXXX)}"
 mkdir -p "$work"
 fixtures=tests/data/fixtures
@@ -40,7 +41,6 @@ timed() {
   shift 2
   /usr/bin/time -f "%e s %M KB" -o "$times" "$@" 2> "$err"
 }
-((table_only)) && [[ -z $work ]] && { echo "bench-scaling: --table needs --work DIR" >&2; exit 2; }
 for n in "${sizes[@]}"; do
   ((table_only)) && break
   scene="$work/walk$n"
