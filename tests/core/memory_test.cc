@@ -5,10 +5,9 @@
 
 #include <gtest/gtest.h>
 
-#include <cstring>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
-#include <vector>
 
 #include "core/fs.h"
 
@@ -72,12 +71,12 @@ TEST(AvailableMemory, NeverAboveTheSystemFigure) {
 }
 
 // Touches `bytes` of fresh memory, then gives it back: the peak rises by about that much and the
-// current resident set does not stay there.
+// current resident set does not stay there. Every page written through a volatile pointer into
+// memory from the library's allocator, so that no compiler elides it (clang removed a vector's).
 void TouchAndFree(size_t bytes) {
-  std::vector<char> block(bytes);
-  std::memset(block.data(), 1, block.size());
-  volatile char sink = block[bytes / 2];
-  (void)sink;
+  volatile char* block = static_cast<char*>(AllocateBuffer(bytes));
+  for (size_t i = 0; i < bytes; i += 4096) block[i] = 1;
+  std::free(const_cast<char*>(block));
 }
 
 TEST(PeakRssWindow, NestedWindowsEachSeeTheirOwnStretch) {
