@@ -3,6 +3,7 @@
 // only; the work is in gth_synth.
 #include <CLI/CLI.hpp>
 #include <cstdio>
+#include <optional>
 #include <string>
 
 #include "../common/cli_parse.h"
@@ -44,6 +45,15 @@ struct Args {
   bool quiet = false;
 };
 
+// --initial R:C:F (degrees, centre %, focal %); nullopt when it is not three numbers.
+std::optional<gth::synth::InitialModelError> ParseInitial(const std::string& text) {
+  gth::synth::InitialModelError e;
+  char rest = 0;
+  if (std::sscanf(text.c_str(), "%lf:%lf:%lf%c", &e.rotation_deg, &e.center_percent, &e.focal_percent, &rest) != 3)
+    return std::nullopt;
+  return e;
+}
+
 void AddOptions(CLI::App* app, Args* a) {
   gth::synth::SynthOptions& o = a->options;
   using gth::synth::SynthOptions;
@@ -75,7 +85,13 @@ void AddOptions(CLI::App* app, Args* a) {
   app->add_option("--initial", a->initial,
                   "Also write DIR/initial: the truth as a feed-forward model gives it, for refinement "
                   "benchmarks: every rotation turned by exactly R degrees, every centre moved by C% of "
-                  "the scene scale, the focal off by F% (R:C:F, e.g. 5:6:0)");
+                  "the scene scale, the focal off by F% (R:C:F, e.g. 5:6:0)")
+      ->check(CLI::Validator(
+          [](std::string& text) {
+            return ParseInitial(text) ? std::string()
+                                      : "expected R:C:F (degrees, centre %, focal %), not '" + text + "'";
+          },
+          "R:C:F"));
   app->add_option("--threads", a->threads, "Worker threads (default: all cores)")
       ->check(gth::tools::kPositiveInteger);
   app->add_flag("--quiet", a->quiet, "No progress or summary on stderr (errors only)");
@@ -95,17 +111,7 @@ int main(int argc, char** argv) {
     gth::synth::SynthOptions& o = a.options;
     o.trajectory = *gth::synth::TrajectoryFromName(a.trajectory);  // checked by the parser
     o.depth = !a.no_depth;
-    if (!a.initial.empty()) {
-      gth::synth::InitialModelError e;
-      char rest = 0;
-      if (std::sscanf(a.initial.c_str(), "%lf:%lf:%lf%c", &e.rotation_deg, &e.center_percent, &e.focal_percent,
-                      &rest) != 3) {
-        std::fprintf(stderr, "%s: --initial: expected R:C:F (degrees, centre %%, focal %%), got '%s'\n", kProgram,
-                     a.initial.c_str());
-        return 2;
-      }
-      o.initial = e;
-    }
+    if (!a.initial.empty()) o.initial = ParseInitial(a.initial);  // checked by the parser
     const gth::synth::SynthSummary s = gth::synth::GenerateSequence(o);
     if (!a.quiet) {
       std::fprintf(stderr,
