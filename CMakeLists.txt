@@ -6,7 +6,9 @@ project(gth_sfm VERSION 0.1.0 LANGUAGES C CXX)
 #   -> gth_models (VGGT, Pi3, MegaLoc) ; gth_image (decoding, preprocessing)
 #   -> gth_colmap (colmap_plugin/) -> gth_sfm (pipeline, BA) -> gth_eval -> tools/
 option(GTH_TESTS "Build the unit tests" ON)
-option(GTH_NATIVE "Compile for the build machine's CPU (-march=native)" ON)
+set(GTH_ARCH "native" CACHE STRING
+    "Instruction set every target is built for: native (the build machine's CPU), x86-64-v3 (any AVX2 + FMA CPU), x86-64-v4 (AVX-512), portable (baseline x86-64)")
+set_property(CACHE GTH_ARCH PROPERTY STRINGS native x86-64-v3 x86-64-v4 portable)
 option(GTH_FUZZ "Build libFuzzer targets (needs clang)" OFF)
 option(GTH_ASAN "Build with AddressSanitizer and UBSan" OFF)
 option(GTH_TSAN "Build with ThreadSanitizer (clang; OpenMP through libomp and its Archer tool)" OFF)

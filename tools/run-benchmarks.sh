@@ -1,19 +1,28 @@
 #!/usr/bin/env bash
 # Reproduces the "Performance" tables of docs/performance.md: every gth-bench subcommand with 2 threads at
 # 518x392 (OPENBLAS_CORETYPE=Haswell as in the tests; the products are oneDNN's, which ignores
-# it), the 1-thread whole model, and with --with-s100 the full-width N=100 streamed runs in
-# float32 and bf16 (seconds per frame and memory). Writes one log per bench to OUT_DIR (default
-# bench-results/). About 12 minutes on the 2-core reference machine, another 40 with --with-s100.
+# it), the whole model in float32 and bf16 on 1, 2, 4, ... threads up to every core of the
+# machine (the thread sweep), with --with-s100 the full-width N=100 streamed runs in float32 and
+# bf16 (seconds per frame and memory), and with --avx2 the AVX2 flavour: a build for x86-64-v3
+# (build-avx2/, made if missing) run with oneDNN held to AVX2, against the official PyTorch
+# model held to AVX2 (ATEN_CPU_CAPABILITY=avx2) when GTH_PYTORCH_VGGT names a checkout of the
+# official repository and python3 has torch: the same figure taken the same way on any CPU.
+# Writes one log per bench to OUT_DIR (default bench-results/). About 12 minutes on the 2-core
+# reference machine, another 40 with --with-s100.
 set -euo pipefail
 out=bench-results
 with_s100=0
+avx2=0
 for arg in "$@"; do
   case "$arg" in
     --with-s100) with_s100=1 ;;
-    -h|--help) sed -n 2,6p "$0" | sed 's/^# \{0,1\}//'; echo "usage: $0 [OUT_DIR] [--with-s100]"; exit 0 ;;
+    --avx2) avx2=1 ;;
+    -h|--help) sed -n 2,11p "$0" | sed 's/^# \{0,1\}//'; echo "usage: $0 [OUT_DIR] [--with-s100] [--avx2]"; exit 0 ;;
+    -*) echo "run-benchmarks: unknown option $arg (see --help)" >&2; exit 2 ;;
     *) out="$arg" ;;
   esac
 done
+root="$(cd "$(dirname "$0")/.." && pwd)"
 bench="$(dirname "$0")/../build/bin/gth-bench"
 [[ -x "$bench" ]] || { echo "run-benchmarks: $bench not found; build first (tools/setup.sh)" >&2; exit 1; }
 mkdir -p "$out"
@@ -34,14 +43,42 @@ run pi3_f32_haswell Haswell pi3 --frames 1,2
 run megaloc_haswell Haswell megaloc
 run global_block Haswell global-block --frames 25,50,100,200 --dense-max 50
 run scaling_w256 Haswell vggt --config "$(dirname "$0")/gth-bench/configs/vggt_w256.json" --frames 25,100 --hunt
-run vggt_f32_1thread Haswell --threads 1 vggt --frames 1
-# oneDNN held to AVX2 (its kernels only: our own code stays compiled for this CPU), an indication
-# for AVX2-only machines, not a measurement of one.
-ONEDNN_MAX_CPU_ISA=AVX2 run vggt_f32_onednn_avx2 Haswell vggt --frames 1
-ONEDNN_MAX_CPU_ISA=AVX2 run dpt_onednn_avx2 Haswell dpt --frames 1,2
-run dpt_1thread Haswell --threads 1 dpt --frames 1
+# The thread sweep: 1, 2, 4, ... and every core.
+cores="$(nproc)"
+sweep=()
+for ((t = 1; t < cores; t *= 2)); do sweep+=("$t"); done
+sweep+=("$cores")
+for t in "${sweep[@]}"; do
+  run "vggt_f32_${t}threads" Haswell --threads "$t" vggt --frames 1
+  run "vggt_bf16_${t}threads" Haswell --threads "$t" vggt --frames 1 --bf16
+  run "dpt_${t}threads" Haswell --threads "$t" dpt --frames 1
+done
 if [[ "$with_s100" == 1 ]]; then
   run vggt_s100_hunt_f32 Haswell vggt --frames 100 --hunt
   run vggt_s100_hunt_bf16 Haswell vggt --frames 100 --hunt --bf16
+fi
+if [[ "$avx2" == 1 ]]; then
+  avx2_bench="$root/build-avx2/bin/gth-bench"
+  if [[ ! -x "$avx2_bench" ]]; then
+    echo "== building the AVX2 flavour in build-avx2/ (-DGTH_ARCH=x86-64-v3)" >&2
+    cmake -S "$root" -B "$root/build-avx2" -DCMAKE_BUILD_TYPE=Release -DGTH_ARCH=x86-64-v3 > "$out/avx2_build.txt"
+    cmake --build "$root/build-avx2" -j "$(nproc)" --target gth-bench >> "$out/avx2_build.txt"
+  fi
+  bench="$avx2_bench" ONEDNN_MAX_CPU_ISA=AVX2 run vggt_f32_avx2_build Haswell vggt --frames 1
+  ours="$(awk '$2 == "total" {print $3}' "$out/vggt_f32_avx2_build.txt")"
+  if [[ -n "${GTH_PYTORCH_VGGT:-}" ]]; then
+    echo "== pytorch (ATEN_CPU_CAPABILITY=avx2, 2 threads)" >&2
+    if ATEN_CPU_CAPABILITY=avx2 python3 "$root/tools/bench-pytorch-vggt.py" "$GTH_PYTORCH_VGGT" --frames 1 --threads 2 \
+        > "$out/pytorch_avx2.txt" 2>&1; then
+      theirs="$(sed -n 's/.*seconds=\([0-9.]*\).*/\1/p' "$out/pytorch_avx2.txt")"
+      echo "AVX2: ours ${ours} s, PyTorch ${theirs} s: $(awk -v a="$theirs" -v b="$ours" 'BEGIN {printf "%.1fx", a / b}')" \
+        | tee "$out/avx2_summary.txt" >&2
+    else
+      echo "AVX2: ours ${ours} s; PyTorch not run: $(tail -n 1 "$out/pytorch_avx2.txt")" | tee "$out/avx2_summary.txt" >&2
+    fi
+  else
+    echo "AVX2: ours ${ours} s; PyTorch not run (set GTH_PYTORCH_VGGT to a checkout of the official repository)" \
+      | tee "$out/avx2_summary.txt" >&2
+  fi
 fi
 echo "run-benchmarks: logs in $out/" >&2

@@ -237,20 +237,40 @@ int64_t AnchorCacheRows(const StreamPlan& plan, int layer, int64_t tokens_per_fr
   return static_cast<int64_t>(plan.anchors.size()) * kept;
 }
 
-std::vector<Tensor> AllocateAnchorCache(const StreamPlan& plan, int64_t tokens_per_frame, int64_t dim) {
+int AnchorCachePackedHeads(bool bf16, int heads, int64_t dim) {
+  return bf16 && dim % heads == 0 && nn::Bf16AttentionRuns(static_cast<int>(dim / heads)) ? heads : 0;
+}
+
+namespace {
+
+// One layer's cache tensor for `rows` anchor tokens.
+Shape CacheShape(int64_t rows, int64_t dim, int packed_heads) {
+  if (packed_heads == 0) return {rows, 2 * dim};
+  const int64_t floats = nn::PackedKvFloats(rows, packed_heads, static_cast<int>(dim / packed_heads));
+  return {floats / dim, dim};
+}
+
+}  // namespace
+
+std::vector<Tensor> AllocateAnchorCache(const StreamPlan& plan, int64_t tokens_per_frame, int64_t dim,
+                                        int packed_heads) {
   std::vector<Tensor> cache(plan.kinds.size());
   for (int layer = 0; layer < static_cast<int>(plan.kinds.size()); ++layer) {
     const int64_t rows = AnchorCacheRows(plan, layer, tokens_per_frame);
-    if (rows > 0) cache[layer] = Tensor::Empty({rows, 2 * dim});
+    if (rows > 0) cache[layer] = Tensor::Empty(CacheShape(rows, dim, packed_heads));
   }
   return cache;
 }
 
-int64_t AnchorCacheBytes(const StreamPlan& plan, int64_t tokens_per_frame, int64_t dim) {
-  int64_t rows = 0;
-  for (int layer = 0; layer < static_cast<int>(plan.kinds.size()); ++layer)
-    rows += AnchorCacheRows(plan, layer, tokens_per_frame);
-  return rows * 2 * dim * static_cast<int64_t>(sizeof(float));
+int64_t AnchorCacheBytes(const StreamPlan& plan, int64_t tokens_per_frame, int64_t dim, int packed_heads) {
+  int64_t bytes = 0;
+  for (int layer = 0; layer < static_cast<int>(plan.kinds.size()); ++layer) {
+    const int64_t rows = AnchorCacheRows(plan, layer, tokens_per_frame);
+    if (rows == 0) continue;
+    const Shape shape = CacheShape(rows, dim, packed_heads);
+    bytes += shape[0] * shape[1] * static_cast<int64_t>(sizeof(float));
+  }
+  return bytes;
 }
 
 std::vector<std::vector<int>> FrameBatches(const StreamPlan& plan, int frames, int batch) {
@@ -264,7 +284,8 @@ std::vector<std::vector<int>> FrameBatches(const StreamPlan& plan, int frames, i
   return out;
 }
 
-nn::AttentionLayout StreamLayout(const StreamPlan& plan, int layer, const TokenGrid& g, bool capture, Tensor* cache) {
+nn::AttentionLayout StreamLayout(const StreamPlan& plan, int layer, const TokenGrid& g, bool capture, Tensor* cache,
+                                 int packed_heads) {
   const LayerKind kind = plan.kinds.at(layer);
   if (!AttendsToAnchors(kind)) return nn::AttentionLayout::Local(g.num_tokens(), g.tokens_per_frame());
   nn::AttentionLayout layout;
@@ -276,10 +297,13 @@ nn::AttentionLayout StreamLayout(const StreamPlan& plan, int layer, const TokenG
     layout.capture_kv = cache;
   } else {
     GTH_CHECK(cache->numel() > 0) << "global layer " << layer << ": no anchor keys cached";
-    GTH_CHECK_EQ(cache->dim(0), AnchorCacheRows(plan, layer, g.tokens_per_frame()));
+    const int64_t rows = AnchorCacheRows(plan, layer, g.tokens_per_frame());
+    GTH_CHECK(cache->shape() == CacheShape(rows, cache->dim(1) / (packed_heads ? 1 : 2), packed_heads))
+        << "global layer " << layer << ": anchor cache of shape " << ShapeToString(cache->shape());
     layout.external_kv = cache;
-    layout.groups.push_back({0, g.num_tokens(), {{0, cache->dim(0)}}});
+    layout.groups.push_back({0, g.num_tokens(), {{0, rows}}});
   }
+  layout.kv_packed = packed_heads > 0;
   return layout;
 }
 

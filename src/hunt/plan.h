@@ -95,17 +95,24 @@ std::optional<StreamPlan> MakeStreamPlan(const HuntOptions& options, const Eigen
 
 // Rows of global layer `layer`'s anchor cache: the anchors' kept tokens (0 for a local layer).
 int64_t AnchorCacheRows(const StreamPlan& plan, int layer, int64_t tokens_per_frame);
-// Every global layer's cache with its final shape [rows, 2 * dim] (empty for local layers), to
-// receive another process's; and its size in bytes (keys and values, float32).
-std::vector<Tensor> AllocateAnchorCache(const StreamPlan& plan, int64_t tokens_per_frame, int64_t dim);
-int64_t AnchorCacheBytes(const StreamPlan& plan, int64_t tokens_per_frame, int64_t dim);
+// How the cache holds keys and values: float32 rows [rows, 2 * dim] (packed_heads == 0: the
+// AttentionLayout::external_kv form), or bf16 panels packed for the bf16 attention kernel with
+// that many heads (nn::PackedKv: [rows padded to its tile, dim] floats' worth, half the bytes).
+// The packed form is --bf16's where the kernel runs (AnchorCachePackedHeads).
+int AnchorCachePackedHeads(bool bf16, int heads, int64_t dim);
+// Every global layer's cache with its final shape (empty for local layers), to receive another
+// process's; and its size in bytes.
+std::vector<Tensor> AllocateAnchorCache(const StreamPlan& plan, int64_t tokens_per_frame, int64_t dim,
+                                        int packed_heads);
+int64_t AnchorCacheBytes(const StreamPlan& plan, int64_t tokens_per_frame, int64_t dim, int packed_heads);
 // The frame pass's batches: the frames of [0, frames) that are not anchors, ascending, `batch`
 // at a time (<= 0: all in one).
 std::vector<std::vector<int>> FrameBatches(const StreamPlan& plan, int frames, int batch);
 // Global layer `layer` of a streamed batch on `grid`: its own frame (local layers), or the
 // anchors' kept tokens, computed from the batch itself and captured into `*cache` (capture: the
 // batch is the anchors) or read from it (the frame pass).
-nn::AttentionLayout StreamLayout(const StreamPlan& plan, int layer, const TokenGrid& grid, bool capture, Tensor* cache);
+nn::AttentionLayout StreamLayout(const StreamPlan& plan, int layer, const TokenGrid& grid, bool capture, Tensor* cache,
+                                 int packed_heads);
 
 // The appendix's entropy-threshold partition as a one-way state machine over global layers:
 // FRAME (local) while entropy >= tau1 (skipped without tau1), then DS (strided) while entropy >=

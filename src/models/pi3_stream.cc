@@ -30,7 +30,8 @@ std::vector<FrameRecord> Pi3Streamer::RunFrames(const std::vector<int>& frames, 
 }
 
 void Pi3Streamer::AllocateAnchorCache() {
-  cache_ = hunt::AllocateAnchorCache(plan_, Pi3Grid(m_.config(), 1, h_, w_).tokens_per_frame(), m_.config().decoder.embed_dim);
+  cache_ = hunt::AllocateAnchorCache(plan_, Pi3Grid(m_.config(), 1, h_, w_).tokens_per_frame(), m_.config().decoder.embed_dim,
+                                     /*packed_heads=*/0);
 }
 
 std::vector<FrameRecord> Pi3Streamer::Run(const std::vector<int>& frames, const Tensor& images, bool capture) {
@@ -49,7 +50,7 @@ std::vector<FrameRecord> Pi3Streamer::Run(const std::vector<int>& frames, const 
   Pi3DecoderHooks hooks;
   hooks.keep_layers = o_.keep_layers;
   hooks.global_layout = [&](int global, const Tensor&, const nn::BlockWeights&, const nn::Rope2d&, const int32_t*) {
-    return hunt::StreamLayout(plan_, global, g, capture, &cache_[global]);
+    return hunt::StreamLayout(plan_, global, g, capture, &cache_[global], /*packed_heads=*/0);
   };
   std::map<int, Tensor> kept;
   const Tensor features = RunPi3Decoder(m_, g, patch_tokens, hooks, &kept);
@@ -72,7 +73,8 @@ std::vector<FrameRecord> Pi3Streamer::Run(const std::vector<int>& frames, const 
 }
 
 int64_t Pi3AnchorCacheBytes(const Pi3Config& c, const hunt::StreamPlan& plan, int64_t height, int64_t width) {
-  return hunt::AnchorCacheBytes(plan, Pi3Grid(c, 1, height, width).tokens_per_frame(), c.decoder.embed_dim);
+  return hunt::AnchorCacheBytes(plan, Pi3Grid(c, 1, height, width).tokens_per_frame(), c.decoder.embed_dim,
+                                /*packed_heads=*/0);
 }
 
 Pi3Outputs RunPi3Streamed(const Pi3Model& model, const Tensor& images, const hunt::StreamPlan& plan,

@@ -68,6 +68,7 @@ VggtModel VggtModel::Load(VggtConfig config, const WeightSource& source, bool bf
   else b.Ignore("depth_head.");
   if (c.enable_point) m.point_head_ = BindDptHead(&b, c, "point_head.", c.point_head.output_dim);
   else b.Ignore("point_head.");
+  m.depth_head_.bf16 = m.point_head_.bf16 = bf16;
   b.Finish();
   for (const std::string& name : b.bound()) {
     Shape shape;

@@ -42,6 +42,9 @@ class VggtModel {
   const DinoWeights& dino() const { return dino_; }
   const std::vector<nn::BlockWeights>& frame_blocks() const { return frame_blocks_; }
   const std::vector<nn::BlockWeights>& global_blocks() const { return global_blocks_; }
+  // Loaded with bf16 (Load's bf16): the transformer's products, and its attention where the
+  // bf16 kernel runs, in bf16.
+  bool bf16() const { return !global_blocks_.empty() && global_blocks_[0].qkv_bf16 != nullptr; }
   const Tensor& camera_token() const { return camera_token_; }
   const Tensor& register_token() const { return register_token_; }
   const CameraHeadWeights& camera_head() const { return camera_head_; }

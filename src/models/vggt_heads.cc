@@ -201,32 +201,29 @@ Tensor Map(nn::Workspace* ws, int slot, int64_t h, int64_t w, int64_t c) {
 // ResidualConvUnit in place on x, with the checkpoint's in-place ReLU quirk: the skip adds
 // relu(x), not x. `also_add` (may be null) joins the skip, so the fusion block's sum costs no
 // extra pass.
-void Rcu(const DptHeadWeights::Rcu& u, Tensor* x, const Tensor* also_add, nn::Workspace* ws) {
+void Rcu(const DptHeadWeights::Rcu& u, bool bf16, Tensor* x, const Tensor* also_add, nn::Workspace* ws) {
   nn::ReluInPlace(x);
   Tensor hidden = Map(ws, kHidden, x->dim(0), x->dim(1), u.conv1.w.dim(0));
-  nn::ConvEpilogue relu;
-  relu.relu = true;
-  nn::Conv2d(*x, u.conv1.w, u.conv1.b, 1, 1, relu, &hidden);
+  nn::Conv2d(*x, u.conv1.w, u.conv1.b, 1, 1, {false, true, bf16}, &hidden);
   if (also_add) nn::AddInPlace(x, *also_add);
-  nn::ConvEpilogue skip;
-  skip.accumulate = true;
-  nn::Conv2d(hidden, u.conv2.w, u.conv2.b, 1, 1, skip, x);
+  nn::Conv2d(hidden, u.conv2.w, u.conv2.b, 1, 1, {true, false, bf16}, x);
 }
 
 // FeatureFusionBlock: out_conv(upsample(RCU2(a + RCU1(b)))) -> the kFused slot. Works in place on
 // `b`'s map (or on `a`'s when there is no b); `a` may be the kFused slot itself, read before it
 // is overwritten.
-Tensor Fuse(const DptHeadWeights::Fusion& f, Tensor a, Tensor* b, int64_t out_h, int64_t out_w, nn::Workspace* ws) {
+Tensor Fuse(const DptHeadWeights::Fusion& f, bool bf16, Tensor a, Tensor* b, int64_t out_h, int64_t out_w,
+            nn::Workspace* ws) {
   Tensor x = a;
   if (b) {
-    Rcu(f.rcu1, b, &a, ws);
+    Rcu(f.rcu1, bf16, b, &a, ws);
     x = *b;
   }
-  Rcu(f.rcu2, &x, nullptr, ws);
+  Rcu(f.rcu2, bf16, &x, nullptr, ws);
   Tensor up = Map(ws, kUpsampled, out_h, out_w, x.dim(2));
   nn::ResizeBilinearAlignCorners(x, &up);
   Tensor fused = Map(ws, kFused, out_h, out_w, f.out_conv.w.dim(0));
-  nn::Conv2d(up, f.out_conv.w, f.out_conv.b, 1, 0, {}, &fused);
+  nn::Conv2d(up, f.out_conv.w, f.out_conv.b, 1, 0, {false, false, bf16}, &fused);
   return fused;
 }
 
@@ -276,25 +273,23 @@ Tensor RunDptHead(const DptHeadWeights& w, const VggtConfig& c, const DptFrameIn
           nn::ConvTranspose2d(proj, rs.w, rs.b, static_cast<int>(k), 0, &r);
         } else {  // 3x3, stride 2, padding 1
           r = Map(ws, kResized, nn::ConvOutputSize(hp, k, 2, 1), nn::ConvOutputSize(wp, k, 2, 1), rs.w.dim(0));
-          nn::Conv2d(proj, rs.w, rs.b, 2, 1, {}, &r);
+          nn::Conv2d(proj, rs.w, rs.b, 2, 1, {false, false, w.bf16}, &r);
         }
       }
       feats[l] = Map(ws, kFeature0 + l, r.dim(0), r.dim(1), w.layer_rn[l].w.dim(0));
-      nn::Conv2d(r, w.layer_rn[l].w, Tensor(), 1, 1, {}, &feats[l]);
+      nn::Conv2d(r, w.layer_rn[l].w, Tensor(), 1, 1, {false, false, w.bf16}, &feats[l]);
     }
-    Tensor o = Fuse(w.refinenet[3], feats[3], nullptr, feats[2].dim(0), feats[2].dim(1), ws);
-    o = Fuse(w.refinenet[2], o, &feats[2], feats[1].dim(0), feats[1].dim(1), ws);
-    o = Fuse(w.refinenet[1], o, &feats[1], feats[0].dim(0), feats[0].dim(1), ws);
-    o = Fuse(w.refinenet[0], o, &feats[0], 2 * feats[0].dim(0), 2 * feats[0].dim(1), ws);
+    Tensor o = Fuse(w.refinenet[3], w.bf16, feats[3], nullptr, feats[2].dim(0), feats[2].dim(1), ws);
+    o = Fuse(w.refinenet[2], w.bf16, o, &feats[2], feats[1].dim(0), feats[1].dim(1), ws);
+    o = Fuse(w.refinenet[1], w.bf16, o, &feats[1], feats[0].dim(0), feats[0].dim(1), ws);
+    o = Fuse(w.refinenet[0], w.bf16, o, &feats[0], 2 * feats[0].dim(0), 2 * feats[0].dim(1), ws);
     Tensor o1 = Map(ws, kOutConv1, o.dim(0), o.dim(1), w.output_conv1.w.dim(0));
-    nn::Conv2d(o, w.output_conv1.w, w.output_conv1.b, 1, 1, {}, &o1);
+    nn::Conv2d(o, w.output_conv1.w, w.output_conv1.b, 1, 1, {false, false, w.bf16}, &o1);
     Tensor full = Map(ws, kFullRes, image_h, image_w, o1.dim(2));
     nn::ResizeBilinearAlignCorners(o1, &full);
     AddDptPositionEmbedding(&full, aspect);
     Tensor o2 = Map(ws, kOutConv2, image_h, image_w, w.output_conv2a.w.dim(0));
-    nn::ConvEpilogue relu;
-    relu.relu = true;
-    nn::Conv2d(full, w.output_conv2a.w, w.output_conv2a.b, 1, 1, relu, &o2);
+    nn::Conv2d(full, w.output_conv2a.w, w.output_conv2a.b, 1, 1, {false, true, w.bf16}, &o2);
     // The last 1x1 convolution writes channel-first: out[D, hw] = W [D, Cin] * o2[hw, Cin]^T + b.
     float* dst = out.data() + f * out_dim * hw;
     for (int64_t d = 0; d < out_dim; ++d) std::fill(dst + d * hw, dst + (d + 1) * hw, last.b[d]);

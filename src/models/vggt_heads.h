@@ -42,6 +42,9 @@ struct DptHeadWeights {
     Conv out_conv;
   } refinenet[4];  // refinenet1..4 at index 0..3
   Conv output_conv1, output_conv2a, output_conv2b;
+  // The convolutions in bf16 (nn::ConvOptions::bf16; the model loaded with bf16): the
+  // projections, transposed convolutions, resampling and the last 1x1 stay float32.
+  bool bf16 = false;
 };
 
 CameraHeadWeights BindCameraHead(WeightBinder* b, const VggtConfig& c);

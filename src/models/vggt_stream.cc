@@ -24,6 +24,7 @@ VggtStreamer::VggtStreamer(const VggtModel& model, const hunt::StreamPlan& plan,
   grid_.patch_start = c_.patch_start();
   p_ = grid_.tokens_per_frame();
   dim_ = c_.aggregator.embed_dim;
+  packed_heads_ = hunt::AnchorCachePackedHeads(m_.bf16(), c_.aggregator.num_heads, dim_);
   cache_.resize(c_.aggregator.depth);
 }
 
@@ -46,7 +47,7 @@ std::vector<Tensor> VggtStreamer::RunCameraHead(const Tensor& camera_tokens) {
   return out;
 }
 
-void VggtStreamer::AllocateAnchorCache() { cache_ = hunt::AllocateAnchorCache(plan_, p_, dim_); }
+void VggtStreamer::AllocateAnchorCache() { cache_ = hunt::AllocateAnchorCache(plan_, p_, dim_, packed_heads_); }
 
 std::vector<FrameRecord> VggtStreamer::Run(const std::vector<int>& frames, const Tensor& images, bool capture) {
   const int64_t b = static_cast<int64_t>(frames.size());
@@ -109,12 +110,14 @@ std::vector<FrameRecord> VggtStreamer::Run(const std::vector<int>& frames, const
 }
 
 nn::AttentionLayout VggtStreamer::GlobalLayout(int layer, const hunt::TokenGrid& g, bool capture) {
-  return hunt::StreamLayout(plan_, layer, g, capture, &cache_[layer]);
+  return hunt::StreamLayout(plan_, layer, g, capture, &cache_[layer], packed_heads_);
 }
 
-int64_t AnchorCacheBytes(const VggtConfig& c, const hunt::StreamPlan& plan, int64_t height, int64_t width) {
+int64_t AnchorCacheBytes(const VggtConfig& c, const hunt::StreamPlan& plan, int64_t height, int64_t width,
+                         bool bf16) {
   const int64_t p = c.patch_start() + (height / c.patch_size) * (width / c.patch_size);
-  return hunt::AnchorCacheBytes(plan, p, c.aggregator.embed_dim);
+  return hunt::AnchorCacheBytes(plan, p, c.aggregator.embed_dim,
+                                hunt::AnchorCachePackedHeads(bf16, c.aggregator.num_heads, c.aggregator.embed_dim));
 }
 
 VggtOutputs RunVggtStreamed(const VggtModel& model, const Tensor& images, const hunt::StreamPlan& plan,

@@ -64,6 +64,7 @@ class VggtStreamer : public FrameStreamer {
   VggtStreamOptions o_;
   hunt::TokenGrid grid_;
   int64_t h_ = 0, w_ = 0, p_ = 0, dim_ = 0;
+  int packed_heads_ = 0;  // the cache's form (hunt::AnchorCachePackedHeads)
   std::vector<Tensor> cache_;
   std::map<std::string, double> seconds_;
   std::map<std::string, int64_t> flops_;
@@ -71,8 +72,10 @@ class VggtStreamer : public FrameStreamer {
 };
 
 // Bytes of the anchor cache of a plan: for every non-local global layer, the anchors' kept
-// tokens' keys and values, 2C floats each.
-int64_t AnchorCacheBytes(const VggtConfig& config, const hunt::StreamPlan& plan, int64_t height, int64_t width);
+// tokens' keys and values, 2C floats each, or half of that in bf16 (bf16: a model loaded with
+// bf16, where the bf16 attention kernel runs).
+int64_t AnchorCacheBytes(const VggtConfig& config, const hunt::StreamPlan& plan, int64_t height, int64_t width,
+                         bool bf16);
 
 // The whole streamed run in memory (tests, gth-run, the benchmark): images [S, 3, H, W] in [0, 1].
 // Outputs as RunVggt's (aggregated only for keep_layers); seconds per stage summed over batches.

@@ -27,6 +27,28 @@ struct AttentionGroup {
   std::vector<KeyRange> keys;
 };
 
+// Keys and values of `rows` rows in the bf16 kernel's per-head layout (nn/attention_bf16.h), packed
+// once and attended by many queries: the anchor cache under --bf16, half the bytes of float32.
+// A view: `data` points into storage the owner keeps (floats() floats of it).
+struct PackedKv {
+  int heads = 0, head_dim = 0;
+  int64_t rows = 0, padded = 0;  // keys, and keys padded to the kernel's tile
+  uint16_t* data = nullptr;      // [heads][keys: padded * head_dim | values: padded * head_dim]
+  uint16_t* keys(int h) const { return data + 2 * static_cast<int64_t>(h) * padded * head_dim; }
+  uint16_t* values(int h) const { return keys(h) + padded * head_dim; }
+  int64_t floats() const;
+};
+
+// The PackedKv of `rows` rows held in `storage` (PackedKvFloats() floats).
+PackedKv PackedKvView(float* storage, int64_t rows, int heads, int head_dim);
+// Packs K|V rows [rows, 2C] (after k-norm and RoPE, the AttentionLayout::external_kv form) into
+// `storage` (PackedKvFloats() floats).
+PackedKv PackKv(const float* kv, int64_t rows, int heads, int head_dim, float* storage);
+int64_t PackedKvFloats(int64_t rows, int heads, int head_dim);
+// Whether AttentionArgs::bf16 runs the bf16 kernel for this head width on this CPU (AVX512-BF16;
+// head_dim 32, 64 or 128). Where not, the attention stays float32.
+bool Bf16AttentionRuns(int head_dim);
+
 // Row-major operands: head h uses columns [h*head_dim, (h+1)*head_dim) of each row.
 struct AttentionArgs {
   const float* q = nullptr;
@@ -41,8 +63,11 @@ struct AttentionArgs {
   int head_dim = 64;
   float scale = 0.125f;  // usually 1/sqrt(head_dim)
   // Both products in bf16 (q, k, v and the softmax weights rounded to bf16) with float32
-  // accumulation; the softmax stays float32. Needs Bf16MatmulSupported() (nn/linear_bf16.h).
+  // accumulation and softmax, where Bf16AttentionRuns(head_dim); float32 elsewhere.
   bool bf16 = false;
+  // Keys and values already packed (instead of k and v; bf16 only, Bf16AttentionRuns): every
+  // group then attends to all of them, as one range {0, packed->rows}.
+  const PackedKv* packed = nullptr;
   // Bytes of packed K/V panels held at once: heads are packed and run this many bytes at a time
   // (never fewer heads than keep every thread busy).
   int64_t panel_budget_bytes = int64_t{64} << 20;

@@ -10,6 +10,7 @@
 #include "core/parallel.h"
 #include "nn/dnnl_engine.h"
 #include "nn/gemm.h"
+#include "nn/linear_bf16.h"
 
 namespace gth::nn {
 
@@ -27,17 +28,25 @@ void Execute(const PrimitiveDesc& pd, const Tensor& x, const Tensor& w, Tag user
              Tensor* out) {
   dnnl::engine& eng = DnnlEngine();
   dnnl::stream stream(eng);
+  // A bf16 kernel reads the input in bf16: rounded into a buffer the thread keeps.
+  void* src = const_cast<float*>(x.data());
+  thread_local std::vector<uint16_t> x_bf16;
+  if (pd.src_desc().data_type() == memory::data_type::bf16) {
+    if (x_bf16.size() < static_cast<size_t>(x.numel())) x_bf16.resize(x.numel());
+    ConvertToBf16(x.data(), x.numel(), x_bf16.data());
+    src = x_bf16.data();
+  }
   // Logical dims stay (O, I, kh, kw); the tag says how the user's array is laid out.
   const memory::desc user_wd(pd.weights_desc().dims(), kF32, user_weights);
   memory user_w(user_wd, eng, const_cast<float*>(w.data()));
   memory kernel_w = user_w;
   std::vector<float> blocked;
   if (pd.weights_desc() != user_wd) {
-    blocked.resize(pd.weights_desc().get_size() / sizeof(float));
+    blocked.resize((pd.weights_desc().get_size() + sizeof(float) - 1) / sizeof(float));
     kernel_w = memory(pd.weights_desc(), eng, blocked.data());
     dnnl::reorder(user_w, kernel_w).execute(stream, user_w, kernel_w);
   }
-  std::unordered_map<int, memory> args = {{DNNL_ARG_SRC, memory(pd.src_desc(), eng, const_cast<float*>(x.data()))},
+  std::unordered_map<int, memory> args = {{DNNL_ARG_SRC, memory(pd.src_desc(), eng, src)},
                                           {DNNL_ARG_WEIGHTS, kernel_w},
                                           {DNNL_ARG_DST, memory(pd.dst_desc(), eng, out->data())}};
   if (b.numel()) args.insert({DNNL_ARG_BIAS, memory(pd.bias_desc(), eng, const_cast<float*>(b.data()))});
@@ -46,7 +55,9 @@ void Execute(const PrimitiveDesc& pd, const Tensor& x, const Tensor& w, Tag user
 }
 
 // [1, C, H, W] in channels-last memory.
-memory::desc Nhwc(int64_t c, int64_t h, int64_t w) { return memory::desc({1, c, h, w}, kF32, Tag::nhwc); }
+memory::desc Nhwc(int64_t c, int64_t h, int64_t w, memory::data_type type = kF32) {
+  return memory::desc({1, c, h, w}, type, Tag::nhwc);
+}
 
 // A zero descriptor tells oneDNN there is no bias.
 memory::desc BiasDesc(const Tensor& b) { return b.numel() ? memory::desc({b.numel()}, kF32, Tag::x) : memory::desc(); }
@@ -61,7 +72,7 @@ void CheckMap(const Tensor& t, const Shape& shape, const char* what) {
 int64_t ConvOutputSize(int64_t n, int64_t k, int stride, int pad) { return (n + 2 * pad - k) / stride + 1; }
 int64_t ConvTransposeOutputSize(int64_t n, int64_t k, int stride, int pad) { return (n - 1) * stride - 2 * pad + k; }
 
-void Conv2d(const Tensor& x, const Tensor& w, const Tensor& b, int stride, int pad, const ConvEpilogue& epilogue,
+void Conv2d(const Tensor& x, const Tensor& w, const Tensor& b, int stride, int pad, const ConvOptions& options,
             Tensor* out) {
   GTH_CHECK(x.ndim() == 3 && w.ndim() == 4) << ShapeToString(x.shape()) << " * " << ShapeToString(w.shape());
   const int64_t h = x.dim(0), wd = x.dim(1), cin = x.dim(2);
@@ -74,18 +85,20 @@ void Conv2d(const Tensor& x, const Tensor& w, const Tensor& b, int stride, int p
   CheckMap(*out, {ho, wo, cout}, "conv output");
   GTH_CHECK(out->data() != x.data()) << "conv output cannot be its input";
   dnnl::post_ops ops;
-  if (epilogue.accumulate) ops.append_sum(1.0f);
-  if (epilogue.relu) ops.append_eltwise(1.0f, dnnl::algorithm::eltwise_relu, 0.0f, 0.0f);
+  if (options.accumulate) ops.append_sum(1.0f);
+  if (options.relu) ops.append_eltwise(1.0f, dnnl::algorithm::eltwise_relu, 0.0f, 0.0f);
   dnnl::primitive_attr attr;
   attr.set_post_ops(ops);
-  const memory::desc wdesc({cout, cin, kh, kw}, kF32, Tag::any);
+  if (options.bf16) RequireBf16Matmul("bf16 convolution");
+  const auto type = options.bf16 ? memory::data_type::bf16 : kF32;
+  const memory::desc wdesc({cout, cin, kh, kw}, type, Tag::any);
   const memory::dims strides{stride, stride}, padding{pad, pad};
   // The right/bottom padding that makes the output exactly (ho, wo).
   const memory::dims padding_r{(ho - 1) * stride + kh - h - pad, (wo - 1) * stride + kw - wd - pad};
   const auto kind = dnnl::prop_kind::forward_inference;
   const auto alg = dnnl::algorithm::convolution_direct;
-  const dnnl::convolution_forward::desc desc(kind, alg, Nhwc(cin, h, wd), wdesc, BiasDesc(b), Nhwc(cout, ho, wo),
-                                             strides, padding, padding_r);
+  const dnnl::convolution_forward::desc desc(kind, alg, Nhwc(cin, h, wd, type), wdesc, BiasDesc(b),
+                                             Nhwc(cout, ho, wo), strides, padding, padding_r);
   const dnnl::convolution_forward::primitive_desc pd(desc, attr, DnnlEngine());
   Execute<dnnl::convolution_forward::primitive_desc, dnnl::convolution_forward>(pd, x, w, Tag::oihw, b, out);
   AddFlops(2 * cout * cin * kh * kw * ho * wo);

@@ -12,10 +12,14 @@ namespace gth::nn {
 // Each writes into `out`, which the caller allocates with the output's shape (so a head can keep
 // its maps in reused scratch memory: fresh pages cost as much as the convolutions on this VM).
 
-// What a convolution does to its result before it is stored, fused into the kernel.
-struct ConvEpilogue {
+// What a convolution does to its result before it is stored, fused into the kernel, and the
+// precision of its products.
+struct ConvOptions {
   bool accumulate = false;  // out += result (out holds the addend: a residual, in place)
   bool relu = false;        // max(0, .) after bias and accumulation
+  // Input and weights rounded to bf16, float32 accumulation, bias, epilogue and output (the DPT
+  // heads under --bf16). Needs Bf16MatmulSupported() (nn/linear_bf16.h).
+  bool bf16 = false;
 };
 
 // Output side of a convolution (kernel k, stride s, padding p) over n inputs, and of a transposed one.
@@ -24,7 +28,7 @@ int64_t ConvTransposeOutputSize(int64_t n, int64_t k, int stride, int pad);
 
 // PyTorch Conv2d on x [H, W, Cin]: w [Cout, Cin, kh, kw], b [Cout] or undefined, zero padding;
 // out [ConvOutputSize(H, kh, ...), ConvOutputSize(W, kw, ...), Cout].
-void Conv2d(const Tensor& x, const Tensor& w, const Tensor& b, int stride, int pad, const ConvEpilogue& epilogue,
+void Conv2d(const Tensor& x, const Tensor& w, const Tensor& b, int stride, int pad, const ConvOptions& options,
             Tensor* out);
 
 // PyTorch ConvTranspose2d on x [H, W, Cin]: w [Cin, Cout, kh, kw];

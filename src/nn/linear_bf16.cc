@@ -16,6 +16,7 @@
 #include "core/check.h"
 #include "core/parallel.h"
 #include "core/timer.h"
+#include "nn/attention_bf16.h"
 #include "nn/dnnl_engine.h"
 #include "nn/gemm.h"
 
@@ -64,7 +65,9 @@ void RequireBf16Matmul(const std::string& what) {
 }
 
 void ConvertToBf16(const float* src, int64_t n, uint16_t* dst) {
+  const bool vector = CpuHasAvx512Bf16();
   ParallelFor(n, 1 << 15, [&](int64_t b, int64_t e) {
+    if (vector) return ConvertToBf16Avx512(src + b, e - b, dst + b);
     for (int64_t i = b; i < e; ++i) {
       uint32_t u;
       std::memcpy(&u, &src[i], 4);
@@ -77,14 +80,15 @@ void ConvertToBf16(const float* src, int64_t n, uint16_t* dst) {
 
 namespace {
 
-// One primitive per shape, strides and epilogue; the operands are passed at run time.
+// One primitive per shape, strides, weights layout and epilogue; the operands are passed at run
+// time.
 struct BlockKey {
   int64_t m, n, k, lda, ldb, ldc;
-  bool trans_b, accumulate, bias;
+  bool trans_b, blocked, accumulate, bias;
   float alpha;
   bool operator<(const BlockKey& o) const {
-    return std::tie(m, n, k, lda, ldb, ldc, trans_b, accumulate, bias, alpha) <
-           std::tie(o.m, o.n, o.k, o.lda, o.ldb, o.ldc, o.trans_b, o.accumulate, o.bias, o.alpha);
+    return std::tie(m, n, k, lda, ldb, ldc, trans_b, blocked, accumulate, bias, alpha) <
+           std::tie(o.m, o.n, o.k, o.lda, o.ldb, o.ldc, o.trans_b, o.blocked, o.accumulate, o.bias, o.alpha);
   }
 };
 
@@ -93,32 +97,29 @@ struct BlockPrim {
   memory::desc a, b, bias, c, scratch;
 };
 
-}  // namespace
-
-void MatmulBf16(bool trans_b, int64_t m, int64_t n, int64_t k, float alpha, const uint16_t* a, int64_t lda,
-                const uint16_t* b, int64_t ldb, bool accumulate, float* c, int64_t ldc, const float* bias) {
-  if (m == 0 || n == 0) return;
+// c = alpha * a b (+ c) + bias with b described by `weights` (plain or blocked, as the key says).
+void Matmul(const BlockKey& key, const memory::desc& weights, const uint16_t* a, const uint16_t* b, float* c,
+            const float* bias) {
   // Per thread: no lock, and each primitive's scratchpad is the thread's own (user mode).
   thread_local std::map<BlockKey, BlockPrim> cache;
   thread_local std::vector<uint8_t> scratch;
-  const BlockKey key{m, n, k, lda, ldb, ldc, trans_b, accumulate, bias != nullptr, alpha};
   auto it = cache.find(key);
   if (it == cache.end()) {
     BlockPrim p;
-    p.a = memory::desc({m, k}, memory::data_type::bf16, memory::dims{lda, 1});
-    p.b = memory::desc({k, n}, memory::data_type::bf16, trans_b ? memory::dims{1, ldb} : memory::dims{ldb, 1});
-    p.c = memory::desc({m, n}, memory::data_type::f32, memory::dims{ldc, 1});
-    if (bias) p.bias = memory::desc({1, n}, memory::data_type::f32, memory::dims{n, 1});
+    p.a = memory::desc({key.m, key.k}, memory::data_type::bf16, memory::dims{key.lda, 1});
+    p.b = weights;
+    p.c = memory::desc({key.m, key.n}, memory::data_type::f32, memory::dims{key.ldc, 1});
+    if (key.bias) p.bias = memory::desc({1, key.n}, memory::data_type::f32, memory::dims{key.n, 1});
     dnnl::primitive_attr attr;
     attr.set_scratchpad_mode(dnnl::scratchpad_mode::user);
-    if (alpha != 1.0f) attr.set_output_scales(0, {alpha});
-    if (accumulate) {
+    if (key.alpha != 1.0f) attr.set_output_scales(0, {key.alpha});
+    if (key.accumulate) {
       dnnl::post_ops ops;
       ops.append_sum(1.0f);
       attr.set_post_ops(ops);
     }
     const dnnl::matmul::primitive_desc pd(
-        bias ? dnnl::matmul::desc(p.a, p.b, p.bias, p.c) : dnnl::matmul::desc(p.a, p.b, p.c), attr, DnnlEngine());
+        key.bias ? dnnl::matmul::desc(p.a, p.b, p.bias, p.c) : dnnl::matmul::desc(p.a, p.b, p.c), attr, DnnlEngine());
     p.scratch = pd.scratchpad_desc();
     p.matmul = dnnl::matmul(pd);
     it = cache.emplace(key, std::move(p)).first;
@@ -133,7 +134,22 @@ void MatmulBf16(bool trans_b, int64_t m, int64_t n, int64_t k, float alpha, cons
   if (bias) args.insert({DNNL_ARG_BIAS, memory(p.bias, DnnlEngine(), const_cast<float*>(bias))});
   p.matmul.execute(stream, args);
   stream.wait();
-  AddFlops(2 * m * n * k);
+  AddFlops(2 * key.m * key.n * key.k);
+}
+
+// c [m, n] (stride ldc) = a [m, k] (row-major) b + bias, b in the blocked layout `weights`.
+void MatmulBf16Weights(int64_t m, int64_t n, int64_t k, const uint16_t* a, const memory::desc& weights,
+                       const uint16_t* b, float* c, int64_t ldc, const float* bias) {
+  Matmul({m, n, k, k, 0, ldc, false, true, false, bias != nullptr, 1.0f}, weights, a, b, c, bias);
+}
+
+}  // namespace
+
+void MatmulBf16(bool trans_b, int64_t m, int64_t n, int64_t k, float alpha, const uint16_t* a, int64_t lda,
+                const uint16_t* b, int64_t ldb, bool accumulate, float* c, int64_t ldc, const float* bias) {
+  if (m == 0 || n == 0) return;
+  const memory::desc weights({k, n}, memory::data_type::bf16, trans_b ? memory::dims{1, ldb} : memory::dims{ldb, 1});
+  Matmul({m, n, k, lda, ldb, ldc, trans_b, false, accumulate, bias != nullptr, alpha}, weights, a, b, c, bias);
 }
 
 namespace {
@@ -223,29 +239,66 @@ std::string Bf16SlowerWarning(const std::string& what) {
   return out.str();
 }
 
+namespace {
+
+// Output features are the matmul's N: blocks of 64 of them, outermost, each holding every input
+// feature (oneDNN's choice for bf16 on AVX-512, for every number of rows: checked on oneDNN 2.6
+// from 1 to 26,025 rows). Output features [b, e) are then the elements from b * padded_in on.
+constexpr int64_t kOutBlock = 64;
+constexpr auto kBlockedTag = memory::format_tag::BA16a64b2a;
+
+}  // namespace
+
 LinearBf16::LinearBf16(const Tensor& w, const Tensor& b) : in_(w.dim(1)), out_(w.dim(0)) {
   GTH_CHECK_EQ(w.ndim(), 2);
-  weights_.resize(w.numel());
-  ConvertToBf16(w.data(), w.numel(), weights_.data());
   if (b.numel()) {
     GTH_CHECK_EQ(b.numel(), out_);
     bias_.assign(b.data(), b.data() + b.numel());
   }
+  std::vector<uint16_t> plain(w.numel());
+  ConvertToBf16(w.data(), w.numel(), plain.data());
+  // W [out, in] row-major is the matmul's [in, out] operand with strides {1, in}.
+  dnnl::engine& eng = DnnlEngine();
+  const memory::desc user({in_, out_}, memory::data_type::bf16, memory::dims{1, in_});
+  const memory::desc a({1, in_}, memory::data_type::bf16, memory::dims{in_, 1});
+  const memory::desc c({1, out_}, memory::data_type::f32, memory::dims{out_, 1});
+  const memory::desc any({in_, out_}, memory::data_type::bf16, memory::format_tag::any);
+  const memory::desc chosen = dnnl::matmul::primitive_desc(dnnl::matmul::desc(a, any, c), eng).weights_desc();
+  blocked_ = out_ % kOutBlock == 0 && chosen == memory::desc({in_, out_}, memory::data_type::bf16, kBlockedTag);
+  if (!blocked_) {
+    weights_ = std::move(plain);
+    return;
+  }
+  padded_in_ = chosen.data.padded_dims[0];
+  weights_.resize((chosen.get_size() + 1) / 2);
+  dnnl::stream stream(eng);
+  memory src(user, eng, plain.data()), dst(chosen, eng, weights_.data());
+  dnnl::reorder(src, dst).execute(stream, src, dst);
+  stream.wait();
 }
 
 void LinearBf16::Forward(const float* x, int64_t rows, int64_t ldx, float* y, int64_t ldy, int64_t out_begin,
                          int64_t out_end) const {
   GTH_CHECK(!empty() && out_begin >= 0 && out_begin < out_end && out_end <= out_);
   if (rows == 0) return;
-  const int64_t n = out_end - out_begin;
   thread_local std::vector<uint16_t> xb;
   xb.resize(rows * in_);
   if (ldx == in_) ConvertToBf16(x, rows * in_, xb.data());
   else
     for (int64_t r = 0; r < rows; ++r) ConvertToBf16(x + r * ldx, in_, xb.data() + r * in_);
-  // y = x W[out_begin:out_end]^T + b: W [out, in] row-major is op(b) = b^T with ldb = in.
-  MatmulBf16(true, rows, n, in_, 1.0f, xb.data(), in_, weights_.data() + out_begin * in_, in_, false, y, ldy,
-             bias_.empty() ? nullptr : bias_.data() + out_begin);
+  const float* bias = bias_.empty() ? nullptr : bias_.data() + out_begin;
+  if (!blocked_) {
+    // y = x W[out_begin:out_end]^T + b: W [out, in] row-major is op(b) = b^T with ldb = in.
+    MatmulBf16(true, rows, out_end - out_begin, in_, 1.0f, xb.data(), in_, weights_.data() + out_begin * in_, in_,
+               false, y, ldy, bias);
+    return;
+  }
+  GTH_CHECK(out_begin % kOutBlock == 0 && (out_end % kOutBlock == 0 || out_end == out_))
+      << "bf16 weights: output features [" << out_begin << ", " << out_end << ") are not on their blocks of "
+      << kOutBlock;
+  const int64_t n = out_end - out_begin;
+  const memory::desc wd({in_, n}, memory::data_type::bf16, kBlockedTag);
+  MatmulBf16Weights(rows, n, in_, xb.data(), wd, weights_.data() + out_begin * padded_in_, y, ldy, bias);
 }
 
 }  // namespace gth::nn

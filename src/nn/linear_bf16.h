@@ -15,18 +15,24 @@ namespace gth::nn {
 class LinearBf16 {
  public:
   LinearBf16() = default;
-  // w [out, in], b [out] (may be undefined).
+  // w [out, in], b [out] (may be undefined). The weights are held in the blocked layout oneDNN's
+  // bf16 matmul chooses for them where that layout keeps every 64 output features contiguous
+  // (the transformer's shapes run 1.3x as fast as from row-major weights on a Zen 5), row-major
+  // otherwise.
   LinearBf16(const Tensor& w, const Tensor& b);
   bool empty() const { return weights_.empty(); }
   int64_t in() const { return in_; }
   int64_t out() const { return out_; }
   // y[rows, :] (stride ldy) = x[rows, :] (stride ldx) W^T + b, using output features
-  // [out_begin, out_end) only (a sub-block of the rows of W, e.g. the k and v part of qkv).
+  // [out_begin, out_end) only (a sub-block of the rows of W, e.g. the k and v part of qkv); with
+  // blocked weights both ends fall on multiples of 64 (or out).
   void Forward(const float* x, int64_t rows, int64_t ldx, float* y, int64_t ldy, int64_t out_begin,
                int64_t out_end) const;
 
  private:
-  std::vector<uint16_t> weights_;  // [out, in] bf16, row-major
+  std::vector<uint16_t> weights_;  // blocked, or [out, in] row-major
+  bool blocked_ = false;
+  int64_t padded_in_ = 0;  // the blocked layout's input features (in, rounded up to its block)
   std::vector<float> bias_;
   int64_t in_ = 0, out_ = 0;
 };
@@ -56,13 +62,14 @@ std::string Bf16SlowerWarning(const std::string& what);
 
 // c[m, n] = alpha * a[m, k] op(b) + bias (+ c when accumulate): a, b bf16 row-major with leading
 // dims, op(b) = b [k, n] or, trans_b, b^T with b [n, k]; bias [n] float32 or null; float32
-// accumulation and output. Inside a ParallelFor it runs on the calling thread (the attention's
-// blocks), otherwise on all threads (LinearBf16); oneDNN primitives cached per thread and shape.
+// accumulation and output. Inside a ParallelFor it runs on the calling thread, otherwise on all
+// threads (LinearBf16); oneDNN primitives cached per thread and shape.
 // Needs Bf16MatmulSupported().
 void MatmulBf16(bool trans_b, int64_t m, int64_t n, int64_t k, float alpha, const uint16_t* a, int64_t lda,
                 const uint16_t* b, int64_t ldb, bool accumulate, float* c, int64_t ldc, const float* bias = nullptr);
 
-// Float32 -> bf16, round to nearest even (n values).
+// Float32 -> bf16, round to nearest even (n values): on the conversion instruction where the CPU
+// has AVX512-BF16 (which takes denormals as zero), in scalar code elsewhere.
 void ConvertToBf16(const float* src, int64_t n, uint16_t* dst);
 
 }  // namespace gth::nn

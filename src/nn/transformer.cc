@@ -56,16 +56,17 @@ std::vector<int32_t> GatherPos(const int32_t* pos, const int64_t* idx, int64_t b
 
 
 // Attention of `n` query rows of q (stride ldq) against K/V rows (k and v interleaved in rows of
-// stride ldkv, v at column offset c), written to out [n, c]. A block on the bf16 path (--bf16)
-// runs its attention products in bf16 too.
-void Attend(const BlockWeights& w, const float* q, int64_t ldq, const float* kv, int64_t ldkv, int64_t c, int heads,
-            float* out, const std::vector<AttentionGroup>& groups) {
+// stride ldkv, v at column offset c) or packed ones, written to out [n, c]. A block on the bf16
+// path (--bf16) runs its attention products in bf16 too.
+void Attend(const BlockWeights& w, const float* q, int64_t ldq, const float* kv, int64_t ldkv, const PackedKv* packed,
+            int64_t c, int heads, float* out, const std::vector<AttentionGroup>& groups) {
   AttentionArgs args;
   args.q = q;
   args.ldq = ldq;
   args.k = kv;
-  args.v = kv + c;
+  args.v = kv ? kv + c : nullptr;
   args.ldk = args.ldv = ldkv;
+  args.packed = packed;
   args.out = out;
   args.ldo = c;
   args.heads = heads;
@@ -129,7 +130,7 @@ void RunLocal(const BlockWeights& w, const BlockConfig& cfg, const AttentionLayo
       groups.push_back(std::move(shifted));
     }
     float* attn = ws->Get(kAttn, n * c);
-    Attend(w, qkv, 3 * c, qkv + c, 3 * c, c, heads, attn, groups);
+    Attend(w, qkv, 3 * c, qkv + c, 3 * c, nullptr, c, heads, attn, groups);
     FinishRows(w, cfg, attn, r0, n, x, ws);
     g0 = g1;
   }
@@ -144,7 +145,15 @@ void RunGlobal(const BlockWeights& w, const BlockConfig& cfg, const AttentionLay
   // 1. Keys and values of the selected tokens, from the input before any row is updated (or
   // given).
   const float* kv = nullptr;
-  if (layout.external_kv) {
+  PackedKv packed;
+  GTH_CHECK(!layout.kv_packed || (!layout.mean_pool && w.qkv_bf16 && Bf16AttentionRuns(d)))
+      << "packed keys and values need the bf16 attention kernel";
+  if (layout.external_kv && layout.kv_packed) {
+    GTH_CHECK(layout.kv_tokens.empty() && !layout.groups.empty() && layout.groups[0].keys.size() == 1);
+    // A view the attention only reads.
+    packed = PackedKvView(const_cast<float*>(layout.external_kv->data()), layout.groups[0].keys[0].count, heads, d);
+    GTH_CHECK(layout.external_kv->numel() == packed.floats()) << "packed keys and values: wrong size";
+  } else if (layout.external_kv) {
     GTH_CHECK(layout.kv_tokens.empty() && layout.external_kv->ndim() == 2 && layout.external_kv->dim(1) == 2 * c);
     kv = layout.external_kv->data();
   } else {
@@ -163,7 +172,10 @@ void RunGlobal(const BlockWeights& w, const BlockConfig& cfg, const AttentionLay
       std::vector<int32_t> kv_pos = GatherPos(pos, layout.kv_tokens.data(), 0, nkv);
       rope->Apply(computed, nkv, 2 * c, heads, kv_pos.data());
     }
-    if (layout.capture_kv) {
+    if (layout.capture_kv && layout.kv_packed) {
+      *layout.capture_kv = Tensor::Empty({PackedKvFloats(nkv, heads, d) / c, c});
+      PackKv(computed, nkv, heads, d, layout.capture_kv->data());
+    } else if (layout.capture_kv) {
       *layout.capture_kv = Tensor::Empty({nkv, 2 * c});
       std::copy(computed, computed + nkv * 2 * c, layout.capture_kv->data());
     }
@@ -200,7 +212,7 @@ void RunGlobal(const BlockWeights& w, const BlockConfig& cfg, const AttentionLay
     Project(w.qkv_w, w.qkv_b, w.qkv_bf16.get(), xn, n, c, q, c, 0, c);
     HeadNorm(q, n, c, heads, d, w.q_norm_w, w.q_norm_b, cfg.qk_norm_eps);
     if (rope) rope->Apply(q, n, c, heads, pos + 2 * r0);
-    Attend(w, q, c, kv, 2 * c, c, heads, attn, groups);
+    Attend(w, q, c, kv, 2 * c, packed.data ? &packed : nullptr, c, heads, attn, groups);
     FinishRows(w, cfg, attn, r0, n, x, ws);
   }
 }

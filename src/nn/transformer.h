@@ -72,6 +72,10 @@ struct AttentionLayout {
   const Tensor* external_kv = nullptr;
   // When set, receives the K/V rows the block computed ([kv_tokens, 2C], the external_kv form).
   Tensor* capture_kv = nullptr;
+  // external_kv and capture_kv in the bf16 kernel's packed form instead ([rows padded to its tile,
+  // C] floats holding a PackedKv of the block's heads; every group then sees all of them, one
+  // range {0, rows}): the anchor cache under --bf16 (hunt::AnchorCachePackedHeads).
+  bool kv_packed = false;
 
   // Each consecutive run of `tokens_per_group` tokens attends to itself.
   static AttentionLayout Local(int64_t num_tokens, int64_t tokens_per_group);

@@ -122,7 +122,7 @@ class VggtNetwork : public Network {
         options, Eigen::MatrixXf::Ones(s, s), model_.config().aggregator.depth, Grid(s, h, w));
     if (!plan) return std::nullopt;
     return models::EstimateVggtStreamedMemory(model_.config(), s, static_cast<int64_t>(plan->anchors.size()), batch, h,
-                                              w, models::AnchorCacheBytes(model_.config(), *plan, h, w),
+                                              w, models::AnchorCacheBytes(model_.config(), *plan, h, w, model_.bf16()),
                                               model_.weight_bytes());
   }
   int64_t RetainedBytes(int64_t s, int64_t h, int64_t w) const override {

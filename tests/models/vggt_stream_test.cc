@@ -12,6 +12,8 @@
 #include "core/fs.h"
 #include "core/safetensors.h"
 #include "hunt/plan.h"
+#include "nn/attention.h"
+#include "nn/linear_bf16.h"
 #include "test_util.h"
 #include "vggt_fixture.h"
 
@@ -50,7 +52,7 @@ TEST_P(VggtStream, EqualsLayerMajorForEveryBatchSize) {
     pass.batch = batch;
     const VggtOutputs got = RunVggtStreamed(*f.model, f.images, *plan, so, pass);
     ExpectSame(got, ref, kStreamTolerance, GetParam() + " batch " + std::to_string(batch));
-    EXPECT_EQ(got.anchor_cache_bytes, AnchorCacheBytes(f.model->config(), *plan, f.images.dim(2), f.images.dim(3)));
+    EXPECT_EQ(got.anchor_cache_bytes, AnchorCacheBytes(f.model->config(), *plan, f.images.dim(2), f.images.dim(3), false));
     EXPECT_GT(got.anchor_cache_bytes, 0);
   }
   // And the official outputs of that run, within the fixture tolerance.
@@ -60,6 +62,46 @@ TEST_P(VggtStream, EqualsLayerMajorForEveryBatchSize) {
   EXPECT_TRUE(testing::TensorNear(got.depth, f.expected->GetFloat("hunt_k3_s2/depth").Reshape(got.depth.shape()), 1e-4));
   EXPECT_TRUE(
       testing::TensorNear(got.pose_enc, f.expected->GetFloat("hunt_k3_s2/pose_enc").Reshape(got.pose_enc.shape()), 1e-4));
+}
+
+// Under bf16 the anchor cache holds its keys and values packed in bf16 (about half the bytes): a
+// frame streamed against it computes what the bf16 layer-major run computes (whose attention
+// packs the same float32 keys per call), and stays within the bf16 bound of float32.
+TEST_P(VggtStream, Bf16PackedAnchorCache) {
+  if (!nn::Bf16MatmulSupported() || !nn::Bf16AttentionRuns(64))
+    GTEST_SKIP() << "this CPU lacks AVX512-BF16: the bf16 attention kernel (and its packed cache) does not run";
+  const Fixture f(GetParam());
+  const VggtModel bf16 = VggtModel::Load(f.model->config(), *f.source, /*bf16=*/true);
+  const hunt::HuntOptions options = hunt::HuntOptions::FromRunJson(f.runs.at("hunt_k3_s2"), "hunt_k3_s2");
+  const std::optional<hunt::StreamPlan> plan =
+      hunt::MakeStreamPlan(options, f.similarity, f.model->config().aggregator.depth, f.Grid());
+  ASSERT_TRUE(plan.has_value());
+  const int64_t h = f.images.dim(2), w = f.images.dim(3);
+  FramePassOptions pass;
+  pass.batch = 1;
+  const VggtOutputs got = RunVggtStreamed(bf16, f.images, *plan, {}, pass);
+  const VggtOutputs f32 = RunVggtStreamed(*f.model, f.images, *plan, {}, pass);
+  EXPECT_EQ(got.anchor_cache_bytes, AnchorCacheBytes(f.model->config(), *plan, h, w, true));
+  EXPECT_EQ(f32.anchor_cache_bytes, AnchorCacheBytes(f.model->config(), *plan, h, w, false));
+  // 2 bytes a value instead of 4, each layer's rows padded to the kernel's 16-key tile.
+  int64_t bf16_bytes = 0, f32_bytes = 0;
+  const int64_t c = f.model->config().aggregator.embed_dim;
+  for (int layer = 0; layer < f.model->config().aggregator.depth; ++layer) {
+    const int64_t rows = hunt::AnchorCacheRows(*plan, layer, f.Grid().tokens_per_frame());
+    bf16_bytes += (rows + 15) / 16 * 16 * 2 * c * 2;
+    f32_bytes += rows * 2 * c * 4;
+  }
+  EXPECT_EQ(got.anchor_cache_bytes, bf16_bytes);
+  EXPECT_EQ(f32.anchor_cache_bytes, f32_bytes);
+  // The layer-major bf16 run of the same plan.
+  const auto& agg = bf16.config().aggregator;
+  hunt::GlobalAttentionPlanner planner(options, f.similarity, agg.depth, nn::BlockConfig{agg.num_heads, agg.eps, agg.eps});
+  VggtRunOptions ro;
+  ro.global_attention = [&](int layer, const hunt::TokenGrid& g, const Tensor& x, const nn::BlockWeights& bw,
+                            const nn::Rope2d& rope, const int32_t* pos) { return planner.Plan(layer, g, x, bw, rope, pos); };
+  ExpectSame(got, RunVggt(bf16, f.images, ro), kStreamTolerance, GetParam() + " bf16");
+  ExpectSame(got, f32, 2e-2, GetParam() + " bf16 against float32");
+  EXPECT_FALSE(testing::TensorNear(got.depth, f32.depth, 1e-6)) << "the bf16 path was not used";
 }
 
 INSTANTIATE_TEST_SUITE_P(Fixtures, VggtStream, ::testing::Values("vggt_tiny", "vggt_mh"));

@@ -111,27 +111,82 @@ TEST(MultiHeadAttention, PanelChunksDoNotChangeResults) {
   EXPECT_TRUE(testing::TensorNear(first, ref, 1e-5));
 }
 
-// The bf16 path (q, k, v and the softmax weights in bf16, float32 accumulation and softmax)
-// against the float64 definition: within 1% of the output's scale on VGGT's head width, and not
-// the float32 result (it did round).
+// The bf16 kernel (q, k, v and the softmax weights in bf16, float32 accumulation and softmax)
+// against the float64 definition: within 1% of the output's scale, and not the float32 result
+// (it did round). Every head width the kernel takes; key counts off its 16-key tile and its
+// 256-key block, query counts off its 8-row tile.
 TEST(MultiHeadAttention, Bf16WithinItsBound) {
-  std::string why;
-  if (!Bf16MatmulSupported(&why)) GTEST_SKIP() << why;
-  const int heads = 2, c = 2 * 64, nq = 200, nk = 1300;
-  Tensor q = RandomNormal({nq, c}, 13), kv = RandomNormal({nk, 2 * c}, 14);
-  Tensor f32({nq, c}), bf16({nq, c});
-  const std::vector<AttentionGroup> groups{{0, nq, {{0, nk}}}};
+  if (!Bf16AttentionRuns(64)) GTEST_SKIP() << "this CPU lacks AVX512-BF16: the bf16 attention kernel does not run";
+  for (const int d : {32, 64, 128}) {
+    SCOPED_TRACE("head_dim " + std::to_string(d));
+    const int heads = 2, c = 2 * d, nq = 203, nk = 1300;
+    Tensor q = RandomNormal({nq, c}, 13), kv = RandomNormal({nk, 2 * c}, 14);
+    Tensor f32({nq, c}), bf16({nq, c});
+    const std::vector<AttentionGroup> groups{{0, nq, {{0, nk}}}};
+    MultiHeadAttention(Args(q, kv, &f32, heads), groups);
+    AttentionArgs a = Args(q, kv, &bf16, heads);
+    a.bf16 = true;
+    MultiHeadAttention(a, groups);
+    const auto [k, v] = SplitKv(kv);
+    std::vector<int64_t> all(nk);
+    for (int i = 0; i < nk; ++i) all[i] = i;
+    const Tensor ref = NaiveAttention(q, k, v, heads, all);
+    EXPECT_TRUE(testing::TensorNear(f32, ref, 1e-5));
+    EXPECT_TRUE(testing::TensorNear(bf16, ref, 1e-2));
+    EXPECT_FALSE(testing::TensorNear(bf16, ref, 1e-4));
+  }
+}
+
+// The bf16 kernel on groups with several ranges, offsets, empty groups and a head chunk at a
+// time: within its bound of the float32 path, the chunking bit for bit; and the keys packed once
+// (the anchor cache's form) give the same bits as packed per call.
+TEST(MultiHeadAttention, Bf16GroupsChunksAndPackedKeys) {
+  if (!Bf16AttentionRuns(64)) GTEST_SKIP() << "this CPU lacks AVX512-BF16: the bf16 attention kernel does not run";
+  const int heads = 4, c = 4 * 64, nq = 1100, nk = 1500;
+  Tensor q = RandomNormal({nq, c}, 21), kv = RandomNormal({nk, 2 * c}, 22);
+  const std::vector<AttentionGroup> groups{
+      {0, 600, {{500, 700}}}, {600, 1000, {{900, 600}, {0, 100}}}, {1000, 1050, {}}, {1050, 1100, {{7, 3}}}};
+  Tensor f32({nq, c}), whole = Tensor::Full({nq, c}, 7.0f), chunked({nq, c});
   MultiHeadAttention(Args(q, kv, &f32, heads), groups);
-  AttentionArgs a = Args(q, kv, &bf16, heads);
+  AttentionArgs a = Args(q, kv, &whole, heads);
   a.bf16 = true;
   MultiHeadAttention(a, groups);
-  const auto [k, v] = SplitKv(kv);
-  std::vector<int64_t> all(nk);
-  for (int i = 0; i < nk; ++i) all[i] = i;
-  const Tensor ref = NaiveAttention(q, k, v, heads, all);
-  EXPECT_TRUE(testing::TensorNear(f32, ref, 1e-5));
-  EXPECT_TRUE(testing::TensorNear(bf16, ref, 1e-2));
-  EXPECT_FALSE(testing::TensorNear(bf16, ref, 1e-4));
+  a.out = chunked.data();
+  a.panel_budget_bytes = 1;
+  MultiHeadAttention(a, groups);
+  for (int64_t i = 0; i < whole.numel(); ++i) ASSERT_EQ(whole[i], chunked[i]) << i;
+  for (int64_t i = 1000 * c; i < 1050 * c; ++i) ASSERT_EQ(whole[i], 0.0f);
+  EXPECT_TRUE(testing::TensorNear(whole, f32, 1e-2));
+  EXPECT_FALSE(testing::TensorNear(whole, f32, 1e-4));
+
+  Tensor storage = Tensor::Empty({PackedKvFloats(nk, heads, 64)});
+  const PackedKv packed = PackKv(kv.data(), nk, heads, 64, storage.data());
+  Tensor from_packed({nq, c}), per_call({nq, c});
+  AttentionArgs p = Args(q, kv, &from_packed, heads);
+  p.bf16 = true;
+  p.packed = &packed;
+  MultiHeadAttention(p, {{0, nq, {{0, nk}}}});
+  a.out = per_call.data();
+  a.panel_budget_bytes = AttentionArgs().panel_budget_bytes;
+  MultiHeadAttention(a, {{0, nq, {{0, nk}}}});
+  for (int64_t i = 0; i < per_call.numel(); ++i) ASSERT_EQ(from_packed[i], per_call[i]) << i;
+}
+
+// Scores far below zero for every key, with padding keys (score 0) in the last tile: the padding
+// must not enter the softmax (it would take the maximum, and every real weight would underflow).
+// Queries and keys are exact in bf16, so the scores are those of float32.
+TEST(MultiHeadAttention, Bf16PaddingKeysDoNotEnterTheSoftmax) {
+  if (!Bf16AttentionRuns(64)) GTEST_SKIP() << "this CPU lacks AVX512-BF16: the bf16 attention kernel does not run";
+  const int heads = 1, c = 64, nq = 9, nk = 21;
+  Tensor q = Tensor::Full({nq, c}, 4.0f), kv = RandomNormal({nk, 2 * c}, 23);
+  for (int64_t j = 0; j < nk; ++j)
+    for (int64_t e = 0; e < c; ++e) kv[j * 2 * c + e] = -4.0f - 0.125f * static_cast<float>(j % 8);  // -128 - 4 (j % 8)
+  Tensor f32({nq, c}), bf16({nq, c});
+  MultiHeadAttention(Args(q, kv, &f32, heads), {{0, nq, {{0, nk}}}});
+  AttentionArgs a = Args(q, kv, &bf16, heads);
+  a.bf16 = true;
+  MultiHeadAttention(a, {{0, nq, {{0, nk}}}});
+  EXPECT_TRUE(testing::TensorNear(bf16, f32, 2e-2));
 }
 
 TEST(MultiHeadAttention, GroupsSeeOnlyTheirKeyRanges) {

@@ -6,6 +6,7 @@
 #include <random>
 
 #include "core/check.h"
+#include "nn/linear_bf16.h"
 #include "test_util.h"
 
 namespace gth::nn {
@@ -43,7 +44,7 @@ Tensor NaiveConv(const Tensor& x, const Tensor& w, const Tensor& b, int s, int p
   return out;
 }
 
-Tensor RunConv(const Tensor& x_chw, const Tensor& w, const Tensor& b, int s, int p, ConvEpilogue e = {},
+Tensor RunConv(const Tensor& x_chw, const Tensor& w, const Tensor& b, int s, int p, ConvOptions e = {},
                const Tensor& addend_chw = Tensor()) {
   const Tensor x = ToHwc(x_chw);
   Tensor out({ConvOutputSize(x.dim(0), w.dim(2), s, p), ConvOutputSize(x.dim(1), w.dim(3), s, p), w.dim(0)});
@@ -69,7 +70,7 @@ TEST(Conv2d, WideChannelsAndFusedEpilogues) {
   Tensor x = RandomNormal({64, 13, 17}, 5), w = RandomNormal({48, 64, 3, 3}, 6, 0.1f), b = RandomNormal({48}, 7);
   const Tensor ref = NaiveConv(x, w, b, 1, 1);
   EXPECT_TRUE(testing::TensorNear(RunConv(x, w, b, 1, 1), ToHwc(ref), 1e-5));
-  ConvEpilogue relu;
+  ConvOptions relu;
   relu.relu = true;
   Tensor relu_ref = ref.Clone();
   for (int64_t i = 0; i < relu_ref.numel(); ++i) relu_ref[i] = std::max(0.0f, relu_ref[i]);
@@ -78,12 +79,33 @@ TEST(Conv2d, WideChannelsAndFusedEpilogues) {
   for (int64_t i = 0; i < relu_out.numel(); ++i) zeros += relu_out[i] == 0.0f;
   EXPECT_TRUE(testing::TensorNear(relu_out, ToHwc(relu_ref), 1e-5));
   EXPECT_GT(zeros, relu_out.numel() / 4);  // the ReLU did clip
-  ConvEpilogue acc;
+  ConvOptions acc;
   acc.accumulate = true;
   const Tensor addend = RandomNormal({48, 13, 17}, 8);
   Tensor sum_ref = ref.Clone();
   for (int64_t i = 0; i < sum_ref.numel(); ++i) sum_ref[i] += addend[i];
   EXPECT_TRUE(testing::TensorNear(RunConv(x, w, b, 1, 1, acc, addend), ToHwc(sum_ref), 1e-5));
+}
+
+// bf16 (input and weights rounded, float32 accumulation and epilogue) within 1% of the output's
+// scale of the float64 definition, and not the float32 result; with the ReLU and the residual
+// sum fused, as the DPT heads run it; stride 2 as the heads' resize.
+TEST(Conv2d, Bf16WithinItsBound) {
+  std::string why;
+  if (!Bf16MatmulSupported(&why)) GTEST_SKIP() << why;
+  Tensor x = RandomNormal({64, 13, 17}, 15), w = RandomNormal({48, 64, 3, 3}, 16, 0.1f), b = RandomNormal({48}, 17);
+  const Tensor addend = RandomNormal({48, 13, 17}, 18);
+  Tensor ref = NaiveConv(x, w, b, 1, 1);
+  for (int64_t i = 0; i < ref.numel(); ++i) ref[i] = std::max(0.0f, ref[i] + addend[i]);
+  ConvOptions o;
+  o.accumulate = o.relu = o.bf16 = true;
+  const Tensor out = RunConv(x, w, b, 1, 1, o, addend);
+  EXPECT_TRUE(testing::TensorNear(out, ToHwc(ref), 1e-2));
+  EXPECT_FALSE(testing::TensorNear(out, ToHwc(ref), 1e-4));
+  ConvOptions strided;
+  strided.bf16 = true;
+  const Tensor s2 = RunConv(x, w, b, 2, 1, strided);
+  EXPECT_TRUE(testing::TensorNear(s2, ToHwc(NaiveConv(x, w, b, 2, 1)), 1e-2));
 }
 
 TEST(Conv2d, RejectsWrongOutputShapeAndAliasing) {

@@ -6,9 +6,57 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
+#include <vector>
 
 namespace gth::nn {
 namespace {
+
+// bf16 of a finite float or infinity by its definition: of the two bf16 values around it (the
+// float truncated to its upper 16 bits, and the next one away from zero), the nearer in exact
+// arithmetic, the one with an even last bit on a tie; past the largest, infinity.
+uint16_t Bf16Reference(float x) {
+  uint32_t u;
+  std::memcpy(&u, &x, 4);
+  const uint16_t down = static_cast<uint16_t>(u >> 16);
+  if (std::isinf(x) || (u & 0xffffu) == 0) return down;
+  const uint16_t up = static_cast<uint16_t>(down + 1);
+  // IEEE rounding takes infinity as 2^128 (the next power of two) when it decides an overflow.
+  auto value = [](uint16_t b) {
+    const uint32_t w = static_cast<uint32_t>(b) << 16;
+    float f;
+    std::memcpy(&f, &w, 4);
+    return std::isinf(f) ? std::copysign(std::ldexp(1.0, 128), f) : static_cast<double>(f);
+  };
+  const double dd = std::fabs(static_cast<double>(x) - value(down));
+  const double du = std::fabs(value(up) - static_cast<double>(x));
+  if (dd != du) return dd < du ? down : up;
+  return (down & 1u) ? up : down;
+}
+
+// ConvertToBf16 (the conversion instruction where the CPU has it, scalar code elsewhere) rounds
+// to nearest even, ties both ways, at every length (the vector tails), with infinities kept and
+// the largest floats overflowing to infinity.
+TEST(ConvertToBf16, RoundsToNearestEvenAtEveryLength) {
+  std::vector<float> x;
+  for (uint32_t top : {0x3f80u, 0x3f81u, 0xbf80u, 0x4049u, 0x7f7fu})
+    for (uint32_t lower : {0x0000u, 0x0001u, 0x7fffu, 0x8000u, 0x8001u, 0xffffu}) {
+      const uint32_t u = (top << 16) | lower;
+      float f;
+      std::memcpy(&f, &u, 4);
+      x.push_back(f);
+    }
+  x.push_back(INFINITY);
+  x.push_back(-INFINITY);
+  x.push_back(0.0f);
+  x.push_back(-0.0f);
+  for (size_t n = 1; n <= x.size(); ++n) {
+    std::vector<uint16_t> got(n + 1, 0xabcd);
+    ConvertToBf16(x.data(), static_cast<int64_t>(n), got.data());
+    for (size_t i = 0; i < n; ++i) ASSERT_EQ(got[i], Bf16Reference(x[i])) << "n " << n << " value " << i;
+    ASSERT_EQ(got[n], 0xabcd) << "wrote past n = " << n;
+  }
+}
 
 TEST(Bf16Rates, MeasuredAndWithinRounding) {
   std::string why;

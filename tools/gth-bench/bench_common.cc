@@ -9,6 +9,7 @@
 
 #include "core/timer.h"
 #include "nn/gemm.h"
+#include "nn/linear_bf16.h"
 
 namespace gth::bench {
 
@@ -16,6 +17,16 @@ double MeasureGemmPeak(int n, int reps) {
   std::vector<float> a(static_cast<size_t>(n) * n, 0.5f), b(a.size(), 0.25f), c(a.size());
   const double best = BestSeconds(reps, [&] {
     nn::Gemm(false, true, n, n, n, 1.0f, a.data(), n, b.data(), n, 0.0f, c.data(), n);
+  });
+  return 2.0 * n * n * n / best / 1e9;
+}
+
+double MeasureBf16GemmPeak(int n, int reps) {
+  std::vector<float> a(static_cast<size_t>(n) * n, 0.5f), c(a.size());
+  std::vector<uint16_t> ab(a.size());
+  nn::ConvertToBf16(a.data(), n * static_cast<int64_t>(n), ab.data());
+  const double best = BestSeconds(reps, [&] {
+    nn::MatmulBf16(true, n, n, n, 1.0f, ab.data(), n, ab.data(), n, false, c.data(), n);
   });
   return 2.0 * n * n * n / best / 1e9;
 }

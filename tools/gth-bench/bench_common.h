@@ -25,6 +25,9 @@ using tools::kPositiveInteger;
 
 // Best-of-N float32 GEMM rate (GFLOP/s) of an n x n x n product: the machine's practical peak.
 double MeasureGemmPeak(int n, int reps);
+// The same for bf16 products (oneDNN's matmul, float32 accumulation). Needs
+// nn::Bf16MatmulSupported().
+double MeasureBf16GemmPeak(int n, int reps);
 void PrintEnvironment(int threads);
 // The paper's plan (K, sigma, l_local=2, l_sample=9) over `frames` synthetic frames whose
 // similarity decays with their distance in the sequence, as in a video.

@@ -148,7 +148,7 @@ int BenchVggt(const VggtBenchOptions& o) {
     const double estimate =
         (plan ? gth::models::EstimateVggtStreamedMemory(
                     config, s, static_cast<int64_t>(plan->anchors.size()), o.batch, o.height, o.width,
-                    gth::models::AnchorCacheBytes(config, *plan, o.height, o.width), weight_bytes)
+                    gth::models::AnchorCacheBytes(config, *plan, o.height, o.width, o.bf16), weight_bytes)
               : gth::models::EstimateVggtMemory(config, s, o.height, o.width, kv_rows, 0, weight_bytes, o.retain_disk)
                     .total) /
         1e9;
@@ -262,15 +262,19 @@ int BenchGlobalBlock(const std::vector<int>& frames, int dense_max, int k, int s
 }
 
 // The attention kernel alone at VGGT-1B's width: queries of `nq` tokens against `nk` keys, in
-// float32 and (where the CPU runs it) bf16, with the bf16 result's largest deviation; best of 3.
+// float32 and (where the CPU runs it) bf16, from float32 K/V as a block computes them and from
+// keys and values packed once as the anchor cache holds them under --bf16; the bf16 result's
+// largest deviation; best of 3. The float32 and bf16 GEMM peaks are measured in the same run.
 int BenchAttention(const std::vector<int>& keys, int nq) {
   const int heads = 16, d = 64, c = heads * d;
   const double peak = MeasureGemmPeak(2048, 3);
-  const bool bf16 = gth::nn::Bf16MatmulSupported();
-  std::printf("attention, 16 heads x 64, %d queries; GEMM peak %.1f GFLOP/s%s\n", nq, peak,
-              bf16 ? "" : " (bf16 not run: this CPU lacks AVX-512)");
-  std::printf("%8s %10s %10s %8s %12s %12s %14s\n", "keys", "seconds", "GFLOP/s", "of peak", "bf16 s", "bf16 GFLOP/s",
-              "bf16 max err");
+  const bool bf16 = gth::nn::Bf16AttentionRuns(d) && gth::nn::Bf16MatmulSupported();
+  const double bf16_peak = bf16 ? MeasureBf16GemmPeak(2048, 3) : 0;
+  std::printf("attention, 16 heads x 64, %d queries; GEMM peak %.1f GFLOP/s float32", nq, peak);
+  if (bf16) std::printf(", %.1f bf16\n", bf16_peak);
+  else std::printf(" (bf16 not run: this CPU lacks AVX512-BF16)\n");
+  std::printf("%8s %8s %8s %8s %8s %8s %8s %8s %8s %8s %9s\n", "keys", "f32 s", "GFLOP/s", "of peak", "bf16 s",
+              "GFLOP/s", "x f32", "packed s", "GFLOP/s", "of peak", "bf16 err");
   for (int nk : keys) {
     Tensor q = Gaussian({nq, c}, 1.0f, 3), kv = Gaussian({nk, 2 * c}, 1.0f, 5);
     Tensor out({nq, c}), out_bf16({nq, c});
@@ -285,21 +289,28 @@ int BenchAttention(const std::vector<int>& keys, int nq) {
     a.head_dim = d;
     a.scale = 0.125f;
     std::vector<gth::nn::AttentionGroup> groups{{0, nq, {{0, nk}}}};
-    auto time = [&](bool use_bf16, Tensor* o) {
+    auto time = [&](bool use_bf16, const gth::nn::PackedKv* packed, Tensor* o) {
       a.bf16 = use_bf16;
+      a.packed = packed;
       a.out = o->data();
       return gth::BestSeconds(3, [&] { gth::nn::MultiHeadAttention(a, groups); });
     };
-    const double sec = time(false, &out), gf = 4.0 * nq * nk * c / 1e9;
-    std::printf("%8d %10.3f %10.1f %7.0f%%", nk, sec, gf / sec, 100 * gf / sec / peak);
+    const double sec = time(false, nullptr, &out), gf = 4.0 * nq * nk * c / 1e9;
+    std::printf("%8d %8.3f %8.1f %7.0f%%", nk, sec, gf / sec, 100 * gf / sec / peak);
     if (bf16) {
-      const double sb = time(true, &out_bf16);
+      const double sb = time(true, nullptr, &out_bf16);
+      Tensor storage = Tensor::Empty({gth::nn::PackedKvFloats(nk, heads, d)});
+      const gth::nn::PackedKv packed = gth::nn::PackKv(kv.data(), nk, heads, d, storage.data());
+      Tensor out_packed({nq, c});
+      const double sp = time(true, &packed, &out_packed);
       float err = 0, scale = 0;
       for (int64_t i = 0; i < out.numel(); ++i) {
+        GTH_CHECK_EQ(out_packed[i], out_bf16[i]);  // the same kernel on the same packed values
         err = std::max(err, std::fabs(out_bf16[i] - out[i]));
         scale = std::max(scale, std::fabs(out[i]));
       }
-      std::printf(" %12.3f %12.1f %13.1e", sb, gf / sb, err / scale);
+      std::printf(" %8.3f %8.1f %7.2fx %8.3f %8.1f %7.0f%% %9.1e", sb, gf / sb, sec / sb, sp, gf / sp,
+                  100 * gf / sp / bf16_peak, err / scale);
     }
     std::printf("\n");
   }

@@ -54,7 +54,7 @@ std::set<std::string> CpuFlags() {
 }
 
 // The instruction-set extensions this binary was compiled to use (the compiler's own macros, set
-// by -march=native when GTH_NATIVE is on), as /proc/cpuinfo names them.
+// by -march=<GTH_ARCH>: the build machine's CPU by default), as /proc/cpuinfo names them.
 std::vector<std::string> CompiledFeatures() {
   std::vector<std::string> f;
 #ifdef __AVX2__
@@ -184,7 +184,7 @@ struct Doctor {
     if (!lacking.empty())
       needed_fixes.push_back("this build uses CPU instructions this machine lacks (" + lacking +
                              "): rebuild here (cmake -B build && cmake --build build), or "
-                             "configure with -DGTH_NATIVE=OFF");
+                             "configure with -DGTH_ARCH=x86-64-v3 (any AVX2 CPU) or -DGTH_ARCH=portable");
   }
 
   void Threads() {
