@@ -4,7 +4,7 @@
 # it), the whole model in float32 and bf16 on 1, 2, 4, ... threads up to every core of the
 # machine (the thread sweep), with --with-s100 the full-width N=100 streamed runs in float32 and
 # bf16 (seconds per frame and memory), and with --avx2 the AVX2 flavour: a build for x86-64-v3
-# (build-avx2/, made if missing) run with oneDNN held to AVX2, against the official PyTorch
+# (build-avx2/, made or brought up to date first) run with oneDNN held to AVX2, against the official PyTorch
 # model held to AVX2 (ATEN_CPU_CAPABILITY=avx2) when GTH_PYTORCH_VGGT names a checkout of the
 # official repository and python3 has torch: the same figure taken the same way on any CPU.
 # Writes one log per bench to OUT_DIR (default bench-results/). About 12 minutes on the 2-core
@@ -59,11 +59,10 @@ if [[ "$with_s100" == 1 ]]; then
 fi
 if [[ "$avx2" == 1 ]]; then
   avx2_bench="$root/build-avx2/bin/gth-bench"
-  if [[ ! -x "$avx2_bench" ]]; then
-    echo "== building the AVX2 flavour in build-avx2/ (-DGTH_ARCH=x86-64-v3)" >&2
+  echo "== building the AVX2 flavour in build-avx2/ (-DGTH_ARCH=x86-64-v3; incremental)" >&2
+  [[ -f "$root/build-avx2/CMakeCache.txt" ]] ||
     cmake -S "$root" -B "$root/build-avx2" -DCMAKE_BUILD_TYPE=Release -DGTH_ARCH=x86-64-v3 > "$out/avx2_build.txt"
-    cmake --build "$root/build-avx2" -j "$(nproc)" --target gth-bench >> "$out/avx2_build.txt"
-  fi
+  cmake --build "$root/build-avx2" -j "$(nproc)" --target gth-bench >> "$out/avx2_build.txt"
   bench="$avx2_bench" ONEDNN_MAX_CPU_ISA=AVX2 run vggt_f32_avx2_build Haswell vggt --frames 1
   ours="$(awk '$2 == "total" {print $3}' "$out/vggt_f32_avx2_build.txt")"
   if [[ -n "${GTH_PYTORCH_VGGT:-}" ]]; then

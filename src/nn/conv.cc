@@ -11,6 +11,7 @@
 #include "nn/dnnl_engine.h"
 #include "nn/gemm.h"
 #include "nn/linear_bf16.h"
+#include "nn/workspace.h"
 
 namespace gth::nn {
 
@@ -28,22 +29,22 @@ void Execute(const PrimitiveDesc& pd, const Tensor& x, const Tensor& w, Tag user
              Tensor* out) {
   dnnl::engine& eng = DnnlEngine();
   dnnl::stream stream(eng);
-  // A bf16 kernel reads the input in bf16: rounded into a buffer the thread keeps.
+  // The blocked weights and a bf16 kernel's rounded input live in buffers the thread keeps,
+  // uninitialised: a vector would be zeroed, on one thread, whenever it is made or grown.
+  thread_local Workspace buffers;
   void* src = const_cast<float*>(x.data());
-  thread_local std::vector<uint16_t> x_bf16;
   if (pd.src_desc().data_type() == memory::data_type::bf16) {
-    if (x_bf16.size() < static_cast<size_t>(x.numel())) x_bf16.resize(x.numel());
-    ConvertToBf16(x.data(), x.numel(), x_bf16.data());
-    src = x_bf16.data();
+    auto* x_bf16 = reinterpret_cast<uint16_t*>(buffers.Get(0, (x.numel() + 1) / 2));
+    ConvertToBf16(x.data(), x.numel(), x_bf16);
+    src = x_bf16;
   }
   // Logical dims stay (O, I, kh, kw); the tag says how the user's array is laid out.
   const memory::desc user_wd(pd.weights_desc().dims(), kF32, user_weights);
   memory user_w(user_wd, eng, const_cast<float*>(w.data()));
   memory kernel_w = user_w;
-  std::vector<float> blocked;
   if (pd.weights_desc() != user_wd) {
-    blocked.resize((pd.weights_desc().get_size() + sizeof(float) - 1) / sizeof(float));
-    kernel_w = memory(pd.weights_desc(), eng, blocked.data());
+    float* blocked = buffers.Get(1, static_cast<int64_t>((pd.weights_desc().get_size() + sizeof(float) - 1) / sizeof(float)));
+    kernel_w = memory(pd.weights_desc(), eng, blocked);
     dnnl::reorder(user_w, kernel_w).execute(stream, user_w, kernel_w);
   }
   std::unordered_map<int, memory> args = {{DNNL_ARG_SRC, memory(pd.src_desc(), eng, src)},

@@ -19,6 +19,7 @@
 #include "nn/attention_bf16.h"
 #include "nn/dnnl_engine.h"
 #include "nn/gemm.h"
+#include "nn/workspace.h"
 
 namespace gth::nn {
 
@@ -281,16 +282,17 @@ void LinearBf16::Forward(const float* x, int64_t rows, int64_t ldx, float* y, in
                          int64_t out_end) const {
   GTH_CHECK(!empty() && out_begin >= 0 && out_begin < out_end && out_end <= out_);
   if (rows == 0) return;
-  thread_local std::vector<uint16_t> xb;
-  xb.resize(rows * in_);
-  if (ldx == in_) ConvertToBf16(x, rows * in_, xb.data());
+  // Uninitialised and kept by the thread: a vector would be zeroed on one thread as it grows.
+  thread_local Workspace buffer;
+  auto* xb = reinterpret_cast<uint16_t*>(buffer.Get(0, (rows * in_ + 1) / 2));
+  if (ldx == in_) ConvertToBf16(x, rows * in_, xb);
   else
-    for (int64_t r = 0; r < rows; ++r) ConvertToBf16(x + r * ldx, in_, xb.data() + r * in_);
+    for (int64_t r = 0; r < rows; ++r) ConvertToBf16(x + r * ldx, in_, xb + r * in_);
   const float* bias = bias_.empty() ? nullptr : bias_.data() + out_begin;
   if (!blocked_) {
     // y = x W[out_begin:out_end]^T + b: W [out, in] row-major is op(b) = b^T with ldb = in.
-    MatmulBf16(true, rows, out_end - out_begin, in_, 1.0f, xb.data(), in_, weights_.data() + out_begin * in_, in_,
-               false, y, ldy, bias);
+    MatmulBf16(true, rows, out_end - out_begin, in_, 1.0f, xb, in_, weights_.data() + out_begin * in_, in_, false, y,
+               ldy, bias);
     return;
   }
   GTH_CHECK(out_begin % kOutBlock == 0 && (out_end % kOutBlock == 0 || out_end == out_))
@@ -298,7 +300,7 @@ void LinearBf16::Forward(const float* x, int64_t rows, int64_t ldx, float* y, in
       << kOutBlock;
   const int64_t n = out_end - out_begin;
   const memory::desc wd({in_, n}, memory::data_type::bf16, kBlockedTag);
-  MatmulBf16Weights(rows, n, in_, xb.data(), wd, weights_.data() + out_begin * padded_in_, y, ldy, bias);
+  MatmulBf16Weights(rows, n, in_, xb, wd, weights_.data() + out_begin * padded_in_, y, ldy, bias);
 }
 
 }  // namespace gth::nn
