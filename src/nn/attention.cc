@@ -10,7 +10,6 @@
 #include "core/parallel.h"
 #include "nn/attention_bf16.h"
 #include "nn/gemm.h"
-#include "nn/linear_bf16.h"
 #include "nn/workspace.h"
 
 namespace gth::nn {

@@ -172,14 +172,18 @@ GTH_AVX512_BF16 inline void SoftmaxStep(const float* scores, int64_t nk, int64_t
   }
 }
 
-struct Scratch {
-  Workspace ws;
-};
+// Rounds d floats to bf16 pairs: d / 2 dwords into dst.
+template <int D>
+GTH_AVX512_BF16 inline void RoundRow(const float* src, __m512i* dst) {
+  for (int c = 0; c < D; c += 32) {
+    __m512bh packed = _mm512_cvtne2ps_pbh(_mm512_loadu_ps(src + c + 16), _mm512_loadu_ps(src + c));
+    dst[c / 32] = reinterpret_cast<__m512i&>(packed);
+  }
+}
 
 template <int D>
 GTH_AVX512_BF16 void RunBlock(const Bf16AttentionBlock& b) {
-  thread_local Scratch scratch;
-  Workspace& ws = scratch.ws;
+  thread_local Workspace ws;
   const int64_t rows = (b.rows + kRows - 1) / kRows * kRows;
   auto* q = reinterpret_cast<uint16_t*>(ws.Get(0, rows * D / 2));
   float* o = ws.Get(1, rows * D);
@@ -188,14 +192,8 @@ GTH_AVX512_BF16 void RunBlock(const Bf16AttentionBlock& b) {
   float* corr = ws.Get(4, kRows);
   float* scores = ws.Get(5, kRows * kKeyBlock);
   auto* weights = reinterpret_cast<uint16_t*>(ws.Get(6, kRows * kKeyBlock / 2));
-  for (int64_t r = 0; r < rows; ++r) {
-    for (int c = 0; c < D; c += 32) {
-      __m512bh packed = AsBf16(_mm512_setzero_si512());
-      if (r < b.rows)
-        packed = _mm512_cvtne2ps_pbh(_mm512_loadu_ps(b.q + r * b.ldq + c + 16), _mm512_loadu_ps(b.q + r * b.ldq + c));
-      _mm512_storeu_si512(q + r * D + c, reinterpret_cast<__m512i&>(packed));
-    }
-  }
+  for (int64_t r = 0; r < b.rows; ++r) RoundRow<D>(b.q + r * b.ldq, reinterpret_cast<__m512i*>(q + r * D));
+  std::fill(q + b.rows * D, q + rows * D, uint16_t{0});  // the last tile's missing queries
   std::fill(o, o + rows * D, 0.0f);
   std::fill(m, m + rows, -std::numeric_limits<float>::infinity());
   std::fill(l, l + rows, 0.0f);
@@ -221,15 +219,6 @@ GTH_AVX512_BF16 void RunBlock(const Bf16AttentionBlock& b) {
   for (int64_t r = 0; r < b.rows; ++r) {
     const float inv = 1.0f / l[r];  // l >= 1: the row's maximum contributes exp2(0)
     for (int64_t c = 0; c < D; ++c) b.out[r * b.ldo + c] = o[r * D + c] * inv;
-  }
-}
-
-// Rounds d floats to bf16 pairs: d / 2 dwords into dst.
-template <int D>
-GTH_AVX512_BF16 inline void RoundRow(const float* src, __m512i* dst) {
-  for (int c = 0; c < D; c += 32) {
-    __m512bh packed = _mm512_cvtne2ps_pbh(_mm512_loadu_ps(src + c + 16), _mm512_loadu_ps(src + c));
-    dst[c / 32] = reinterpret_cast<__m512i&>(packed);
   }
 }
 
