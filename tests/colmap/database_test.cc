@@ -373,7 +373,8 @@ TEST(Database, BadFilesAreReportedWithTableAndRow) {
 }
 
 // A database COLMAP itself made from real images: our reader decodes it, and the epipolar
-// constraint x2^T F x1 = 0 holds with our (row-major) decoding of F on its inlier matches.
+// constraint x2^T F x1 = 0 holds with our (row-major) decoding of F on its inlier matches, to
+// the tolerance COLMAP chose them by.
 TEST(ColmapWrittenDatabase, FeaturesMatchesAndGeometry) {
   REQUIRE_COLMAP();
   std::string data = testing::SharedDataDir();
@@ -424,21 +425,27 @@ TEST(ColmapWrittenDatabase, FeaturesMatchesAndGeometry) {
     }
   }
   ASSERT_TRUE(best && best->F && best->inlier_matches.size() >= 30);
-  auto median_distance = [&](const Eigen::Matrix3d& f) {
-    std::vector<double> d;
+  // No focal prior (PNGs without EXIF): the pair is uncalibrated and its inliers are the F
+  // model's, each within --SiftMatching.max_error (4 px, the default) in Sampson distance. That
+  // holds whatever RANSAC drew; the transposed layout breaks it for a large share of them.
+  ASSERT_EQ(best->config, static_cast<int>(TwoViewConfig::kUncalibrated));
+  const double max_error = 4.0;
+  auto count_outside = [&](const Eigen::Matrix3d& f) {
+    const Keypoints& k1 = db.keypoints.at(best_ids.first);
+    const Keypoints& k2 = db.keypoints.at(best_ids.second);
+    size_t outside = 0;
     for (const FeatureMatch& m : best->inlier_matches) {
-      const Keypoints& k1 = db.keypoints.at(best_ids.first);
-      const Keypoints& k2 = db.keypoints.at(best_ids.second);
       Eigen::Vector3d x1(k1(m.point2D_idx1, 0), k1(m.point2D_idx1, 1), 1);
       Eigen::Vector3d x2(k2(m.point2D_idx2, 0), k2(m.point2D_idx2, 1), 1);
-      Eigen::Vector3d line = f * x1;
-      d.push_back(std::abs(x2.dot(line)) / line.head<2>().norm());
+      Eigen::Vector3d l2 = f * x1, l1 = f.transpose() * x2;
+      double e = x2.dot(l2);
+      double sampson2 = e * e / (l2.head<2>().squaredNorm() + l1.head<2>().squaredNorm());
+      outside += sampson2 > max_error * max_error * (1 + 1e-6);
     }
-    std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
-    return d[d.size() / 2];
+    return outside;
   };
-  EXPECT_LT(median_distance(*best->F), 1.0);                  // pixels
-  EXPECT_GT(median_distance(best->F->transpose()), 1.0);      // the other layout is wrong
+  EXPECT_EQ(count_outside(*best->F), 0u);
+  EXPECT_GT(count_outside(best->F->transpose()), best->inlier_matches.size() / 10);
   // Round trip of a COLMAP-made database through our writer.
   std::string copy = (tmp.path() / "copy.db").string();
   WriteDatabase(copy, db);
