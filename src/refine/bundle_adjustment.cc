@@ -11,6 +11,8 @@
 #include <memory>
 #include <mutex>
 #include <numeric>
+#include <unordered_map>
+#include <unordered_set>
 
 #include "core/check.h"
 #include "core/log.h"
@@ -19,6 +21,7 @@
 #include "core/timer.h"
 #include "refine/camera_models.h"
 #include "refine/reprojection_error.h"
+#include "refine/triangulation.h"
 
 namespace gth::refine {
 
@@ -367,11 +370,140 @@ Participants FindParticipants(const colmap::Reconstruction& rec) {
   return p;
 }
 
+}  // namespace
+
+// Longest tracks first: they tie the most frames together (a thinned solve keeps the long-range
+// constraints); in a 300-frame walk, taking the shortest first doubled the rotation error.
+std::unordered_set<point3D_t> ChooseSolvePoints(const colmap::Reconstruction& rec, int per_image) {
+  std::vector<std::pair<size_t, point3D_t>> order;
+  for (const auto& [id, point] : rec.points3D) {
+    if (point.track.size() >= 2) order.emplace_back(point.track.size(), id);
+  }
+  std::sort(order.begin(), order.end(), [](const auto& a, const auto& b) {
+    return a.first != b.first ? a.first > b.first : a.second < b.second;
+  });
+  std::unordered_map<image_t, int> taken;
+  std::unordered_set<point3D_t> chosen;
+  for (const auto& [length, id] : order) {
+    const colmap::Point3D& point = rec.points3D.at(id);
+    bool wanted = false;
+    for (const auto& el : point.track) wanted = wanted || taken[el.image_id] < per_image;
+    if (!wanted) continue;
+    chosen.insert(id);
+    for (const auto& el : point.track) ++taken[el.image_id];
+  }
+  return chosen;
+}
+
+namespace {
+
+// The point's robust cost (Cauchy at scale^2 = `c2`) over its track, with the poses and cameras
+// of `rec`, and with `h`, `g` the IRLS-weighted Gauss-Newton normal equations; infinite when an
+// observation has no projection. `costs` are the track's residuals, in its order.
+double PointCost(const colmap::Reconstruction& rec,
+                 const colmap::Point3D& point,
+                 const std::vector<std::unique_ptr<ceres::CostFunction>>& costs,
+                 double c2,
+                 const Eigen::Vector3d& xyz,
+                 Eigen::Matrix3d* h,
+                 Eigen::Vector3d* g) {
+  double cost = 0;
+  if (h) h->setZero(), g->setZero();
+  for (size_t k = 0; k < point.track.size(); ++k) {
+    const colmap::Image& image = rec.images.at(point.track[k].image_id);
+    const double* params[4] = {image.cam_from_world.rotation.coeffs().data(),
+                               image.cam_from_world.translation.data(), xyz.data(),
+                               rec.cameras.at(image.camera_id).params.data()};
+    Eigen::Vector2d r;
+    Eigen::Matrix<double, 2, 3, Eigen::RowMajor> j;
+    double* jacobians[4] = {nullptr, nullptr, j.data(), nullptr};
+    if (!costs[k]->Evaluate(params, r.data(), h ? jacobians : nullptr))
+      return std::numeric_limits<double>::infinity();
+    const double s = r.squaredNorm();
+    cost += c2 * std::log1p(s / c2);
+    if (h) {
+      const double w = 1 / (1 + s / c2);  // Cauchy's IRLS weight
+      *h += w * j.transpose() * j;
+      *g += w * j.transpose() * r;
+    }
+  }
+  return cost;
+}
+
+// The point triangulated (multi-view DLT) in the poses of `rec`; false when degenerate.
+bool TriangulateInPoses(const colmap::Reconstruction& rec,
+                        const colmap::Point3D& point,
+                        Eigen::Vector3d* xyz) {
+  std::vector<Eigen::Matrix<double, 3, 4>> cams_from_world;
+  std::vector<Eigen::Vector2d> normalized;
+  for (const auto& el : point.track) {
+    const colmap::Image& image = rec.images.at(el.image_id);
+    Eigen::Matrix<double, 3, 4> pose;
+    pose.leftCols<3>() = image.cam_from_world.rotation.toRotationMatrix();
+    pose.col(3) = image.cam_from_world.translation;
+    cams_from_world.push_back(pose);
+    normalized.push_back(
+        PixelToNormalized(rec.cameras.at(image.camera_id), image.points2D.at(el.point2D_idx).xy));
+  }
+  return TriangulateDlt(cams_from_world, normalized, xyz);
+}
+
+// One point moved to its robust least-squares position with the poses and cameras held: from the
+// better of its old position and a triangulation in the current poses (after a solve that moved
+// the poses by degrees the old one can be far off), a few Gauss-Newton steps on the adjustment's
+// residuals; a step that does not lower the cost is not taken.
+void RefitPoint(const colmap::Reconstruction& rec, double c2, colmap::Point3D* point) {
+  std::vector<std::unique_ptr<ceres::CostFunction>> costs;
+  for (const auto& el : point->track) {
+    const colmap::Image& image = rec.images.at(el.image_id);
+    costs.emplace_back(CreateReprojectionError(rec.cameras.at(image.camera_id).model_id,
+                                               image.points2D.at(el.point2D_idx).xy));
+  }
+  Eigen::Vector3d xyz = point->xyz, triangulated;
+  if (TriangulateInPoses(rec, *point, &triangulated) &&
+      PointCost(rec, *point, costs, c2, triangulated, nullptr, nullptr) <
+          PointCost(rec, *point, costs, c2, xyz, nullptr, nullptr)) {
+    xyz = triangulated;
+  }
+  Eigen::Matrix3d h;
+  Eigen::Vector3d g;
+  double cost = PointCost(rec, *point, costs, c2, xyz, &h, &g);
+  for (int iteration = 0; iteration < 5 && std::isfinite(cost); ++iteration) {
+    const Eigen::LDLT<Eigen::Matrix3d> ldlt(h);
+    if (ldlt.info() != Eigen::Success || !ldlt.isPositive()) break;
+    const Eigen::Vector3d next = xyz + ldlt.solve(-g);
+    const double next_cost = PointCost(rec, *point, costs, c2, next, nullptr, nullptr);
+    if (!(next_cost < cost)) break;
+    const bool settled = cost - next_cost < 1e-10 * cost;
+    xyz = next;
+    cost = PointCost(rec, *point, costs, c2, xyz, &h, &g);
+    if (settled) break;
+  }
+  point->xyz = xyz;
+}
+
+// RefitPoint for every point seen twice or more that is not in `adjusted`; returns their number.
+int RefitPoints(const std::unordered_set<point3D_t>& adjusted,
+                double loss_scale_px,
+                colmap::Reconstruction* rec) {
+  std::vector<colmap::Point3D*> points;
+  for (auto& [id, point] : rec->points3D) {
+    if (point.track.size() >= 2 && !adjusted.count(id)) points.push_back(&point);
+  }
+  const double c2 = loss_scale_px * loss_scale_px;
+  ParallelFor(static_cast<int64_t>(points.size()), 256, [&](int64_t begin, int64_t end) {
+    for (int64_t i = begin; i < end; ++i) RefitPoint(*rec, c2, points[i]);
+  });
+  return static_cast<int>(points.size());
+}
+
+// Reprojection residuals of every point seen twice or more (or of `chosen` ones when not null).
 void AddReprojectionResiduals(ceres::LossFunction* loss,
+                              const std::unordered_set<point3D_t>* chosen,
                               ceres::Problem* problem,
                               colmap::Reconstruction* rec) {
   for (auto& [id, point] : rec->points3D) {
-    if (point.track.size() < 2) continue;
+    if (point.track.size() < 2 || (chosen && !chosen->count(id))) continue;
     for (const colmap::TrackElement& el : point.track) {
       colmap::Image& image = rec->images.at(el.image_id);
       colmap::Camera& camera = rec->cameras.at(image.camera_id);
@@ -452,13 +584,18 @@ void SetIntrinsics(const BundleAdjustmentOptions& options,
 }
 
 // Schur elimination order: points first (group 0), then cameras and poses (group 1); a dense
-// Schur complement for up to 60 images, sparse (SuiteSparse) or iterative beyond.
+// Schur complement for up to 60 images, sparse (SuiteSparse) up to 300, and beyond that the
+// iterative Schur solver (conjugate gradients, block Jacobi preconditioner): forming the sparse
+// complement costs a locked cell update per pair of a track's frames, 8.3 s an iteration at
+// 1,000 frames of the walk benchmark, where a product with the Jacobian costs a fraction.
 ceres::Solver::Options SolverOptions(const BundleAdjustmentOptions& options,
                                      const Participants& p,
+                                     const std::unordered_set<point3D_t>* chosen,
                                      colmap::Reconstruction* rec) {
   auto ordering = std::make_shared<ceres::ParameterBlockOrdering>();
   for (auto& [id, point] : rec->points3D) {
-    if (point.track.size() >= 2) ordering->AddElementToGroup(point.xyz.data(), 0);
+    if (point.track.size() >= 2 && (!chosen || chosen->count(id)))
+      ordering->AddElementToGroup(point.xyz.data(), 0);
   }
   for (image_t id : p.images) {
     colmap::Image& image = rec->images.at(id);
@@ -470,7 +607,8 @@ ceres::Solver::Options SolverOptions(const BundleAdjustmentOptions& options,
   solver_options.linear_solver_ordering = ordering;
   if (p.images.size() <= 60) {
     solver_options.linear_solver_type = ceres::DENSE_SCHUR;
-  } else if (ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::SUITE_SPARSE)) {
+  } else if (p.images.size() <= 300 &&
+             ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::SUITE_SPARSE)) {
     solver_options.linear_solver_type = ceres::SPARSE_SCHUR;
     solver_options.sparse_linear_algebra_library_type = ceres::SUITE_SPARSE;
   } else {
@@ -509,13 +647,19 @@ int Solve(const BundleAdjustmentOptions& options,
   problem_options.loss_function_ownership = ceres::TAKE_OWNERSHIP;  // shared: deleted once
   problem_options.manifold_ownership = ceres::TAKE_OWNERSHIP;
   ceres::Problem problem(problem_options);
-  AddReprojectionResiduals(MakeLoss(options.loss, round->loss_scale_px), &problem, rec);
+  std::unordered_set<point3D_t> chosen;
+  const bool thin = options.thin_observations_per_image > 0 &&
+                    static_cast<int64_t>(rec->NumObservations()) > options.thin_above_observations;
+  if (thin) chosen = ChooseSolvePoints(*rec, options.thin_observations_per_image);
+  AddReprojectionResiduals(MakeLoss(options.loss, round->loss_scale_px), thin ? &chosen : nullptr,
+                           &problem, rec);
   SetPoses(p, constant_poses, priors != nullptr, &problem, rec, summary);
   if (priors)
     AddPriors(*priors, p.images, p.cameras, constant_intrinsics, options.refine_focal_length,
               &problem, rec);
   SetIntrinsics(options, p.cameras, constant_intrinsics, &problem, rec);
-  const ceres::Solver::Options solver_options = SolverOptions(options, p, rec);
+  const ceres::Solver::Options solver_options =
+      SolverOptions(options, p, thin ? &chosen : nullptr, rec);
   summary->linear_solver = ceres::LinearSolverTypeToString(solver_options.linear_solver_type);
 
   const Backup backup = Save(*rec);
@@ -536,6 +680,7 @@ int Solve(const BundleAdjustmentOptions& options,
     Restore(backup, rec);
   }
   for (auto& [id, image] : rec->images) image.cam_from_world.rotation.normalize();
+  if (thin) round->num_points_refitted = RefitPoints(chosen, round->loss_scale_px, rec);
   round->final_rms_px = Rms(AllErrors(*rec));
   return problem.NumResidualBlocks();
 }
@@ -598,7 +743,12 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
     pending_solve = solve < options.num_rounds && RemoveOutliers(options, rec, &round);
     GTH_LOG(kInfo) << "refine: bundle adjustment solve " << summary.rounds.size() + 1 << ": "
                    << participants.images.size() << " images, " << observations
-                   << " observations, RMS " << std::fixed << std::setprecision(3)
+                   << " observations"
+                   << (round.num_points_refitted > 0
+                           ? " (thinned; " + std::to_string(round.num_points_refitted) +
+                                 " more points re-fitted with the poses held)"
+                           : std::string())
+                   << ", RMS " << std::fixed << std::setprecision(3)
                    << round.initial_rms_px << " -> " << round.final_rms_px << " px, "
                    << round.num_iterations << " iterations (" << round.termination << "), "
                    << round.num_observations_removed << " outlier observations removed";

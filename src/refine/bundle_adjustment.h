@@ -7,6 +7,7 @@
 #include <map>
 #include <set>
 #include <string>
+#include <unordered_set>
 #include <vector>
 
 #include "colmap_plugin/reconstruction.h"
@@ -23,6 +24,7 @@ struct BundleAdjustmentRound {
   double outlier_threshold_px = 0;   // threshold applied after the solve (0: none)
   int num_observations_removed = 0;  // by that threshold (and the depth/angle checks)
   int num_points_removed = 0;
+  int num_points_refitted = 0;       // a thinned solve's points re-fitted with the poses held
 };
 
 struct BundleAdjustmentSummary {
@@ -78,6 +80,12 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
                                      const std::set<colmap::camera_t>& constant_intrinsics = {});
 
 // Reprojection errors of all observations of rec's points with tracks of >= 2 observations.
+// The points a thinned solve adjusts (BundleAdjustmentOptions::thin_observations_per_image):
+// tracks of two or more, longest first, each taken while one of its images has fewer than
+// `per_image` observations taken; every image keeps min(per_image, its own) of them.
+std::unordered_set<colmap::point3D_t> ChooseSolvePoints(const colmap::Reconstruction& rec,
+                                                        int per_image);
+
 struct ReprojectionStats {
   int num_observations = 0;
   double rms_px = 0;

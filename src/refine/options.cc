@@ -103,6 +103,10 @@ void BundleAdjustmentOptions::Check() const {
                    gradient_tolerance);
   GTH_CHECK_OPTION(parameter_tolerance > 0, "bundle_adjustment.parameter_tolerance",
                    parameter_tolerance);
+  GTH_CHECK_OPTION(thin_observations_per_image >= 0,
+                   "bundle_adjustment.thin_observations_per_image", thin_observations_per_image);
+  GTH_CHECK_OPTION(thin_above_observations >= 0, "bundle_adjustment.thin_above_observations",
+                   thin_above_observations);
 }
 
 void PriorOptions::Check() const {

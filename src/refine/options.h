@@ -124,6 +124,13 @@ struct BundleAdjustmentOptions {
   double gradient_tolerance = 1e-10;      // > 0
   double parameter_tolerance = 1e-8;      // > 0
   int num_threads = -1;                   // <= 0: gth::NumThreads()
+  // Thinned solves: a solve over more than `thin_above_observations` observations adjusts the
+  // points ChooseSolvePoints takes for `thin_observations_per_image` an image (longest tracks
+  // first), and then re-fits the others with the poses held. It bounds the cost of a solve (its
+  // Schur complement grows with the tracks' lengths squared) where a pose has far more
+  // observations than it needs. 0 (either): never.
+  int thin_observations_per_image = 512;  // >= 0
+  int64_t thin_above_observations = 300000;  // >= 0
   void Check() const;
 };
 

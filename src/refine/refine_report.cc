@@ -45,7 +45,8 @@ json AdjustmentJson(const BundleAdjustmentSummary& s) {
                       {"termination", r.termination},
                       {"outlier_threshold_px", r.outlier_threshold_px},
                       {"num_observations_removed", r.num_observations_removed},
-                      {"num_points_removed", r.num_points_removed}});
+                      {"num_points_removed", r.num_points_removed},
+                      {"num_points_refitted", r.num_points_refitted}});
   }
   json gauge = json::array();
   for (const auto& [anchor, scale] : s.gauge) {

@@ -7,8 +7,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
 #include <memory>
 #include <random>
+#include <unordered_set>
 
 #include "colmap_plugin/reconstruction.h"
 #include "core/check.h"
@@ -55,6 +57,70 @@ TEST(BundleAdjust, RecoversPosesFromThreeDegreePerturbationWithExactPoints) {
   EXPECT_LT(errors.max_position, 1e-5 * synth::SceneScale(gt));
   // Nothing is an outlier in exact data.
   EXPECT_EQ(summary.num_observations, static_cast<int>(gt.NumObservations()));
+  // Far under the thinning threshold: every point in the solve.
+  for (const BundleAdjustmentRound& r : summary.rounds) EXPECT_EQ(r.num_points_refitted, 0);
+}
+
+// The greedy rule, checked from its definition: every image keeps min(K, its own) observations,
+// and a point left out was not needed, because each of its images already had K from points
+// taken before it (longer tracks, or as long with a smaller id).
+TEST(ChooseSolvePoints, EveryImageKeepsItsShareAndLongerTracksComeFirst) {
+  RingOptions ring;
+  colmap::Reconstruction rec = MakeRing(ring);
+  testing::AddProjectedPoints(600, 1.5, 0.0, 21, &rec);
+  std::map<colmap::image_t, int> own;
+  for (const auto& [id, point] : rec.points3D)
+    for (const auto& el : point.track) ++own[el.image_id];
+  const int k = 40;
+  const std::unordered_set<colmap::point3D_t> chosen = ChooseSolvePoints(rec, k);
+  ASSERT_GT(chosen.size(), 0u);
+  ASSERT_LT(chosen.size(), rec.points3D.size() / 2);
+  std::map<colmap::image_t, int> kept;
+  for (colmap::point3D_t id : chosen)
+    for (const auto& el : rec.points3D.at(id).track) ++kept[el.image_id];
+  for (const auto& [image, n] : own) EXPECT_GE(kept[image], std::min(k, n)) << image;
+  auto before = [&](colmap::point3D_t a, colmap::point3D_t b) {  // a is considered before b
+    const size_t la = rec.points3D.at(a).track.size(), lb = rec.points3D.at(b).track.size();
+    return la != lb ? la > lb : a < b;
+  };
+  for (const auto& [id, point] : rec.points3D) {
+    if (chosen.count(id)) continue;
+    for (const auto& el : point.track) {
+      int earlier = 0;
+      for (colmap::point3D_t c : chosen) {
+        if (!before(c, id)) continue;
+        for (const auto& e : rec.points3D.at(c).track) earlier += e.image_id == el.image_id;
+      }
+      EXPECT_GE(earlier, k) << "point " << id << " image " << el.image_id;
+    }
+  }
+  EXPECT_EQ(ChooseSolvePoints(rec, 1 << 30).size(), rec.points3D.size());
+}
+
+// Thinned solves on exact observations: the optimum is still the truth, for the poses and for
+// every point, the ones re-fitted with the poses held as well as the adjusted ones.
+TEST(BundleAdjust, ThinnedSolvesRecoverThePosesAndReFitEveryOtherPoint) {
+  RingOptions ring;
+  colmap::Reconstruction gt = MakeRing(ring);
+  testing::AddProjectedPoints(800, 1.0, 0.0, 22, &gt);
+  colmap::Reconstruction rec = gt;
+  PerturbPoses(3.0, 0.1 * testing::MedianBaseline(gt), 23, &rec);
+  PerturbPoints(0.02, 24, &rec);
+  BundleAdjustmentOptions options;
+  options.refine_focal_length = false;
+  options.thin_observations_per_image = 50;
+  options.thin_above_observations = 0;
+  const BundleAdjustmentSummary summary = BundleAdjust(options, &rec);
+  ASSERT_TRUE(summary.usable);
+  ASSERT_FALSE(summary.rounds.empty());
+  const int adjusted = static_cast<int>(ChooseSolvePoints(gt, 50).size());
+  EXPECT_EQ(summary.rounds[0].num_points_refitted, static_cast<int>(gt.points3D.size()) - adjusted);
+  EXPECT_GT(summary.rounds[0].num_points_refitted, static_cast<int>(gt.points3D.size()) / 2);
+  EXPECT_LT(summary.final_rms_px, 1e-4);  // over every observation of every point
+  EXPECT_EQ(summary.num_observations, static_cast<int>(gt.NumObservations()));
+  const testing::PoseErrors errors = ComparePoses(rec, gt);
+  EXPECT_LT(errors.max_rotation_deg, 1e-4);
+  EXPECT_LT(errors.max_position, 1e-5 * synth::SceneScale(gt));
 }
 
 TEST(BundleAdjust, NoisyObservationsGiveSubTenthDegreeErrors) {

@@ -113,6 +113,10 @@ TEST_F(RefineCli, OptionValuesAreChecked) {
   EXPECT_EQ(rc, 2);
   EXPECT_NE(log.find("--max-features: must be a positive integer, not '2.5'"), std::string::npos)
       << log;
+  log = Run(base + " --thin-solves -1", &rc);
+  EXPECT_EQ(rc, 2);
+  EXPECT_NE(log.find("--thin-solves: must be a non-negative integer, not '-1'"), std::string::npos)
+      << log;
   // --radial takes an optional value; a word that is no choice is refused, not skipped.
   log = Run(base + " --radial sometimes", &rc);
   EXPECT_EQ(rc, 2);
@@ -161,7 +165,7 @@ TEST_F(RefineCli, HelpDocumentsEveryFlag) {
        {"model_dir", "--images", "-o,--output", "--overwrite", "--text", "--camera",
         "--refine-principal-point", "--radial", "--fixed-focal", "--loss", "--max-features",
         "--threads", "--quiet", "--help", "--no-priors", "--prior-rotation-deg", "--prior-position",
-        "--prior-focal", "--no-guided-matching"}) {
+        "--prior-focal", "--no-guided-matching", "--thin-solves"}) {
     EXPECT_NE(help.find(flag), std::string::npos) << flag;
   }
 }

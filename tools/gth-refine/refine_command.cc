@@ -96,6 +96,11 @@ void AddRefineCommand(CLI::App* app, RefineCommand* cmd) {
   app->add_option("--max-features", o.sift.max_num_features,
                   "SIFT features per image (default 8192)")
       ->check(gth::tools::kPositiveInteger);
+  app->add_option("--thin-solves", o.bundle_adjustment.thin_observations_per_image,
+                  "Above 300,000 observations a solve adjusts the points that give each image K "
+                  "observations (longest tracks first) and re-fits the others with the poses held "
+                  "(default 512; 0: every point in every solve)")
+      ->check(gth::tools::kNonNegativeInteger);
   app->add_option("--threads", cmd->threads, "Worker threads (default: all cores)")
       ->check(gth::tools::kPositiveInteger);
   app->add_flag("--quiet", cmd->quiet, "No progress or summary on stderr (errors only)");
