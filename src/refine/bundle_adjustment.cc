@@ -397,13 +397,13 @@ std::unordered_set<point3D_t> ChooseSolvePoints(const colmap::Reconstruction& re
 
 namespace {
 
-// The point's robust cost (Cauchy at scale^2 = `c2`) over its track, with the poses and cameras
-// of `rec`, and with `h`, `g` the IRLS-weighted Gauss-Newton normal equations; infinite when an
-// observation has no projection. `costs` are the track's residuals, in its order.
+// The point's cost under the solve's robust loss (null: squared norms) over its track, with the
+// poses and cameras of `rec`, and with `h`, `g` the IRLS-weighted Gauss-Newton normal equations;
+// infinite when an observation has no projection. `costs` are the track's residuals, in order.
 double PointCost(const colmap::Reconstruction& rec,
                  const colmap::Point3D& point,
                  const std::vector<std::unique_ptr<ceres::CostFunction>>& costs,
-                 double c2,
+                 const ceres::LossFunction* loss,
                  const Eigen::Vector3d& xyz,
                  Eigen::Matrix3d* h,
                  Eigen::Vector3d* g) {
@@ -419,12 +419,12 @@ double PointCost(const colmap::Reconstruction& rec,
     double* jacobians[4] = {nullptr, nullptr, j.data(), nullptr};
     if (!costs[k]->Evaluate(params, r.data(), h ? jacobians : nullptr))
       return std::numeric_limits<double>::infinity();
-    const double s = r.squaredNorm();
-    cost += c2 * std::log1p(s / c2);
+    double rho[3] = {r.squaredNorm(), 1, 0};  // rho(s), rho'(s): the loss's IRLS weight
+    if (loss) loss->Evaluate(rho[0], rho);
+    cost += rho[0];
     if (h) {
-      const double w = 1 / (1 + s / c2);  // Cauchy's IRLS weight
-      *h += w * j.transpose() * j;
-      *g += w * j.transpose() * r;
+      *h += rho[1] * j.transpose() * j;
+      *g += rho[1] * j.transpose() * r;
     }
   }
   return cost;
@@ -434,14 +434,11 @@ double PointCost(const colmap::Reconstruction& rec,
 bool TriangulateInPoses(const colmap::Reconstruction& rec,
                         const colmap::Point3D& point,
                         Eigen::Vector3d* xyz) {
-  std::vector<Eigen::Matrix<double, 3, 4>> cams_from_world;
+  std::vector<Eigen::Matrix3x4d> cams_from_world;
   std::vector<Eigen::Vector2d> normalized;
   for (const auto& el : point.track) {
     const colmap::Image& image = rec.images.at(el.image_id);
-    Eigen::Matrix<double, 3, 4> pose;
-    pose.leftCols<3>() = image.cam_from_world.rotation.toRotationMatrix();
-    pose.col(3) = image.cam_from_world.translation;
-    cams_from_world.push_back(pose);
+    cams_from_world.push_back(image.cam_from_world.ToMatrix());
     normalized.push_back(
         PixelToNormalized(rec.cameras.at(image.camera_id), image.points2D.at(el.point2D_idx).xy));
   }
@@ -451,8 +448,10 @@ bool TriangulateInPoses(const colmap::Reconstruction& rec,
 // One point moved to its robust least-squares position with the poses and cameras held: from the
 // better of its old position and a triangulation in the current poses (after a solve that moved
 // the poses by degrees the old one can be far off), a few Gauss-Newton steps on the adjustment's
-// residuals; a step that does not lower the cost is not taken.
-void RefitPoint(const colmap::Reconstruction& rec, double c2, colmap::Point3D* point) {
+// residuals and loss; a step that does not lower the cost is not taken.
+void RefitPoint(const colmap::Reconstruction& rec,
+                const ceres::LossFunction* loss,
+                colmap::Point3D* point) {
   std::vector<std::unique_ptr<ceres::CostFunction>> costs;
   for (const auto& el : point->track) {
     const colmap::Image& image = rec.images.at(el.image_id);
@@ -460,23 +459,23 @@ void RefitPoint(const colmap::Reconstruction& rec, double c2, colmap::Point3D* p
                                                image.points2D.at(el.point2D_idx).xy));
   }
   Eigen::Vector3d xyz = point->xyz, triangulated;
-  if (TriangulateInPoses(rec, *point, &triangulated) &&
-      PointCost(rec, *point, costs, c2, triangulated, nullptr, nullptr) <
-          PointCost(rec, *point, costs, c2, xyz, nullptr, nullptr)) {
-    xyz = triangulated;
-  }
   Eigen::Matrix3d h;
   Eigen::Vector3d g;
-  double cost = PointCost(rec, *point, costs, c2, xyz, &h, &g);
+  double cost = PointCost(rec, *point, costs, loss, xyz, &h, &g);
+  if (TriangulateInPoses(rec, *point, &triangulated) &&
+      PointCost(rec, *point, costs, loss, triangulated, nullptr, nullptr) < cost) {
+    xyz = triangulated;
+    cost = PointCost(rec, *point, costs, loss, xyz, &h, &g);
+  }
   for (int iteration = 0; iteration < 5 && std::isfinite(cost); ++iteration) {
     const Eigen::LDLT<Eigen::Matrix3d> ldlt(h);
     if (ldlt.info() != Eigen::Success || !ldlt.isPositive()) break;
     const Eigen::Vector3d next = xyz + ldlt.solve(-g);
-    const double next_cost = PointCost(rec, *point, costs, c2, next, nullptr, nullptr);
+    const double next_cost = PointCost(rec, *point, costs, loss, next, nullptr, nullptr);
     if (!(next_cost < cost)) break;
     const bool settled = cost - next_cost < 1e-10 * cost;
     xyz = next;
-    cost = PointCost(rec, *point, costs, c2, xyz, &h, &g);
+    cost = PointCost(rec, *point, costs, loss, xyz, &h, &g);
     if (settled) break;
   }
   point->xyz = xyz;
@@ -484,15 +483,14 @@ void RefitPoint(const colmap::Reconstruction& rec, double c2, colmap::Point3D* p
 
 // RefitPoint for every point seen twice or more that is not in `adjusted`; returns their number.
 int RefitPoints(const std::unordered_set<point3D_t>& adjusted,
-                double loss_scale_px,
+                const ceres::LossFunction* loss,
                 colmap::Reconstruction* rec) {
   std::vector<colmap::Point3D*> points;
   for (auto& [id, point] : rec->points3D) {
     if (point.track.size() >= 2 && !adjusted.count(id)) points.push_back(&point);
   }
-  const double c2 = loss_scale_px * loss_scale_px;
   ParallelFor(static_cast<int64_t>(points.size()), 256, [&](int64_t begin, int64_t end) {
-    for (int64_t i = begin; i < end; ++i) RefitPoint(*rec, c2, points[i]);
+    for (int64_t i = begin; i < end; ++i) RefitPoint(*rec, loss, points[i]);
   });
   return static_cast<int>(points.size());
 }
@@ -680,7 +678,10 @@ int Solve(const BundleAdjustmentOptions& options,
     Restore(backup, rec);
   }
   for (auto& [id, image] : rec->images) image.cam_from_world.rotation.normalize();
-  if (thin) round->num_points_refitted = RefitPoints(chosen, round->loss_scale_px, rec);
+  if (thin) {
+    const std::unique_ptr<ceres::LossFunction> loss(MakeLoss(options.loss, round->loss_scale_px));
+    round->num_points_refitted = RefitPoints(chosen, loss.get(), rec);
+  }
   round->final_rms_px = Rms(AllErrors(*rec));
   return problem.NumResidualBlocks();
 }

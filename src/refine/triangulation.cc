@@ -40,10 +40,7 @@ bool Solve(const std::vector<Observation>& obs,
   std::vector<Eigen::Vector2d> points;
   for (size_t i = 0; i < obs.size(); ++i) {
     if (!use[i]) continue;
-    Eigen::Matrix<double, 3, 4> p;
-    p.leftCols<3>() = obs[i].pose->rotation.normalized().toRotationMatrix();
-    p.col(3) = obs[i].pose->translation;
-    poses.push_back(p);
+    poses.push_back(obs[i].pose->ToMatrix());
     points.push_back(obs[i].normalized);
   }
   return TriangulateDlt(poses, points, point);
