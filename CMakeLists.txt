@@ -38,7 +38,7 @@ target_link_libraries(gth_dnnl INTERFACE ${DNNL_LIBRARY})
 target_include_directories(gth_dnnl INTERFACE ${DNNL_INCLUDE_DIR})
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3.10 REQUIRED)
-find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs features2d flann)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs features2d flann calib3d)
 find_package(Ceres REQUIRED)
 find_package(SQLite3 REQUIRED)
 find_package(JPEG REQUIRED)  # libjpeg itself, to see the corruption warnings OpenCV hides

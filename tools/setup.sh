@@ -11,7 +11,7 @@ packages=(
   build-essential cmake pkg-config ca-certificates curl
   libdnnl-dev                 # GEMM (oneDNN sgemm): see README "Dependencies"
   libeigen3-dev               # small linear algebra, geometry
-  libopencv-dev               # image decoding, SIFT for refinement
+  libopencv-dev               # image decoding, SIFT and resection for refinement
   libjpeg-dev                 # JPEG stream check (corrupt data OpenCV decodes as grey blocks)
   libceres-dev                # bundle adjustment
   libflann-dev                # k-d trees (evaluation, matching)

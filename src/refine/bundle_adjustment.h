@@ -79,13 +79,13 @@ BundleAdjustmentSummary BundleAdjust(const BundleAdjustmentOptions& options,
                                      const AdjustmentPriors* priors = nullptr,
                                      const std::set<colmap::camera_t>& constant_intrinsics = {});
 
-// Reprojection errors of all observations of rec's points with tracks of >= 2 observations.
 // The points a thinned solve adjusts (BundleAdjustmentOptions::thin_observations_per_image):
 // tracks of two or more, longest first, each taken while one of its images has fewer than
 // `per_image` observations taken; every image keeps min(per_image, its own) of them.
 std::unordered_set<colmap::point3D_t> ChooseSolvePoints(const colmap::Reconstruction& rec,
                                                         int per_image);
 
+// Reprojection errors of all observations of rec's points with tracks of >= 2 observations.
 struct ReprojectionStats {
   int num_observations = 0;
   double rms_px = 0;

@@ -70,6 +70,16 @@ void TriangulationOptions::Check() const {
   GTH_CHECK_OPTION(adaptive_factor >= 0, "triangulation.adaptive_factor", adaptive_factor);
 }
 
+void ResectionOptions::Check() const {
+  GTH_CHECK_OPTION(max_error_px > 0, "resection.max_error_px", max_error_px);
+  GTH_CHECK_OPTION(min_inliers >= 4, "resection.min_inliers", min_inliers);
+  GTH_CHECK_OPTION(min_inlier_ratio >= 0 && min_inlier_ratio <= 1, "resection.min_inlier_ratio",
+                   min_inlier_ratio);
+  GTH_CHECK_OPTION(num_iterations > 0, "resection.num_iterations", num_iterations);
+  GTH_CHECK_OPTION(max_rotation_change_deg > 0, "resection.max_rotation_change_deg",
+                   max_rotation_change_deg);
+}
+
 const char* LossTypeName(LossType type) {
   switch (type) {
     case LossType::kHuber:
@@ -189,6 +199,7 @@ void RefineOptions::Check() const {
   priors.Check();
   acceptance.Check();
   guided_matching.Check();
+  resection.Check();
   GTH_CHECK_OPTION(radial_min_gain >= 0 && radial_min_gain < 1, "radial_min_gain",
                    radial_min_gain);
   GTH_CHECK_OPTION(radial_max_focal_change > 0, "radial_max_focal_change",

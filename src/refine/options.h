@@ -99,6 +99,23 @@ struct TriangulationOptions {
   void Check() const;
 };
 
+// Resection of a frame that an adjustment left without enough inlier observations (a first
+// adjustment from poses degrees off removes the observations of the frames it has not turned
+// yet): its pose estimated again from its first verified matches to the points the adjusted
+// frames see (P3P RANSAC, then Levenberg-Marquardt on the inliers). It takes part again when at
+// least `min_inliers` correspondences, and `min_inlier_ratio` of them, are within
+// `max_error_px`, and the pose turned by at most `max_rotation_change_deg` from its prior; the
+// acceptance (AcceptanceOptions) still judges it at the end.
+struct ResectionOptions {
+  bool enabled = true;
+  double max_error_px = 4.0;              // > 0
+  int min_inliers = 20;                   // >= 4 (as AcceptanceOptions::min_observations)
+  double min_inlier_ratio = 0.25;         // [0, 1]
+  int num_iterations = 1000;              // RANSAC draws, > 0
+  double max_rotation_change_deg = 20;    // > 0
+  void Check() const;
+};
+
 enum class LossType { kTrivial, kHuber, kCauchy };
 // "trivial", "huber", "cauchy"; ParseLossType throws gth::Error for anything else.
 const char* LossTypeName(LossType type);
@@ -234,6 +251,7 @@ struct RefineOptions {
   PriorOptions priors;
   AcceptanceOptions acceptance;
   GuidedMatchingOptions guided_matching;
+  ResectionOptions resection;
 
   CameraSharing camera_sharing = CameraSharing::kAuto;
   // A PINHOLE camera whose fx and fy differ by at most this fraction (a feed-forward model's:

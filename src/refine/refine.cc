@@ -21,6 +21,7 @@
 #include "refine/guided_matching.h"
 #include "refine/matching.h"
 #include "refine/pairs.h"
+#include "refine/resection.h"
 #include "refine/tracks.h"
 #include "refine/verification.h"
 
@@ -156,12 +157,17 @@ std::map<image_t, int> AnchoredObservations(const colmap::Reconstruction& rec) {
 }
 
 // How the initial model lies in the refined one, from the frames in `images`: the similarity of
-// their camera centres, and the world rotation W that best carries their orientations
-// (R_refined ~ R_initial W^T, the chordal mean). A frame carried by W keeps its orientation
-// relative to the others' (its rotation error on the orientations' own alignment); the centres'
-// rotation differs from W by what the initial errors average to (0.2 to 3.8 deg on the bench).
+// their camera centres, the affine map of the centres that carries them (a feed-forward model
+// squashes or stretches a scene as a whole), and the world rotation W that best carries their
+// orientations (R_refined ~ R_initial W^T, the chordal mean). A frame carried by W keeps its
+// orientation relative to the others' (its rotation error on the orientations' own alignment);
+// the centres' rotation differs from W by what the initial errors average to (0.2 to 3.8 deg on
+// the bench, more under a drift).
 struct InitialInRefined {
   Sim3d centers;  // identity when the centres do not determine one
+  // centre -> linear * centre + offset; the similarity where the centres determine no more.
+  Eigen::Matrix3d linear = Eigen::Matrix3d::Identity();
+  Eigen::Vector3d offset = Eigen::Vector3d::Zero();
   Eigen::Matrix3d orientation = Eigen::Matrix3d::Identity();
 
   // The initial pose carried into the refined model.
@@ -169,10 +175,37 @@ struct InitialInRefined {
     colmap::Rigid3d pose;
     pose.rotation =
         Eigen::Quaterniond(initial.rotation.toRotationMatrix() * orientation.transpose());
-    pose.translation = -(pose.rotation * (centers * CameraCenter(initial)));
+    pose.translation = -(pose.rotation * (linear * CameraCenter(initial) + offset));
     return pose;
   }
 };
+
+// The affine map dst ~ A src + b, A drawn towards the similarity's linear part (ridge): along an
+// axis where the source centres have under about a hundredth of their scatter (a ring's normal)
+// the map is the similarity's, since the centres do not determine it.
+void FitAffine(const std::vector<Eigen::Vector3d>& src,
+               const std::vector<Eigen::Vector3d>& dst,
+               InitialInRefined* placement) {
+  const Sim3d& sim = placement->centers;
+  placement->linear = sim.scale * sim.rotation;
+  placement->offset = sim.translation;
+  if (src.size() < 4) return;
+  Eigen::Vector3d src_mean = Eigen::Vector3d::Zero(), dst_mean = Eigen::Vector3d::Zero();
+  for (size_t i = 0; i < src.size(); ++i) {
+    src_mean += src[i] / src.size();
+    dst_mean += dst[i] / src.size();
+  }
+  Eigen::Matrix3d cross = Eigen::Matrix3d::Zero(), scatter = Eigen::Matrix3d::Zero();
+  for (size_t i = 0; i < src.size(); ++i) {
+    cross += (dst[i] - dst_mean) * (src[i] - src_mean).transpose();
+    scatter += (src[i] - src_mean) * (src[i] - src_mean).transpose();
+  }
+  const double ridge = 0.01 * scatter.trace();
+  if (!(ridge > 0)) return;
+  placement->linear = (cross + ridge * placement->linear) *
+                      (scatter + ridge * Eigen::Matrix3d::Identity()).inverse();
+  placement->offset = dst_mean - placement->linear * src_mean;
+}
 
 InitialInRefined InitialToRefined(const std::map<image_t, colmap::Rigid3d>& initial,
                                   const colmap::Reconstruction& rec,
@@ -188,6 +221,7 @@ InitialInRefined InitialToRefined(const std::map<image_t, colmap::Rigid3d>& init
   }
   InitialInRefined placement;
   placement.centers = EstimateSim3Umeyama(src, dst).value_or(Sim3d());
+  FitAffine(src, dst, &placement);
   if (!images.empty()) placement.orientation = NearestRotation(sum);
   return placement;
 }
@@ -502,6 +536,51 @@ void TriangulateAndAdjust(const RefineOptions& options,
   }
 }
 
+// The priors on the initial poses re-centred on the adjusted model: each initial pose carried by
+// how the initial model lies in it (InitialToRefined over the accepted frames: the orientations by
+// their best rotation, the centres by their affine map, each fitted on its own). Where the initial
+// errors are structured, the initial orientations as a whole are turned against the initial
+// centres (a drift: by degrees) and the centres squashed; priors on both at once pull the adjusted
+// orientations and centres apart by that much, a bend that the tracks of an object-centric scene
+// hardly resist (lego with a drift to 8 degrees: its well-matched frames 1.0 degree off instead of
+// 0.3). Known poses keep theirs (they are the frame).
+void RecentrePriors(RefineRun* run) {
+  const std::set<image_t> accepted = run->Accepted();
+  if (accepted.size() < 3) return;
+  const InitialInRefined placement = InitialToRefined(run->initial_poses, *run->rec, accepted);
+  for (auto& [id, prior] : run->priors.cam_from_world) {
+    if (!run->priors.pose_sigmas.count(id)) prior = placement.Carry(run->initial_poses.at(id));
+  }
+}
+
+// The frames left out for too few inlier observations, resected (ResectionOptions) from their
+// first verified matches to the adjusted points; those that pass take part again from that pose.
+void Resect(const ResectionOptions& options, const Correspondences& c, RefineRun* run) {
+  if (!options.enabled) return;
+  for (auto it = run->excluded.begin(); it != run->excluded.end();) {
+    FrameReport* frame = run->frames.at(*it);
+    const Resection resection =
+        frame->status == FrameStatus::kFewMatches
+            ? ResectImage(options, *it, run->priors.cam_from_world.at(*it), c.verified, c.features,
+                          *run->rec)
+            : Resection();
+    if (!resection.ok) {
+      ++it;
+      continue;
+    }
+    GTH_LOG(kInfo) << "refine: image " << *it << " '" << frame->name << "' resected: "
+                   << resection.num_inliers << " of " << resection.num_correspondences
+                   << " matches to points within " << options.max_error_px << " px, turned "
+                   << resection.rotation_change_deg << " deg from its prior; it takes part again";
+    run->rec->images.at(*it).cam_from_world = resection.cam_from_world;
+    frame->status = FrameStatus::kOk;
+    frame->reason.clear();
+    frame->resected = true;
+    ++run->report.num_frames_resected;
+    it = run->excluded.erase(it);
+  }
+}
+
 // The first matches verified again against the adjusted poses (without RANSAC, see
 // RefineOptions::num_retriangulation_rounds), their tracks triangulated and adjusted, until a
 // round turns no camera by more than retriangulation_min_change_deg. The first tracks hold the
@@ -515,6 +594,8 @@ void VerifyAgainInAdjustedGeometry(const RefineOptions& options,
   reverification.ransac = false;
   for (int round = 0; round < options.num_retriangulation_rounds && !rec.points3D.empty();
        ++round) {
+    RecentrePriors(run);
+    Resect(options.resection, *c, run);
     std::map<image_t, Eigen::Matrix3d> before;
     for (const auto& [id, image] : rec.images) {
       if (!run->excluded.count(id)) before[id] = image.cam_from_world.rotation.toRotationMatrix();

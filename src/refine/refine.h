@@ -52,6 +52,8 @@ struct FrameReport {
   FrameStatus status = FrameStatus::kOk;
   bool prior_held_pose = false;  // status != kOk: the pose is the prior, not adjusted
   std::string reason;            // why, in words (empty when adjusted)
+  // Left out by an adjustment for too few inlier observations and resected (ResectionOptions).
+  bool resected = false;
   int num_features = 0;
   int num_pairs = 0;  // selected pairs with this image
   int num_verified_pairs = 0;
@@ -84,6 +86,7 @@ struct RefineReport {
   std::vector<FrameReport> frames;  // by image id
   int num_images = 0;
   int num_frames_ok = 0;
+  int num_frames_resected = 0;  // frames that took part again after a resection
   int num_pairs_selected = 0;
   int num_pairs_matched = 0;  // with >= matching.min_num_matches raw matches
   int num_pairs_verified = 0;

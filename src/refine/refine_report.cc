@@ -74,6 +74,7 @@ json FrameJson(const FrameReport& f) {
           {"status", FrameStatusName(f.status)},
           {"prior_held_pose", f.prior_held_pose},
           {"reason", f.reason},
+          {"resected", f.resected},
           {"num_features", f.num_features},
           {"num_pairs", f.num_pairs},
           {"num_verified_pairs", f.num_verified_pairs},
@@ -92,6 +93,7 @@ std::string RefineReport::ToJson() const {
   json j;
   j["num_images"] = num_images;
   j["num_frames_ok"] = num_frames_ok;
+  j["num_frames_resected"] = num_frames_resected;
   j["num_pairs_selected"] = num_pairs_selected;
   j["num_pairs_matched"] = num_pairs_matched;
   j["num_pairs_verified"] = num_pairs_verified;
@@ -164,7 +166,9 @@ std::string RefineReport::Summary() const {
   std::ostringstream out;
   out << std::fixed << std::setprecision(3);
   out << "refine: " << num_frames_ok << "/" << num_images << " frames refined, " << num_points
-      << " points, " << num_observations << " observations\n";
+      << " points, " << num_observations << " observations";
+  if (num_frames_resected > 0) out << " (" << num_frames_resected << " frames resected)";
+  out << "\n";
   out << "refine: pairs " << num_pairs_selected << " selected, " << num_pairs_verified
       << " verified (" << num_pairs_initial_pose << " initial pose, " << num_pairs_refined_pose
       << " re-estimated pose, " << num_pairs_ransac << " RANSAC), " << num_pairs_guided

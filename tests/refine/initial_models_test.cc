@@ -5,14 +5,18 @@
 // scale (RMS distance of the centres from their centroid), in random directions. Refined with the
 // defaults (priors, shared camera, acceptance), then compared with the ground truth after the
 // rotation that best aligns the orientations (gauge-free) and after Sim(3) alignments of the
-// camera centres (all of them, the adjusted frames'). Asserted: no frame ends more than 0.1 degree
-// worse than it started on the orientation alignment; --fixed-focal with the exact focal as good
-// as the free focal; temple's mean error (all centres) and focal; lego's well-matched frames
-// within 0.5 degree (orientation alignment of the adjusted frames).
+// camera centres (all of them, the adjusted frames'). The errors may be structured as a
+// feed-forward model makes them (synth::InitialModelError: a drift along the sequence, the centres
+// squashed, the focal biased). Asserted: no frame ends more than 0.1 degree worse than it started
+// on the orientation alignment; --fixed-focal with the exact focal as good as the free focal;
+// temple's mean error (all centres) and focal; lego's well-matched frames within 0.5 degree
+// (orientation alignment of the adjusted frames), its focal within 2%, and under structured
+// errors its mean within 1 degree.
 //
 // Environment: GTH_REFINE_SCENES (default "templeSparseRing lego dinoSparseRing"),
-// GTH_REFINE_CASES (default the CI subset; "r:c:f" = rotation degrees, centre percent, focal
-// percent), GTH_REFINE_SEEDS (default "1"), GTH_REFINE_COLMAP=1 adds COLMAP's runs on the same
+// GTH_REFINE_CASES (default the CI subset "5:6:0 1:2:-8:8:15"; "r:c:f" = rotation degrees, centre percent, focal
+// percent; "r:c:f:d:s" adds a drift to d degrees at the last frame and the centres squashed by s
+// percent along their thinnest axis, synth::InitialModelError), GTH_REFINE_SEEDS (default "1"), GTH_REFINE_COLMAP=1 adds COLMAP's runs on the same
 // initial models, GTH_REFINE_MAPPER=1 adds `colmap mapper` on the refinement's database and COLMAP
 // from scratch, GTH_REFINE_BENCH_OUT=<file> writes the table as Markdown.
 #include <gtest/gtest.h>
@@ -23,6 +27,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <map>
+#include <optional>
 #include <set>
 #include <sstream>
 
@@ -43,22 +48,12 @@ namespace {
 
 namespace fs = std::filesystem;
 
-struct Case {
-  double rotation_deg = 0, center_percent = 0, focal_percent = 0;
-  std::string Name() const {
-    char s[64];
-    std::snprintf(s, sizeof(s), "%g deg, %g%%, focal %+g%%", rotation_deg, center_percent,
-                  focal_percent);
-    return s;
-  }
-};
+using Case = synth::InitialModelError;
 
 Case ParseCase(const std::string& word) {
-  Case c;
-  GTH_CHECK(std::sscanf(word.c_str(), "%lf:%lf:%lf", &c.rotation_deg, &c.center_percent,
-                        &c.focal_percent) == 3)
-      << word;
-  return c;
+  const std::optional<Case> c = synth::ParseInitialModelError(word);
+  GTH_CHECK(c.has_value()) << "GTH_REFINE_CASES: '" << word << "' is not r:c:f or r:c:f:d:s";
+  return *c;
 }
 
 // Mean over images of their camera's focal length (any model refinement supports).
@@ -72,7 +67,7 @@ double MeanFocal(const colmap::Reconstruction& rec) {
 
 // The ground truth as a feed-forward model would give it (see the file comment).
 colmap::Reconstruction MakeInitialModel(const colmap::Reconstruction& gt, const Case& c, uint64_t seed) {
-  return synth::MakeInitialModel(gt, MeanFocal(gt), {c.rotation_deg, c.center_percent, c.focal_percent}, seed);
+  return synth::MakeInitialModel(gt, MeanFocal(gt), c, seed);
 }
 
 struct Row {
@@ -339,8 +334,11 @@ std::map<std::string, double> ByName(const testing::PoseErrors& errors,
   return values;
 }
 
-// "Enough verified matches" for the per-frame figure on lego: the frames whose initial matching
-// verified at least this many inliers over their pairs.
+// "Well matched" for the per-frame figure on lego: the frames whose initial matching verified at
+// least this many inliers over their pairs and that the refinement adjusted. A held frame keeps
+// its initial error by design, whatever its matches (lego's r_64 has 153 verified matches but
+// 19 observations on points two other frames see, and is held under a squash of the scene); the
+// never-worse check covers it.
 constexpr int kStrongFrameMatches = 150;
 
 TEST(InitialModels, RefinementNeverMakesAFrameWorse) {
@@ -350,7 +348,7 @@ TEST(InitialModels, RefinementNeverMakesAFrameWorse) {
   SetLogLevel(std::getenv("GTH_REFINE_VERBOSE") ? LogLevel::kInfo : LogLevel::kWarning);
   std::vector<Row> rows;
   for (const std::string& scene : testing::EnvWords("GTH_REFINE_SCENES", "templeSparseRing lego dinoSparseRing")) {
-    for (const std::string& word : testing::EnvWords("GTH_REFINE_CASES", "5:6:0")) {
+    for (const std::string& word : testing::EnvWords("GTH_REFINE_CASES", "5:6:0 1:2:-8:8:15")) {
       const Case c = ParseCase(word);
       for (const std::string& seed_word : testing::EnvWords("GTH_REFINE_SEEDS", "1")) {
         const uint64_t seed = std::stoull(seed_word);
@@ -384,7 +382,8 @@ TEST(InitialModels, RefinementNeverMakesAFrameWorse) {
         const Measure& orientations_of_adjusted = measures[1];
         int strong = 0;
         for (const auto& [name, f] : frame_of) {
-          const bool is_strong = f->num_verified_matches >= kStrongFrameMatches;
+          const bool is_strong =
+              f->num_verified_matches >= kStrongFrameMatches && f->status == FrameStatus::kOk;
           strong += is_strong;
           std::string line = "  " + name;
           for (Measure& m : measures) {
@@ -407,16 +406,22 @@ TEST(InitialModels, RefinementNeverMakesAFrameWorse) {
                         f->num_anchored_observations, f->num_verified_matches);
           }
         }
-        // --fixed-focal with the exact focal: no frame worse than before either, and at least as
-        // good as the free focal on every scene (to 0.02 deg, aligned on the orientations).
+        // --fixed-focal with the exact focal: no frame worse than before either, and, where the
+        // errors are independent, at least as good as the free focal on every scene (to 0.02 deg,
+        // aligned on the orientations). A squashed scene is not: a free focal takes up part of the
+        // squash that the held focal leaves in the poses (lego 1:2:0:0:15 seed 2: 0.290 against
+        // 0.261 deg mean).
+        const bool structured = c.drift_deg != 0 || c.squash_percent != 0;
         if (exact_focal) {
           for (const auto& e : runs.fixed_focal.errors.per_image) {
             EXPECT_LE(e.rotation_aligned_deg, orientations.before.at(e.name) + 0.1)
                 << what << " --fixed-focal: " << e.name;
           }
-          EXPECT_LE(runs.fixed_focal.errors.mean_rotation_aligned_deg,
-                    runs.refined.errors.mean_rotation_aligned_deg + 0.02)
-              << what << " --fixed-focal";
+          if (!structured) {
+            EXPECT_LE(runs.fixed_focal.errors.mean_rotation_aligned_deg,
+                      runs.refined.errors.mean_rotation_aligned_deg + 0.02)
+                << what << " --fixed-focal";
+          }
         }
         if (scene == "templeSparseRing") {
           EXPECT_LE(runs.refined.errors.mean_rotation_deg, 0.85) << what;
@@ -432,7 +437,7 @@ TEST(InitialModels, RefinementNeverMakesAFrameWorse) {
         // target for them on lego, 0.5 degrees, on the alignment of the frames refinement adjusted
         // (the held ones keep the initial model's errors, which would turn any fit through them).
         std::string line = what + ": " + std::to_string(strong) +
-                           " frames with >= " + std::to_string(kStrongFrameMatches) +
+                           " adjusted frames with >= " + std::to_string(kStrongFrameMatches) +
                            " verified matches, at most";
         for (const Measure& m : measures) {
           char cell[96];
@@ -445,6 +450,13 @@ TEST(InitialModels, RefinementNeverMakesAFrameWorse) {
         runs.refined.strong_max_deg = orientations_of_adjusted.strong_max;
         if (scene == "lego") {
           EXPECT_LE(orientations_of_adjusted.strong_max, 0.5) << what;
+          EXPECT_LE(std::abs(runs.refined.focal_error_percent), 2.0) << what;
+          // Under structured errors with little per-frame noise the held frames keep little error:
+          // the mean is held to 1 degree there (independent errors of 8 degrees stay in the three or
+          // four held frames, 1.2 to 1.5 degrees of mean).
+          if (structured && c.rotation_deg <= 2) {
+            EXPECT_LE(runs.refined.errors.mean_rotation_aligned_deg, 1.0) << what;
+          }
         }
         std::printf("%s: %s\n", what.c_str(), runs.report.Summary().c_str());
         line = what + ": frames more than 0.1 deg worse than they started:";

@@ -14,12 +14,14 @@
 #include "colmap_plugin/reconstruction_io.h"
 #include "core/check.h"
 #include "core/fs.h"
+#include "core/geometry.h"
 #include "core/timer.h"
 #include "refine/camera_models.h"
 #include "refine/features.h"
 #include "refine/guided_matching.h"
 #include "refine/matching.h"
 #include "refine/pairs.h"
+#include "refine/resection.h"
 #include "refine/tracks.h"
 #include "refine/triangulation.h"
 #include "refine/verification.h"
@@ -291,6 +293,80 @@ TEST_F(RingScene, AFrameShowingAnotherViewIsHeldAtItsPriorPose) {
   others.images.erase(5);
   EXPECT_LT(testing::ComparePoses(others, *gt_).max_rotation_deg, 0.1);
   EXPECT_TRUE(colmap::ValidateReconstruction(rec).empty());
+}
+
+// Resection from the true points: an image whose observations were removed is placed again from
+// its verified matches to the others' points, from a prior 10 degrees off; with a tighter bound
+// on the change, or more inliers asked than there are, it is refused and keeps the prior.
+TEST_F(RingScene, ResectionPlacesAFrameFromItsMatchesToThePoints) {
+  SixViews six = MakeSixViews();
+  const image_t id = 3;
+  const colmap::Rigid3d truth = six.rec.images.at(id).cam_from_world;
+  RemoveImageObservations(id, &six.rec);
+  colmap::Rigid3d prior = truth;
+  prior.rotation = Eigen::Quaterniond(Eigen::AngleAxisd(10 * M_PI / 180, Eigen::Vector3d(1, 2, 3).normalized())) *
+                   truth.rotation;
+  prior.translation = -(prior.rotation * CameraCenter(truth));
+  ResectionOptions options;
+  const Resection r = ResectImage(options, id, prior, six.verified, six.features, six.rec);
+  std::printf("resection: %d of %d correspondences, turned %.3f deg\n", r.num_inliers,
+              r.num_correspondences, r.rotation_change_deg);
+  ASSERT_TRUE(r.ok);
+  EXPECT_GT(r.num_inliers, 100);
+  EXPECT_GE(r.num_inliers, 0.9 * r.num_correspondences);  // true matches, true points
+  EXPECT_NEAR(r.rotation_change_deg, 10, 0.05);
+  EXPECT_LT(RotationAngleDeg(r.cam_from_world.rotation.toRotationMatrix() *
+                             truth.rotation.toRotationMatrix().transpose()),
+            0.05);
+  EXPECT_LT((CameraCenter(r.cam_from_world) - CameraCenter(truth)).norm(),
+            0.002 * testing::MedianBaseline(*gt_));
+  options.max_rotation_change_deg = 5;
+  const Resection bounded = ResectImage(options, id, prior, six.verified, six.features, six.rec);
+  EXPECT_FALSE(bounded.ok);
+  EXPECT_EQ(bounded.cam_from_world.rotation.coeffs(), prior.rotation.coeffs());
+  options = ResectionOptions();
+  options.min_inliers = r.num_correspondences + 1;
+  EXPECT_FALSE(ResectImage(options, id, prior, six.verified, six.features, six.rec).ok);
+  options.min_inliers = 2;
+  EXPECT_THROW(ResectImage(options, id, prior, six.verified, six.features, six.rec), Error);
+}
+
+// A frame whose initial pose is far worse than the others' loses its observations to the first
+// triangulation and adjustment; resected in the adjusted geometry it is refined like the others.
+// Without the resection it is held at its prior pose.
+TEST_F(RingScene, AFrameLeftOutByTheFirstAdjustmentIsResected) {
+  colmap::Reconstruction initial = *gt_;
+  synth::PerturbPoses(2.0, 0.05 * testing::MedianBaseline(*gt_), 9, &initial);
+  colmap::Image& far = initial.images.at(7);
+  const Eigen::Vector3d centre = CameraCenter(far.cam_from_world);
+  far.cam_from_world.rotation =
+      Eigen::Quaterniond(Eigen::AngleAxisd(10 * M_PI / 180, Eigen::Vector3d(0, 1, 0.3).normalized())) *
+      far.cam_from_world.rotation;
+  const Eigen::Vector3d moved = centre + testing::MedianBaseline(*gt_) * Eigen::Vector3d(0.6, 0, 0.8);
+  far.cam_from_world.translation = -(far.cam_from_world.rotation * moved);
+  auto run = [&](bool resection, RefineReport* report) {
+    colmap::Reconstruction rec = initial;
+    RefineOptions options;
+    options.resection.enabled = resection;
+    *report = RefineReconstruction(options, dir_->path().string(), &rec);
+    std::printf("resection %s: %s", resection ? "on" : "off", report->Summary().c_str());
+    return testing::ComparePoses(rec, *gt_);
+  };
+  RefineReport without, with;
+  const testing::PoseErrors off = run(false, &without);
+  const testing::PoseErrors on = run(true, &with);
+  const FrameReport& held = without.frames.at(6);
+  ASSERT_EQ(held.image_id, 7u);
+  EXPECT_EQ(held.status, FrameStatus::kFewMatches) << held.reason;
+  EXPECT_GT(off.max_rotation_deg, 5.0);
+  const FrameReport& resected = with.frames.at(6);
+  EXPECT_EQ(resected.status, FrameStatus::kOk) << resected.reason;
+  EXPECT_TRUE(resected.resected);
+  EXPECT_EQ(with.num_frames_resected, 1);
+  EXPECT_EQ(with.num_frames_ok, 16);
+  EXPECT_GT(resected.num_observations, 100);
+  EXPECT_LT(on.max_rotation_deg, 0.1);
+  EXPECT_EQ(nlohmann::json::parse(with.ToJson())["num_frames_resected"], 1);
 }
 
 TEST(RefineRadial, TheRuleAddsDistortionWhenTheImagesHaveIt) {

@@ -4,6 +4,8 @@
 // model that our reader and COLMAP's model_analyzer read, and the exit status of a failure.
 #include <gtest/gtest.h>
 
+#include <Eigen/Eigenvalues>
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -262,6 +264,56 @@ TEST_F(GthSynth, TheInitialModelHasTheErrorsAskedFor) {
   std::string log;
   EXPECT_EQ(RunSynth(Args(Path("bad"), kSeed) + " --initial 4:8", &log), 2);
   EXPECT_NE(log.find("--initial"), std::string::npos) << log;
+  EXPECT_FALSE(fs::exists(Path("bad")));
+}
+
+// --initial R:C:F:D:S: the structured errors, each from its definition. With no per-frame error,
+// frame i of n is turned by exactly D * i / (n - 1) degrees (the drift), and each centre keeps
+// its offset from the centroid except along the true centres' thinnest axis, shortened by S%.
+TEST_F(GthSynth, TheInitialModelDriftsAndSquashesAsAskedFor) {
+  const fs::path d = Path("structured");
+  ASSERT_EQ(RunSynth(Args(d, kSeed) + " --no-depth --initial 0:0:-8:8:15"), 0);
+  const colmap::Reconstruction gt = colmap::ReadReconstruction((d / "gt").string());
+  const colmap::Reconstruction initial = colmap::ReadReconstruction((d / "initial").string());
+  ASSERT_EQ(initial.images.size(), static_cast<size_t>(kFrames));
+  auto centre = [](const colmap::Rigid3d& p) { return Eigen::Vector3d(-(p.rotation.inverse() * p.translation)); };
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (const auto& [id, image] : gt.images) mean += centre(image.cam_from_world) / kFrames;
+  Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
+  for (const auto& [id, image] : gt.images) {
+    const Eigen::Vector3d v = centre(image.cam_from_world) - mean;
+    scatter += v * v.transpose();
+  }
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> axes(scatter);
+  const double scale = SceneScale(gt);
+  int i = 0;
+  std::vector<Eigen::Vector3d> axes_of_turn;
+  for (const auto& [id, image] : initial.images) {
+    const colmap::Image& truth = gt.images.at(id);
+    const double angle =
+        truth.cam_from_world.rotation.angularDistance(image.cam_from_world.rotation) * 180 / M_PI;
+    EXPECT_NEAR(angle, 8.0 * i / (kFrames - 1), 1e-6) << image.name;
+    const Eigen::Vector3d before = axes.eigenvectors().transpose() * (centre(truth.cam_from_world) - mean);
+    const Eigen::Vector3d after = axes.eigenvectors().transpose() * (centre(image.cam_from_world) - mean);
+    EXPECT_NEAR(after(0), 0.85 * before(0), 1e-9 * scale) << image.name;
+    EXPECT_NEAR(after(1), before(1), 1e-9 * scale) << image.name;
+    EXPECT_NEAR(after(2), before(2), 1e-9 * scale) << image.name;
+    // The world's turn: R_initial = R_true * W^-1, its axis in the world.
+    const Eigen::AngleAxisd turn(image.cam_from_world.rotation.inverse() * truth.cam_from_world.rotation);
+    if (i > 0) axes_of_turn.push_back(turn.axis());
+    EXPECT_NEAR(initial.cameras.at(image.camera_id).params[0],
+                0.92 * gt.cameras.begin()->second.params[0], 1e-9 * kWidth);
+    ++i;
+  }
+  // The axis turns smoothly, by 90 degrees from the first turned frame's to the last's (in the
+  // limit; the first turned frame is already 1/11 of the way).
+  const double total = std::acos(std::clamp(axes_of_turn.front().dot(axes_of_turn.back()), -1.0, 1.0)) * 180 / M_PI;
+  EXPECT_NEAR(total, 90.0 * (kFrames - 2) / (kFrames - 1), 1e-6);
+  std::string log;
+  for (const char* bad : {"1:2:3:4", "1:2:3:4:5:6", "1:2:x", "1:2:3:"}) {
+    EXPECT_EQ(RunSynth(Args(Path("bad"), kSeed) + " --initial " + bad, &log), 2) << bad;
+    EXPECT_NE(log.find("R:C:F:D:S"), std::string::npos) << log;
+  }
   EXPECT_FALSE(fs::exists(Path("bad")));
 }
 

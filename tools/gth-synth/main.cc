@@ -40,19 +40,10 @@ struct Args {
   gth::synth::SynthOptions options;
   std::string trajectory = "orbit";
   bool no_depth = false;
-  std::string initial;  // R:C:F
+  std::string initial;  // R:C:F[:D:S]
   int threads = 0;
   bool quiet = false;
 };
-
-// --initial R:C:F (degrees, centre %, focal %); nullopt when it is not three numbers.
-std::optional<gth::synth::InitialModelError> ParseInitial(const std::string& text) {
-  gth::synth::InitialModelError e;
-  char rest = 0;
-  if (std::sscanf(text.c_str(), "%lf:%lf:%lf%c", &e.rotation_deg, &e.center_percent, &e.focal_percent, &rest) != 3)
-    return std::nullopt;
-  return e;
-}
 
 void AddOptions(CLI::App* app, Args* a) {
   gth::synth::SynthOptions& o = a->options;
@@ -85,13 +76,17 @@ void AddOptions(CLI::App* app, Args* a) {
   app->add_option("--initial", a->initial,
                   "Also write DIR/initial: the truth as a feed-forward model gives it, for refinement "
                   "benchmarks: every rotation turned by exactly R degrees, every centre moved by C% of "
-                  "the scene scale, the focal off by F% (R:C:F, e.g. 5:6:0)")
+                  "the scene scale, the focal off by F% (R:C:F, e.g. 5:6:0); R:C:F:D:S adds a drift "
+                  "growing to D degrees at the last frame and the centres squashed by S% along their "
+                  "thinnest axis (e.g. 1:2:-8:8:15)")
       ->check(CLI::Validator(
           [](std::string& text) {
-            return ParseInitial(text) ? std::string()
-                                      : "expected R:C:F (degrees, centre %, focal %), not '" + text + "'";
+            return gth::synth::ParseInitialModelError(text)
+                       ? std::string()
+                       : "expected R:C:F or R:C:F:D:S (degrees, centre %, focal %, drift degrees, squash %), not '" +
+                             text + "'";
           },
-          "R:C:F"));
+          "R:C:F[:D:S]"));
   app->add_option("--threads", a->threads, "Worker threads (default: all cores)")
       ->check(gth::tools::kPositiveInteger);
   app->add_flag("--quiet", a->quiet, "No progress or summary on stderr (errors only)");
@@ -111,7 +106,7 @@ int main(int argc, char** argv) {
     gth::synth::SynthOptions& o = a.options;
     o.trajectory = *gth::synth::TrajectoryFromName(a.trajectory);  // checked by the parser
     o.depth = !a.no_depth;
-    if (!a.initial.empty()) o.initial = ParseInitial(a.initial);  // checked by the parser
+    if (!a.initial.empty()) o.initial = gth::synth::ParseInitialModelError(a.initial);  // checked by the parser
     const gth::synth::SynthSummary s = gth::synth::GenerateSequence(o);
     if (!a.quiet) {
       std::fprintf(stderr,
