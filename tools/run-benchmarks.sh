@@ -4,9 +4,11 @@
 # it), the whole model in float32 and bf16 on 1, 2, 4, ... threads up to every core of the
 # machine (the thread sweep), with --with-s100 the full-width N=100 streamed runs in float32 and
 # bf16 (seconds per frame and memory), and with --avx2 the AVX2 flavour: a build for x86-64-v3
-# (build-avx2/, made or brought up to date first) run with oneDNN held to AVX2, against the official PyTorch
-# model held to AVX2 (ATEN_CPU_CAPABILITY=avx2) when GTH_PYTORCH_VGGT names a checkout of the
-# official repository and python3 has torch: the same figure taken the same way on any CPU.
+# (build-avx2/, made or brought up to date first) run with oneDNN held to AVX2, against VGGT-1B in
+# PyTorch held to AVX2 (ATEN_CPU_CAPABILITY=avx2, python3-torch): the official model when
+# GTH_PYTORCH_VGGT names a checkout of the official repository, else our PyTorch port
+# (tools/pytorch_vggt.py), checked against the official outputs of the parity fixtures first:
+# the same figure taken the same way on any CPU.
 # Writes one log per bench to OUT_DIR (default bench-results/). About 12 minutes on the 2-core
 # reference machine, another 40 with --with-s100.
 set -euo pipefail
@@ -17,7 +19,7 @@ for arg in "$@"; do
   case "$arg" in
     --with-s100) with_s100=1 ;;
     --avx2) avx2=1 ;;
-    -h|--help) sed -n 2,11p "$0" | sed 's/^# \{0,1\}//'; echo "usage: $0 [OUT_DIR] [--with-s100] [--avx2]"; exit 0 ;;
+    -h|--help) sed -n 2,13p "$0" | sed 's/^# \{0,1\}//'; echo "usage: $0 [OUT_DIR] [--with-s100] [--avx2]"; exit 0 ;;
     -*) echo "run-benchmarks: unknown option $arg (see --help)" >&2; exit 2 ;;
     *) out="$arg" ;;
   esac
@@ -65,19 +67,42 @@ if [[ "$avx2" == 1 ]]; then
   cmake --build "$root/build-avx2" -j "$(nproc)" --target gth-bench >> "$out/avx2_build.txt"
   bench="$avx2_bench" ONEDNN_MAX_CPU_ISA=AVX2 run vggt_f32_avx2_build Haswell vggt --frames 1
   ours="$(awk '$2 == "total" {print $3}' "$out/vggt_f32_avx2_build.txt")"
-  if [[ -n "${GTH_PYTORCH_VGGT:-}" ]]; then
-    echo "== pytorch (ATEN_CPU_CAPABILITY=avx2, 2 threads)" >&2
-    if ATEN_CPU_CAPABILITY=avx2 python3 "$root/tools/bench-pytorch-vggt.py" "$GTH_PYTORCH_VGGT" --frames 1 --threads 2 \
-        > "$out/pytorch_avx2.txt" 2>&1; then
-      theirs="$(sed -n 's/.*seconds=\([0-9.]*\).*/\1/p' "$out/pytorch_avx2.txt")"
-      echo "AVX2: ours ${ours} s, PyTorch ${theirs} s: $(awk -v a="$theirs" -v b="$ours" 'BEGIN {printf "%.1fx", a / b}')" \
-        | tee "$out/avx2_summary.txt" >&2
-    else
-      echo "AVX2: ours ${ours} s; PyTorch not run: $(tail -n 1 "$out/pytorch_avx2.txt")" | tee "$out/avx2_summary.txt" >&2
-    fi
-  else
-    echo "AVX2: ours ${ours} s; PyTorch not run (set GTH_PYTORCH_VGGT to a checkout of the official repository)" \
+  # The official model where GTH_PYTORCH_VGGT names a checkout of it, else our port checked
+  # against the official outputs of the parity fixtures first.
+  py=""
+  for p in python3 /usr/bin/python3; do
+    if "$p" -c 'import torch' > /dev/null 2>&1; then py="$p"; break; fi
+  done
+  model_args=(--check "$root/tests/data/fixtures")
+  model=port
+  [[ -n "${GTH_PYTORCH_VGGT:-}" ]] && model_args=(--official "$GTH_PYTORCH_VGGT") && model=official
+  if [[ -z "$py" ]]; then
+    echo "AVX2: ours ${ours} s; PyTorch not run (no python3 with torch: apt install python3-torch)" \
       | tee "$out/avx2_summary.txt" >&2
+  else
+    # Held to AVX2 as ours is: ATen's kernels, its BLAS (OpenBLAS where libblas.so.3 is
+    # OpenBLAS) and its oneDNN convolutions. Twice: as it runs by default, and with glibc told to
+    # keep freed memory (PyTorch's CPU allocator returns every large tensor to the system, and on
+    # a VM the pages of each new one cost their first touch again).
+    : > "$out/avx2_summary.txt"
+    for variant in default kept-memory; do
+      env_args=(ATEN_CPU_CAPABILITY=avx2 OPENBLAS_CORETYPE=Haswell ONEDNN_MAX_CPU_ISA=AVX2)
+      [[ "$variant" == kept-memory ]] &&
+        env_args+=(MALLOC_MMAP_THRESHOLD_=4294967296 MALLOC_TRIM_THRESHOLD_=68719476736 MALLOC_TOP_PAD_=1073741824)
+      echo "== pytorch (held to AVX2, 2 threads, $model, $variant)" >&2
+      log="$out/pytorch_avx2_$variant.txt"
+      if env "${env_args[@]}" "$py" "$root/tools/bench-pytorch-vggt.py" "${model_args[@]}" --frames 1 --threads 2 \
+          > "$log" 2>&1; then
+        theirs="$(sed -n 's/.*seconds=\([0-9.]*\).*/\1/p' "$log")"
+        what="$(sed -n 's/.*model=\([a-z]*\) blas=\(.*\)/\1, \2/p' "$log")"
+        echo "AVX2: ours ${ours} s, PyTorch (${what}, ${variant}) ${theirs} s: $(awk -v a="$theirs" -v b="$ours" 'BEGIN {printf "%.1fx", a / b}')" \
+          | tee -a "$out/avx2_summary.txt" >&2
+      else
+        echo "AVX2: ours ${ours} s; PyTorch not run: $(tail -n 1 "$log")" | tee -a "$out/avx2_summary.txt" >&2
+        break
+      fi
+      [[ "$model" == port ]] && model_args=()  # the fixtures are checked once
+    done
   fi
 fi
 echo "run-benchmarks: logs in $out/" >&2

@@ -168,8 +168,8 @@ namespace {
 
 // Workspace slots of the DPT head's maps (all channels-last); each is reserved once at its
 // largest use (SlotFloats) and reused by every level, frame and call.
-enum Slot : int { kTokens, kProjected, kResized, kFeature0, kFeature1, kFeature2, kFeature3, kHidden, kUpsampled,
-                  kFused, kOutConv1, kFullRes, kOutConv2, kNumSlots };
+enum Slot : int { kTokens, kProjected, kResized, kFeature0, kFeature1, kFeature2, kFeature3, kHidden, kFused,
+                  kOutConv1, kFullRes, kOutConv2, kNumSlots };
 
 // Floats each slot needs for an image of h x w: the largest map it holds (level l's feature map
 // is 4, 2, 1 and 1/2 times the patch grid per side; the fusions upsample to 8x).
@@ -187,7 +187,7 @@ std::array<int64_t, kNumSlots> SlotFloats(const VggtConfig& c, int64_t h, int64_
   n[kFeature2] = np * f;
   n[kFeature3] = half * f;
   n[kHidden] = 16 * np * f;
-  n[kUpsampled] = n[kFused] = 64 * np * f;
+  n[kFused] = 64 * np * f;
   n[kOutConv1] = 64 * np * (f / 2);
   n[kFullRes] = hw * (f / 2);
   n[kOutConv2] = hw * 32;
@@ -220,10 +220,13 @@ Tensor Fuse(const DptHeadWeights::Fusion& f, bool bf16, Tensor a, Tensor* b, int
     x = *b;
   }
   Rcu(f.rcu2, bf16, &x, nullptr, ws);
-  Tensor up = Map(ws, kUpsampled, out_h, out_w, x.dim(2));
-  nn::ResizeBilinearAlignCorners(x, &up);
-  Tensor fused = Map(ws, kFused, out_h, out_w, f.out_conv.w.dim(0));
-  nn::Conv2d(up, f.out_conv.w, f.out_conv.b, 1, 0, {false, false, bf16}, &fused);
+  // out_conv is 1x1 and each upsampled value a weighted mean (weights summing to 1): the two
+  // commute, so the convolution runs before the upsampling, on a quarter of the pixels, and no
+  // map holds the upsampled input (68 MB at 518x392, its first touch included).
+  Tensor low = Map(ws, kHidden, x.dim(0), x.dim(1), f.out_conv.w.dim(0));
+  nn::Conv2d(x, f.out_conv.w, f.out_conv.b, 1, 0, {false, false, bf16}, &low);
+  Tensor fused = Map(ws, kFused, out_h, out_w, low.dim(2));
+  nn::ResizeBilinearAlignCorners(low, &fused);
   return fused;
 }
 

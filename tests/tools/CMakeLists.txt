@@ -12,6 +12,7 @@ add_dependencies(gth_tools_gth_run_megaloc_test gth-run)
 gth_add_test(NAME tools/descriptor_study_test SRCS descriptor_study_test.cc LIBS gth_descriptor_study)
 gth_add_test(NAME tools/gth_sfm_import_test SRCS gth_sfm_import_test.cc LIBS gth_colmap gth_core gth_image_test_util nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs opencv_imgproc)
 add_dependencies(gth_tools_gth_sfm_import_test gth-sfm)
+gth_add_test(NAME tools/pytorch_port_test SRCS pytorch_port_test.cc LIBS gth_core)
 # Every program's answer to a bad command line (exit status 2, one line, nothing written).
 gth_add_test(NAME tools/cli_exit_test SRCS cli_exit_test.cc LIBS gth_core)
 add_dependencies(gth_tools_cli_exit_test gth-sfm gth-refine gth-compare gth-eval gth-run gth-bench
