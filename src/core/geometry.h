@@ -58,5 +58,8 @@ double Mean(const std::vector<double>& values);
 double Median(std::vector<double> values);
 double Rmse(const std::vector<double>& values);  // sqrt(mean(v^2))
 double Max(const std::vector<double>& values);
+// RMS distance of points from their centroid (a scene's scale from its camera centres); 0 for
+// none.
+double RmsSpread(const std::vector<Eigen::Vector3d>& points);
 
 }  // namespace gth

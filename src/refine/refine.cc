@@ -411,11 +411,7 @@ void PrepareCameras(const RefineOptions& options, const std::string& image_dir, 
 void SetPriors(const PriorOptions& options, const PosePriors& known, RefineRun* run) {
   std::vector<Eigen::Vector3d> centers;
   for (const auto& [id, pose] : run->initial_poses) centers.push_back(CameraCenter(pose));
-  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-  for (const auto& c : centers) mean += c / centers.size();
-  double sum = 0;
-  for (const auto& c : centers) sum += (c - mean).squaredNorm();
-  run->report.scene_scale = std::sqrt(sum / centers.size());
+  run->report.scene_scale = RmsSpread(centers);
   // All cameras at one point (a rotation-only model): centres have no scale; one model unit.
   run->scale = run->report.scene_scale > 0 ? run->report.scene_scale : 1.0;
   AdjustmentPriors& priors = run->priors;

@@ -9,6 +9,7 @@
 #include <random>
 #include <vector>
 
+#include "core/geometry.h"
 #include "refine/camera_models.h"
 
 namespace gth::synth {
@@ -98,10 +99,9 @@ std::optional<InitialModelError> ParseInitialModelError(const std::string& text)
 }
 
 double SceneScale(const colmap::Reconstruction& rec) {
-  const Eigen::Vector3d mean = Centroid(rec);
-  double sum = 0;
-  for (const auto& [id, image] : rec.images) sum += (refine::CameraCenter(image.cam_from_world) - mean).squaredNorm();
-  return std::sqrt(sum / std::max<size_t>(1, rec.images.size()));
+  std::vector<Eigen::Vector3d> centers;
+  for (const auto& [id, image] : rec.images) centers.push_back(refine::CameraCenter(image.cam_from_world));
+  return RmsSpread(centers);
 }
 
 void PerturbPoses(double rotation_deg, double translation, uint64_t seed, colmap::Reconstruction* rec) {

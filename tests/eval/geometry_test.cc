@@ -155,6 +155,11 @@ TEST(StatisticsTest, HandValues) {
   EXPECT_EQ(Max({1, 7, 2}), 7.0);
   EXPECT_TRUE(std::isnan(Median({})));
   EXPECT_TRUE(std::isnan(Mean({})));
+  // Corners of a 2 x 2 x 2 cube about (1, 1, 1): each sqrt(3) from the centroid.
+  std::vector<Eigen::Vector3d> cube;
+  for (int i = 0; i < 8; ++i) cube.emplace_back(2 * (i & 1), 2 * ((i >> 1) & 1), 2 * (i >> 2));
+  EXPECT_DOUBLE_EQ(RmsSpread(cube), std::sqrt(3.0));
+  EXPECT_EQ(RmsSpread({}), 0.0);
 }
 
 }  // namespace
