@@ -9,8 +9,8 @@ outputs on the tiny parity fixtures first.
 usage: bench-pytorch-vggt.py [--official REPO] [--check FIXTURES [--check-only]] [--frames 1] [--threads 2] [--reps 2]
 Prints "pytorch vggt S=<s> threads=<t> seconds=<best> isa=<ATen capability> model=<official|port>
 blas=<the BLAS library torch loaded>".
-Exits 3 (and says why) when torch or the official repository cannot be imported, 1 when the port
-does not match the fixtures."""
+Exits 3 (and says why) when torch or the official repository cannot be imported, 2 when a fixture
+cannot be read, 1 when the port does not match the fixtures."""
 import argparse
 import os
 import sys
@@ -35,7 +35,7 @@ def blas_name():
 
 
 def main():
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(description="Times VGGT-1B's forward pass in PyTorch (the baseline of tools/run-benchmarks.sh --avx2).")
     p.add_argument("--official", help="a checkout of the official VGGT repository (github.com/facebookresearch/vggt)")
     p.add_argument("--check", metavar="FIXTURES",
                    help="compare the port with the official outputs in this fixture folder before timing")
@@ -66,7 +66,11 @@ def main():
         import pytorch_vggt
         if a.check:
             for name in ("vggt_tiny", "vggt_mh"):
-                rows = pytorch_vggt.check(a.check, name)
+                try:
+                    rows = pytorch_vggt.check(a.check, name)
+                except (OSError, ValueError, KeyError) as e:
+                    print(f"bench-pytorch-vggt: {a.check}: cannot read the {name} fixture ({e})", file=sys.stderr)
+                    return 2
                 worst = max(rows, key=lambda r: r[1])
                 print(f"port against the official outputs ({name}): worst {worst[0]} {worst[1]:.2e} of max|ref| "
                       f"(bound 1e-4)", file=sys.stderr)
