@@ -120,9 +120,11 @@ std::vector<Tensor> RunCameraHead(const CameraHeadWeights& w, const VggtConfig& 
   return results;
 }
 
-void AddDptPositionEmbedding(Tensor* x, double aspect) {
+void AddDptPositionEmbedding(Tensor* x, double aspect, int64_t full_h, int64_t row0) {
   const int64_t h = x->dim(0), w = x->dim(1), c = x->dim(2);
+  if (full_h < 0) full_h = h;
   GTH_CHECK(c % 4 == 0) << "DPT position embedding needs channels divisible by 4";
+  GTH_CHECK(row0 >= 0 && row0 + h <= full_h);
   const double diag = std::sqrt(aspect * aspect + 1.0);
   const double sx = aspect / diag, sy = 1.0 / diag;
   // linspace(-s (n-1)/n, +s (n-1)/n, n) in float32, as the reference builds its grid.
@@ -144,7 +146,7 @@ void AddDptPositionEmbedding(Tensor* x, double aspect) {
       col_cos[j * q + k] = 0.1f * static_cast<float>(std::cos(v));
     }
     for (int64_t i = 0; i < h; ++i) {
-      const double v = coord(i, h, sy) * omega[k];
+      const double v = coord(row0 + i, full_h, sy) * omega[k];
       row_sin[i * q + k] = 0.1f * static_cast<float>(std::sin(v));
       row_cos[i * q + k] = 0.1f * static_cast<float>(std::cos(v));
     }
@@ -171,11 +173,20 @@ namespace {
 enum Slot : int { kTokens, kProjected, kResized, kFeature0, kFeature1, kFeature2, kFeature3, kHidden, kFused,
                   kOutConv1, kFullRes, kOutConv2, kNumSlots };
 
+// The full-resolution tail of a head (upsampling, position embedding, 3x3 and 1x1 convolutions)
+// runs in equal bands of at most kDptBandRows rows: its maps would be 130 MB at 518x392 (their
+// first touch cost as much as the convolutions on a VM), a band's are 33 MB; bands of 64 rows
+// were 2% slower a frame once the maps were touched.
+int64_t BandRows(int64_t image_h, int64_t max_rows = kDptBandRows) {
+  const int64_t bands = (image_h + max_rows - 1) / max_rows;
+  return (image_h + bands - 1) / bands;
+}
+
 // Floats each slot needs for an image of h x w: the largest map it holds (level l's feature map
 // is 4, 2, 1 and 1/2 times the patch grid per side; the fusions upsample to 8x).
 std::array<int64_t, kNumSlots> SlotFloats(const VggtConfig& c, int64_t h, int64_t w) {
   const int64_t hp = h / c.patch_size, wp = w / c.patch_size, np = hp * wp;
-  const int64_t f = c.dpt.features, hw = h * w;
+  const int64_t f = c.dpt.features;
   const auto& oc = c.dpt.out_channels;
   const int64_t half = nn::ConvOutputSize(hp, 3, 2, 1) * nn::ConvOutputSize(wp, 3, 2, 1);
   std::array<int64_t, kNumSlots> n{};
@@ -189,8 +200,8 @@ std::array<int64_t, kNumSlots> SlotFloats(const VggtConfig& c, int64_t h, int64_
   n[kHidden] = 16 * np * f;
   n[kFused] = 64 * np * f;
   n[kOutConv1] = 64 * np * (f / 2);
-  n[kFullRes] = hw * (f / 2);
-  n[kOutConv2] = hw * 32;
+  n[kFullRes] = (BandRows(h) + 2) * w * (f / 2);
+  n[kOutConv2] = BandRows(h) * w * 32;
   return n;
 }
 
@@ -238,7 +249,8 @@ int64_t DptWorkspaceBytes(const VggtConfig& config, int64_t image_h, int64_t ima
 }
 
 Tensor RunDptHead(const DptHeadWeights& w, const VggtConfig& c, const DptFrameInput& input, const TokenGrid& grid,
-                  int64_t image_h, int64_t image_w, nn::Workspace* workspace) {
+                  int64_t image_h, int64_t image_w, nn::Workspace* workspace, int64_t max_band_rows) {
+  GTH_CHECK(max_band_rows >= 1);
   nn::Workspace local;
   nn::Workspace* ws = workspace ? workspace : &local;
   const std::array<int64_t, kNumSlots> floats = SlotFloats(c, image_h, image_w);
@@ -288,15 +300,24 @@ Tensor RunDptHead(const DptHeadWeights& w, const VggtConfig& c, const DptFrameIn
     o = Fuse(w.refinenet[0], w.bf16, o, &feats[0], 2 * feats[0].dim(0), 2 * feats[0].dim(1), ws);
     Tensor o1 = Map(ws, kOutConv1, o.dim(0), o.dim(1), w.output_conv1.w.dim(0));
     nn::Conv2d(o, w.output_conv1.w, w.output_conv1.b, 1, 1, {false, false, w.bf16}, &o1);
-    Tensor full = Map(ws, kFullRes, image_h, image_w, o1.dim(2));
-    nn::ResizeBilinearAlignCorners(o1, &full);
-    AddDptPositionEmbedding(&full, aspect);
-    Tensor o2 = Map(ws, kOutConv2, image_h, image_w, w.output_conv2a.w.dim(0));
-    nn::Conv2d(full, w.output_conv2a.w, w.output_conv2a.b, 1, 1, {false, true, w.bf16}, &o2);
-    // The last 1x1 convolution writes channel-first: out[D, hw] = W [D, Cin] * o2[hw, Cin]^T + b.
     float* dst = out.data() + f * out_dim * hw;
     for (int64_t d = 0; d < out_dim; ++d) std::fill(dst + d * hw, dst + (d + 1) * hw, last.b[d]);
-    nn::Gemm(false, true, out_dim, hw, last_in, 1.0f, last.w.data(), last_in, o2.data(), last_in, 1.0f, dst, hw);
+    const int64_t band_rows = BandRows(image_h, max_band_rows);
+    for (int64_t r0 = 0; r0 < image_h; r0 += band_rows) {
+      // Output rows [r0, r1) need the full-resolution rows [a, b): one more on each side but at
+      // the map's edges, where the 3x3 convolution pads instead.
+      const int64_t r1 = std::min(image_h, r0 + band_rows);
+      const int64_t a = std::max<int64_t>(0, r0 - 1), b = std::min(image_h, r1 + 1);
+      Tensor full = Map(ws, kFullRes, b - a, image_w, o1.dim(2));
+      nn::ResizeBilinearAlignCorners(o1, &full, image_h, a);
+      AddDptPositionEmbedding(&full, aspect, image_h, a);
+      Tensor o2 = Map(ws, kOutConv2, r1 - r0, image_w, w.output_conv2a.w.dim(0));
+      const nn::ConvPadding pad{r0 == 0 ? 1 : 0, r1 == image_h ? 1 : 0, 1};
+      nn::Conv2d(full, w.output_conv2a.w, w.output_conv2a.b, 1, pad, {false, true, w.bf16}, &o2);
+      // The last 1x1 convolution writes channel-first: out[D, rows] = W [D, Cin] * o2[rows, Cin]^T + b.
+      nn::Gemm(false, true, out_dim, (r1 - r0) * image_w, last_in, 1.0f, last.w.data(), last_in, o2.data(), last_in,
+               1.0f, dst + r0 * image_w, hw);
+    }
   }
   return out;
 }

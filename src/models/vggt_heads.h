@@ -60,15 +60,20 @@ std::vector<Tensor> RunCameraHead(const CameraHeadWeights& w, const VggtConfig& 
 void ActivateDpt(const Tensor& raw, const VggtConfig::HeadOutput& head, Tensor* values, Tensor* conf);
 
 // DPT sin-cos position embedding added in place to the channels-last map x [h, w, C] (ratio 0.1) for an image of
-// aspect width / height (ref: vggt/heads/utils.py).
-void AddDptPositionEmbedding(Tensor* x, double aspect);
+// aspect width / height (ref: vggt/heads/utils.py); with full_h given, x holds rows [row0, row0 + h) of a map of
+// full_h rows.
+void AddDptPositionEmbedding(Tensor* x, double aspect, int64_t full_h = -1, int64_t row0 = 0);
 
 // The aggregated tokens [P, 2C] of one frame at DPT level `level` (0..3).
 using DptFrameInput = std::function<Tensor(int level, int64_t frame)>;
 // DPT head -> [S, out_dim, H, W] before activation; frames are processed one at a time. Its maps
-// live in `workspace` (a local one when null): pass the run's to reuse them across calls.
+// live in `workspace` (a local one when null): pass the run's to reuse them across calls. The
+// full-resolution tail runs in bands of at most max_band_rows rows (the result does not depend on
+// it but for float rounding).
+constexpr int64_t kDptBandRows = 128;
 Tensor RunDptHead(const DptHeadWeights& w, const VggtConfig& config, const DptFrameInput& input,
-                  const TokenGrid& grid, int64_t image_h, int64_t image_w, nn::Workspace* workspace = nullptr);
+                  const TokenGrid& grid, int64_t image_h, int64_t image_w, nn::Workspace* workspace = nullptr,
+                  int64_t max_band_rows = kDptBandRows);
 // Bytes of the DPT head's workspace for images of image_h x image_w (both heads share one).
 int64_t DptWorkspaceBytes(const VggtConfig& config, int64_t image_h, int64_t image_w);
 

@@ -75,12 +75,17 @@ int64_t ConvTransposeOutputSize(int64_t n, int64_t k, int stride, int pad) { ret
 
 void Conv2d(const Tensor& x, const Tensor& w, const Tensor& b, int stride, int pad, const ConvOptions& options,
             Tensor* out) {
+  Conv2d(x, w, b, stride, ConvPadding{pad, pad, pad}, options, out);
+}
+
+void Conv2d(const Tensor& x, const Tensor& w, const Tensor& b, int stride, const ConvPadding& pad,
+            const ConvOptions& options, Tensor* out) {
   GTH_CHECK(x.ndim() == 3 && w.ndim() == 4) << ShapeToString(x.shape()) << " * " << ShapeToString(w.shape());
   const int64_t h = x.dim(0), wd = x.dim(1), cin = x.dim(2);
   const int64_t cout = w.dim(0), kh = w.dim(2), kw = w.dim(3);
   GTH_CHECK_EQ(w.dim(1), cin);
-  GTH_CHECK(stride >= 1 && pad >= 0);
-  const int64_t ho = ConvOutputSize(h, kh, stride, pad), wo = ConvOutputSize(wd, kw, stride, pad);
+  GTH_CHECK(stride >= 1 && pad.top >= 0 && pad.bottom >= 0 && pad.sides >= 0);
+  const int64_t ho = (h + pad.top + pad.bottom - kh) / stride + 1, wo = ConvOutputSize(wd, kw, stride, pad.sides);
   GTH_CHECK(ho > 0 && wo > 0) << "conv output would be empty";
   if (b.numel()) GTH_CHECK_EQ(b.numel(), cout);
   CheckMap(*out, {ho, wo, cout}, "conv output");
@@ -93,9 +98,9 @@ void Conv2d(const Tensor& x, const Tensor& w, const Tensor& b, int stride, int p
   if (options.bf16) RequireBf16Matmul("bf16 convolution");
   const auto type = options.bf16 ? memory::data_type::bf16 : kF32;
   const memory::desc wdesc({cout, cin, kh, kw}, type, Tag::any);
-  const memory::dims strides{stride, stride}, padding{pad, pad};
+  const memory::dims strides{stride, stride}, padding{pad.top, pad.sides};
   // The right/bottom padding that makes the output exactly (ho, wo).
-  const memory::dims padding_r{(ho - 1) * stride + kh - h - pad, (wo - 1) * stride + kw - wd - pad};
+  const memory::dims padding_r{(ho - 1) * stride + kh - h - pad.top, (wo - 1) * stride + kw - wd - pad.sides};
   const auto kind = dnnl::prop_kind::forward_inference;
   const auto alg = dnnl::algorithm::convolution_direct;
   const dnnl::convolution_forward::desc desc(kind, alg, Nhwc(cin, h, wd, type), wdesc, BiasDesc(b),
@@ -127,13 +132,15 @@ void ConvTranspose2d(const Tensor& x, const Tensor& w, const Tensor& b, int stri
   AddFlops(2 * cout * cin * kh * kw * h * wd);
 }
 
-void ResizeBilinearAlignCorners(const Tensor& x, Tensor* out) {
+void ResizeBilinearAlignCorners(const Tensor& x, Tensor* out, int64_t full_h, int64_t row0) {
   GTH_CHECK(x.ndim() == 3 && out->ndim() == 3 && out->dim(2) == x.dim(2))
       << ShapeToString(x.shape()) << " -> " << ShapeToString(out->shape());
   const int64_t h = x.dim(0), w = x.dim(1), c = x.dim(2), out_h = out->dim(0), out_w = out->dim(1);
+  if (full_h < 0) full_h = out_h;
   GTH_CHECK(out_h > 0 && out_w > 0 && out->data() != x.data());
+  GTH_CHECK(row0 >= 0 && row0 + out_h <= full_h) << "rows " << row0 << ".." << row0 + out_h << " of " << full_h;
   // Float arithmetic as PyTorch's CPU kernel: source = dst * (in - 1) / (out - 1).
-  const float sy = out_h > 1 ? static_cast<float>(h - 1) / (out_h - 1) : 0.0f;
+  const float sy = full_h > 1 ? static_cast<float>(h - 1) / (full_h - 1) : 0.0f;
   const float sx = out_w > 1 ? static_cast<float>(w - 1) / (out_w - 1) : 0.0f;
   std::vector<int64_t> x0(out_w), x1(out_w);
   std::vector<float> lx(out_w);
@@ -147,7 +154,7 @@ void ResizeBilinearAlignCorners(const Tensor& x, Tensor* out) {
   float* op = out->data();
   ParallelFor(out_h, 1, [&](int64_t i0, int64_t i1) {
     for (int64_t i = i0; i < i1; ++i) {
-      const float src = sy * i;
+      const float src = sy * (row0 + i);
       const int64_t y0 = std::min<int64_t>(static_cast<int64_t>(src), h - 1);
       const int64_t y1 = y0 + (y0 < h - 1 ? 1 : 0);
       const float ly = src - y0, hy = 1.0f - ly;

@@ -31,12 +31,23 @@ int64_t ConvTransposeOutputSize(int64_t n, int64_t k, int stride, int pad);
 void Conv2d(const Tensor& x, const Tensor& w, const Tensor& b, int stride, int pad, const ConvOptions& options,
             Tensor* out);
 
+// Zero padding of each side: a band of rows of a larger map is convolved as part of it when it
+// is padded only where it meets the map's edge (and carries its neighbours' rows elsewhere).
+struct ConvPadding {
+  int top = 0, bottom = 0, sides = 0;
+};
+// Conv2d with that padding: out [(H + top + bottom - kh) / stride + 1, ConvOutputSize(W, kw,
+// stride, sides), Cout].
+void Conv2d(const Tensor& x, const Tensor& w, const Tensor& b, int stride, const ConvPadding& pad,
+            const ConvOptions& options, Tensor* out);
+
 // PyTorch ConvTranspose2d on x [H, W, Cin]: w [Cin, Cout, kh, kw];
 // out [ConvTransposeOutputSize(H, kh, ...), ..., Cout].
 void ConvTranspose2d(const Tensor& x, const Tensor& w, const Tensor& b, int stride, int pad, Tensor* out);
 
-// F.interpolate(mode="bilinear", align_corners=True) of x [H, W, C] to out's size [h, w, C].
-void ResizeBilinearAlignCorners(const Tensor& x, Tensor* out);
+// F.interpolate(mode="bilinear", align_corners=True) of x [H, W, C] to out's size [h, w, C]; with
+// full_h given, out holds rows [row0, row0 + h) of the resize to full_h rows (a band of it).
+void ResizeBilinearAlignCorners(const Tensor& x, Tensor* out, int64_t full_h = -1, int64_t row0 = 0);
 
 // --- Channel-first images [C, H, W] (preprocessing, position embeddings).
 

@@ -138,6 +138,23 @@ TEST(VggtTinyParityDisk, SameOutputsAsInMemory) {
   EXPECT_TRUE(testing::TensorNear(disk.out.aggregated.at(9), mem.out.aggregated.at(9), 0));
 }
 
+// The heads' full-resolution tail runs in bands of rows: the fixture's depth head on one frame of
+// tokens with bands of 14 rows (5 at 70 px) gives what one band gives.
+TEST(VggtTinyDptBands, BandsOfRowsChangeNothing) {
+  const VggtFixture f("vggt_tiny");
+  const VggtConfig& c = f.model->config();
+  const hunt::TokenGrid grid = f.Grid();
+  const hunt::TokenGrid one{1, grid.patch_h, grid.patch_w, grid.patch_start};
+  const Tensor tokens = testing::RandomNormal({one.tokens_per_frame(), 2 * c.aggregator.embed_dim}, 31);
+  const DptFrameInput input = [&](int, int64_t) { return tokens; };
+  const int64_t h = f.images.dim(2), w = f.images.dim(3);
+  ASSERT_GT(h, 4 * 14);
+  ASSERT_LE(h, kDptBandRows);
+  const Tensor whole = RunDptHead(f.model->depth_head(), c, input, one, h, w);
+  const Tensor banded = RunDptHead(f.model->depth_head(), c, input, one, h, w, nullptr, 14);
+  EXPECT_TRUE(testing::TensorNear(banded, whole, 1e-5));
+}
+
 // With one frame the official model skips token selection: a GoToHunt plan (local, strided and
 // full layers) must give exactly the dense result, and the planner must report dense layers.
 TEST(VggtOneFrame, TokenSelectionIsOffAsInTheOfficialModel) {

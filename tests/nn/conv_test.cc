@@ -114,6 +114,25 @@ TEST(Conv2d, RejectsWrongOutputShapeAndAliasing) {
   EXPECT_THROW(Conv2d(x, w, Tensor(), 1, 1, {}, &x), Error);
 }
 
+// A band of rows convolved alone, padded only where it meets the map's edge and given its
+// neighbours' rows elsewhere, is those rows of the whole map's convolution (the DPT heads' tail).
+TEST(Conv2d, BandsOfRowsMakeTheWholeMap) {
+  const int64_t h = 13, wd = 11;
+  Tensor x = RandomNormal({3, h, wd}, 21), w = RandomNormal({5, 3, 3, 3}, 22), b = RandomNormal({5}, 23);
+  const Tensor whole = ToHwc(NaiveConv(x, w, b, 1, 1));
+  const Tensor xh = ToHwc(x);
+  for (auto [r0, r1] : {std::pair<int64_t, int64_t>{0, 5}, {5, 9}, {9, h}, {0, h}}) {
+    const int64_t a = std::max<int64_t>(0, r0 - 1), e = std::min(h, r1 + 1);
+    Tensor band({e - a, wd, 3});
+    std::copy(xh.data() + a * wd * 3, xh.data() + e * wd * 3, band.data());
+    Tensor out({r1 - r0, wd, 5});
+    Conv2d(band, w, b, 1, ConvPadding{r0 == 0 ? 1 : 0, r1 == h ? 1 : 0, 1}, {}, &out);
+    Tensor expected({r1 - r0, wd, 5});
+    std::copy(whole.data() + r0 * wd * 5, whole.data() + r1 * wd * 5, expected.data());
+    EXPECT_TRUE(testing::TensorNear(out, expected, 1e-5)) << r0 << ".." << r1;
+  }
+}
+
 TEST(ConvTranspose2d, MatchesScatterDefinition) {
   Tensor x = RandomNormal({3, 4, 5}, 5);
   for (auto [k, s, p] : {std::tuple{4, 4, 0}, {2, 2, 0}, {3, 2, 1}}) {
@@ -160,6 +179,18 @@ TEST(ResizeBilinearAlignCorners, ChannelsIndependent) {
   Tensor y({7, 11, 2});
   ResizeBilinearAlignCorners(x, &y);
   for (int64_t i = 0; i < 77; ++i) EXPECT_NEAR(y[2 * i + 1], 10 * y[2 * i] + 1, 1e-4);
+}
+
+// Rows [row0, row0 + h) of a resize to full_h rows, made alone, are those rows of the whole
+// resize, bit for bit; rows outside the full map are refused.
+TEST(ResizeBilinearAlignCorners, ABandOfRowsIsThoseRowsOfTheWhole) {
+  Tensor x = RandomNormal({4, 6, 3}, 24);
+  Tensor whole({17, 9, 3});
+  ResizeBilinearAlignCorners(x, &whole);
+  Tensor band({6, 9, 3});
+  ResizeBilinearAlignCorners(x, &band, 17, 5);
+  for (int64_t i = 0; i < band.numel(); ++i) ASSERT_EQ(band[i], whole[5 * 9 * 3 + i]) << i;
+  EXPECT_THROW(ResizeBilinearAlignCorners(x, &band, 17, 12), Error);
 }
 
 TEST(ResizeBicubicAntialias, IdentityAtSameSizeAndConstantPreserved) {
