@@ -150,7 +150,9 @@ void GuidedMatchingOptions::Check() const {
                    "guided_matching.transfer_min_ratio", transfer_min_ratio);
   GTH_CHECK_OPTION(num_pose_neighbors >= 0, "guided_matching.num_pose_neighbors",
                    num_pose_neighbors);
-  GTH_CHECK_OPTION(num_rounds >= 1, "guided_matching.num_rounds", num_rounds);
+  GTH_CHECK_OPTION(min_rounds >= 1, "guided_matching.min_rounds", min_rounds);
+  GTH_CHECK_OPTION(max_rounds >= min_rounds, "guided_matching.max_rounds", max_rounds);
+  GTH_CHECK_OPTION(min_change_deg >= 0, "guided_matching.min_change_deg", min_change_deg);
 }
 
 const char* CameraSharingName(CameraSharing sharing) {

@@ -214,7 +214,14 @@ struct GuidedMatchingOptions {
   // Pairs: each image with its num_pose_neighbors nearest adjusted cameras (as PairSelection,
   // more of them: longer tracks tie the model together) plus the first selection's pairs.
   int num_pose_neighbors = 8;   // >= 0
-  int num_rounds = 2;           // match, triangulate, adjust; >= 1
+  // Rounds of match, triangulate, adjust: at least min_rounds, then more, up to max_rounds, while
+  // the last one turned an adjusted camera by more than min_change_deg. A frame still a fraction
+  // of a degree off (about f / 57 px a degree: 19 px on lego) finds only part of its true
+  // matches in 3 px windows, and each round brings it closer (lego, a drift to 8 deg and a 15%
+  // squash, seed 2: r_60 0.55, 0.26, 0.12, 0.10 deg after rounds 2 to 5).
+  int min_rounds = 2;           // >= 1
+  int max_rounds = 5;           // >= min_rounds
+  double min_change_deg = 0.1;  // >= 0
   void Check() const;
 };
 

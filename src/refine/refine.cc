@@ -274,8 +274,8 @@ bool MatchGuided(const RefineOptions& options,
     ++report->num_pairs_guided;
     report->num_guided_matches += kept;
   }
-  GTH_LOG(kInfo) << "refine: guided matching " << round + 1 << "/"
-                 << options.guided_matching.num_rounds << ": " << report->num_guided_matches
+  GTH_LOG(kInfo) << "refine: guided matching " << round + 1 << " (of at most "
+                 << options.guided_matching.max_rounds << "): " << report->num_guided_matches
                  << " matches in " << report->num_pairs_guided << " of " << pairs.size()
                  << " pairs (" << report->num_guided_matches_contradicted
                  << " contradicted the points, " << report->num_pairs_guided_contradicted
@@ -577,6 +577,29 @@ void Resect(const ResectionOptions& options, const Correspondences& c, RefineRun
   }
 }
 
+// The adjusted cameras' orientations, and the largest angle any of them (still adjusted) turned
+// by since: a round of verification or guided matching that turns none by more than a tenth of a
+// degree would find the same matches again.
+std::map<image_t, Eigen::Matrix3d> AdjustedOrientations(const RefineRun& run) {
+  std::map<image_t, Eigen::Matrix3d> orientations;
+  for (const auto& [id, image] : run.rec->images) {
+    if (run.excluded.count(id)) continue;
+    orientations[id] = image.cam_from_world.rotation.toRotationMatrix();
+  }
+  return orientations;
+}
+
+double LargestTurnDeg(const std::map<image_t, Eigen::Matrix3d>& before, const RefineRun& run) {
+  double largest = 0;
+  for (const auto& [id, rotation] : before) {
+    if (run.excluded.count(id)) continue;
+    const Eigen::Matrix3d now = run.rec->images.at(id).cam_from_world.rotation.toRotationMatrix();
+    largest = std::max(largest, RotationAngleDeg(now * rotation.transpose()));
+  }
+  GTH_LOG(kInfo) << "refine: the round turned the cameras by at most " << largest << " deg";
+  return largest;
+}
+
 // The first matches verified again against the adjusted poses (without RANSAC, see
 // RefineOptions::num_retriangulation_rounds), their tracks triangulated and adjusted, until a
 // round turns no camera by more than retriangulation_min_change_deg. The first tracks hold the
@@ -592,10 +615,7 @@ void VerifyAgainInAdjustedGeometry(const RefineOptions& options,
        ++round) {
     RecentrePriors(run);
     Resect(options.resection, *c, run);
-    std::map<image_t, Eigen::Matrix3d> before;
-    for (const auto& [id, image] : rec.images) {
-      if (!run->excluded.count(id)) before[id] = image.cam_from_world.rotation.toRotationMatrix();
-    }
+    const std::map<image_t, Eigen::Matrix3d> before = AdjustedOrientations(*run);
     Timer stage;
     const std::vector<VerifiedPair> again =
         VerifyMatches(reverification, rec, c->features, c->matches);
@@ -610,17 +630,7 @@ void VerifyAgainInAdjustedGeometry(const RefineOptions& options,
                              " in the adjusted geometry, " + std::to_string(num_verified) +
                              " pairs verified",
                          *c, run);
-    double largest_change = 0;
-    for (const auto& [id, rotation] : before) {
-      if (run->excluded.count(id)) continue;
-      largest_change =
-          std::max(largest_change,
-                   RotationAngleDeg(rec.images.at(id).cam_from_world.rotation.toRotationMatrix() *
-                                    rotation.transpose()));
-    }
-    GTH_LOG(kInfo) << "refine: the round turned the cameras by at most " << largest_change
-                   << " deg";
-    if (largest_change <= options.retriangulation_min_change_deg) break;
+    if (LargestTurnDeg(before, *run) <= options.retriangulation_min_change_deg) break;
   }
 }
 
@@ -631,14 +641,20 @@ void AdjustInRounds(const RefineOptions& options, Correspondences* c, RefineRun*
   run->Adjust(run->ba_options);
   run->ExcludeWeak(options.acceptance.min_observations);
   VerifyAgainInAdjustedGeometry(options, c, run);
-  const int rounds = options.guided_matching.enabled ? options.guided_matching.num_rounds : 0;
+  const GuidedMatchingOptions& guided = options.guided_matching;
+  const int rounds = guided.enabled ? guided.max_rounds : 0;
   for (int round = 0; round < rounds && !run->rec->points3D.empty(); ++round) {
+    const std::map<image_t, Eigen::Matrix3d> before = AdjustedOrientations(*run);
     Timer stage;
     const bool matched = MatchGuided(options, round, c->pairs, c->features, run->excluded,
                                      *run->rec, &run->report, &c->tracks);
     run->triangulation_seconds += stage.Seconds();
     if (!matched) break;
     TriangulateAndAdjust(options, "triangulation of the guided tracks", *c, run);
+    run->report.num_guided_rounds = round + 1;
+    if (round + 1 >= guided.min_rounds && LargestTurnDeg(before, *run) <= guided.min_change_deg) {
+      break;
+    }
   }
 }
 

@@ -95,6 +95,7 @@ struct RefineReport {
   int num_pairs_ransac = 0;        // verified by the RANSAC fallback
   int num_pairs_guided = 0;        // with guided matches (0: guided matching off)
   int num_guided_matches = 0;
+  int num_guided_rounds = 0;  // run (GuidedMatchingOptions::min_rounds .. max_rounds)
   // Of the last guided matching's pairs with enough window matches: the matches the
   // point-transfer check removed, and the pairs it rejected (GuidedMatchingOptions::transfer_*).
   int num_guided_matches_contradicted = 0;

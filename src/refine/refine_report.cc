@@ -102,6 +102,7 @@ std::string RefineReport::ToJson() const {
   j["num_pairs_ransac"] = num_pairs_ransac;
   j["num_pairs_guided"] = num_pairs_guided;
   j["num_guided_matches"] = num_guided_matches;
+  j["num_guided_rounds"] = num_guided_rounds;
   j["num_guided_matches_contradicted"] = num_guided_matches_contradicted;
   j["num_pairs_guided_contradicted"] = num_pairs_guided_contradicted;
   j["num_tracks"] = num_tracks;
@@ -172,7 +173,7 @@ std::string RefineReport::Summary() const {
   out << "refine: pairs " << num_pairs_selected << " selected, " << num_pairs_verified
       << " verified (" << num_pairs_initial_pose << " initial pose, " << num_pairs_refined_pose
       << " re-estimated pose, " << num_pairs_ransac << " RANSAC), " << num_pairs_guided
-      << " with guided matches\n";
+      << " with guided matches (" << num_guided_rounds << " rounds)\n";
   for (const CameraReport& c : cameras) {
     out << "refine: camera " << c.camera_id << " " << c.model << " (" << c.num_images
         << " images): focal " << std::setprecision(1) << c.initial_focal << " -> " << c.final_focal

@@ -16,7 +16,8 @@
 // Environment: GTH_REFINE_SCENES (default "templeSparseRing lego dinoSparseRing"),
 // GTH_REFINE_CASES (default the CI subset "5:6:0 1:2:-8:8:15"; "r:c:f" = rotation degrees, centre percent, focal
 // percent; "r:c:f:d:s" adds a drift to d degrees at the last frame and the centres squashed by s
-// percent along their thinnest axis, synth::InitialModelError), GTH_REFINE_SEEDS (default "1"), GTH_REFINE_COLMAP=1 adds COLMAP's runs on the same
+// percent along their thinnest axis, synth::InitialModelError), GTH_REFINE_SEEDS (default "1 2": seed 2 of 1:2:-8:8:15 holds lego's weakest adjusted frame, r_60,
+// which two fixed guided-matching rounds left 0.55 deg off), GTH_REFINE_COLMAP=1 adds COLMAP's runs on the same
 // initial models, GTH_REFINE_MAPPER=1 adds `colmap mapper` on the refinement's database and COLMAP
 // from scratch, GTH_REFINE_BENCH_OUT=<file> writes the table as Markdown.
 #include <gtest/gtest.h>
@@ -350,7 +351,7 @@ TEST(InitialModels, RefinementNeverMakesAFrameWorse) {
   for (const std::string& scene : testing::EnvWords("GTH_REFINE_SCENES", "templeSparseRing lego dinoSparseRing")) {
     for (const std::string& word : testing::EnvWords("GTH_REFINE_CASES", "5:6:0 1:2:-8:8:15")) {
       const Case c = ParseCase(word);
-      for (const std::string& seed_word : testing::EnvWords("GTH_REFINE_SEEDS", "1")) {
+      for (const std::string& seed_word : testing::EnvWords("GTH_REFINE_SEEDS", "1 2")) {
         const uint64_t seed = std::stoull(seed_word);
         const bool exact_focal = c.focal_percent == 0;
         SceneRuns runs = RunCase(scene, c, seed, exact_focal);

@@ -144,6 +144,32 @@ TEST_F(RingScene, RecoversPosesFromThreeDegreesAndTenPercentOfTheBaseline) {
   EXPECT_EQ(j["num_guided_matches_contradicted"], report.num_guided_matches_contradicted);
   EXPECT_EQ(j["num_pairs_guided_contradicted"], report.num_pairs_guided_contradicted);
   EXPECT_LT(report.num_guided_matches_contradicted, 0.03 * report.num_guided_matches);
+  const GuidedMatchingOptions guided;
+  EXPECT_GE(report.num_guided_rounds, guided.min_rounds);
+  EXPECT_LE(report.num_guided_rounds, guided.max_rounds);
+  EXPECT_EQ(j["num_guided_rounds"], report.num_guided_rounds);
+}
+
+// Guided matching runs at least min_rounds, then goes on while a round turns a camera by more than
+// min_change_deg, up to max_rounds.
+TEST_F(RingScene, GuidedRoundsGoOnWhileTheCamerasTurn) {
+  const double baseline = testing::MedianBaseline(*gt_);
+  auto rounds = [&](int min_rounds, int max_rounds, double min_change_deg) {
+    colmap::Reconstruction rec = *gt_;
+    synth::PerturbPoses(3.0, 0.1 * baseline, 5, &rec);
+    RefineOptions options;
+    options.num_retriangulation_rounds = 1;
+    options.guided_matching.min_rounds = min_rounds;
+    options.guided_matching.max_rounds = max_rounds;
+    options.guided_matching.min_change_deg = min_change_deg;
+    return RefineReconstruction(options, dir_->path().string(), &rec).num_guided_rounds;
+  };
+  EXPECT_EQ(rounds(1, 2, 180), 1);  // no camera turns by 180 deg: one round is enough
+  EXPECT_EQ(rounds(2, 3, 180), 2);  // but never fewer than min_rounds
+  EXPECT_EQ(rounds(1, 2, 0), 2);    // every round turns the cameras by something
+  RefineOptions bad;
+  bad.guided_matching.max_rounds = 1;  // fewer than min_rounds (2)
+  EXPECT_THROW(bad.Check(), Error);
 }
 
 // Of the accepted pairs' matches, how many are true correspondences (the keypoint cast onto the

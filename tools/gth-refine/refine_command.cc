@@ -1,6 +1,7 @@
 #include "refine_command.h"
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <string>
@@ -91,6 +92,10 @@ void AddRefineCommand(CLI::App* app, RefineCommand* cmd) {
       ->check(gth::tools::kPositiveNumber);
   app->add_flag("--no-guided-matching", cmd->no_guided_matching,
                 "No second matching in the adjusted geometry");
+  app->add_option("--max-guided-rounds", o.guided_matching.max_rounds,
+                  "Guided matching runs 2 rounds, then more while a round turns a camera by more "
+                  "than 0.1 deg, up to this many (default 5; 1 or 2: that many)")
+      ->check(gth::tools::kPositiveInteger);
   app->add_option("--loss", cmd->loss, "Robust loss: cauchy (default), huber or trivial")
       ->check(CLI::IsMember({"cauchy", "huber", "trivial"}));
   app->add_option("--max-features", o.sift.max_num_features,
@@ -115,6 +120,8 @@ int RunRefineCommand(RefineCommand cmd, const std::string& command) {
     options.bundle_adjustment.loss = ParseLossType(cmd.loss);
     if (cmd.no_priors) options.priors.enabled = false;
     if (cmd.no_guided_matching) options.guided_matching.enabled = false;
+    options.guided_matching.min_rounds =
+        std::min(options.guided_matching.min_rounds, options.guided_matching.max_rounds);
     if (cmd.fixed_focal) options.bundle_adjustment.refine_focal_length = false;
     SetLogLevel(cmd.quiet ? LogLevel::kQuiet : LogLevel::kInfo);
     if (cmd.threads > 0) {
